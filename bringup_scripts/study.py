@@ -1,0 +1,105 @@
+"""
+``quad_study``: the paper's study (Table 4) flown by the offline core.
+
+``quad_study --offline`` flies SMC with A = B = C = D = 0.8, SMC-NN with 0 and
+with 0.8, and SMC with 0, on the circle, spiral and lemniscate (60 s each), and
+writes the table beside the paper's numbers as JSON and Markdown.
+"""
+
+import argparse
+from concurrent.futures import as_completed, ProcessPoolExecutor
+import os
+import sys
+import time
+
+from quad_smc_nn.offline import fly, Scenario
+from quad_smc_nn.params import ParameterError
+from quad_smc_nn.study import (evaluate_run, paper_matrix, PAPER_TRAJECTORIES, text_table,
+                               write_report)
+import yaml
+
+
+def _fly_and_evaluate(scenario: Scenario):
+    start = time.perf_counter()
+    result = evaluate_run(scenario, fly(scenario))
+    result['wall_time'] = time.perf_counter() - start
+    return result
+
+
+def load_base(path):
+    """Return the base scenario of a YAML file (sections as in the scenario format)."""
+    if path is None:
+        return Scenario()
+    try:
+        with open(path) as f:
+            values = yaml.safe_load(f) or {}
+    except (OSError, yaml.YAMLError) as err:
+        raise ParameterError(f'{path}: cannot read the scenario ({err})'.splitlines()[0])
+    if not isinstance(values, dict):
+        raise ParameterError(f'{path}: a scenario file is a mapping of sections')
+    return Scenario.from_mapping(values)
+
+
+def parse_args(argv):
+    """Parse the command line."""
+    parser = argparse.ArgumentParser(
+        prog='quad_study', description="Fly the paper's study and print Table 4 beside it.")
+    parser.add_argument('--offline', action='store_true',
+                        help='fly the study with the offline core (no ROS graph)')
+    parser.add_argument('--out', default='results/offline_study',
+                        help='output folder (default: %(default)s)')
+    parser.add_argument('--duration', type=float, default=60.0,
+                        help='sim seconds per flight (default: %(default)s)')
+    parser.add_argument('--trajectories', nargs='+', default=list(PAPER_TRAJECTORIES),
+                        choices=PAPER_TRAJECTORIES, help='trajectories to fly (default: all)')
+    parser.add_argument('--scenario', default=None,
+                        help='YAML scenario whose sections override the defaults of every run')
+    parser.add_argument('--jobs', type=int, default=os.cpu_count() or 1,
+                        help='parallel flights (default: %(default)s)')
+    args = parser.parse_args(argv)
+    if not args.offline:
+        parser.error('choose --offline (the study through the ROS graph is '
+                     '`quad_bringup study --paper`)')
+    if not args.duration > 0:
+        parser.error(f'--duration must be positive, got {args.duration}')
+    if args.jobs < 1:
+        parser.error(f'--jobs must be at least 1, got {args.jobs}')
+    return args
+
+
+def main(argv=None):
+    """Run the offline study; return the exit code."""
+    args = parse_args(sys.argv[1:] if argv is None else argv)
+    try:
+        scenarios = paper_matrix(args.duration, load_base(args.scenario),
+                                 trajectories=args.trajectories)
+    except ParameterError as err:
+        print(f'quad_study: {err}', file=sys.stderr)
+        return 2
+    print(f'quad_study: flying {len(scenarios)} runs of {args.duration:g} s offline '
+          f'on {args.jobs} process(es)', flush=True)
+    start = time.perf_counter()
+    results = [None] * len(scenarios)
+    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+        futures = {pool.submit(_fly_and_evaluate, s): i for i, s in enumerate(scenarios)}
+        for done, future in enumerate(as_completed(futures), start=1):
+            i = futures[future]
+            results[i] = r = future.result()
+            after = r['tracking']['after_transient'] or {}
+            rmse = after.get('rmse_3d')
+            osc = r['oscillation']['u1']['seconds']
+            print(f'[{done:2d}/{len(scenarios)}] {scenarios[i].name:24s} '
+                  f'{r["wall_time"]:5.2f} s wall  T_osc(U1) {osc:4.0f} s  '
+                  f'RMSE>10s {rmse if rmse is None else f"{rmse:.2e}"} m', flush=True)
+    wall = time.perf_counter() - start
+    paths = write_report(results, args.out, "Offline study: the paper's Table 4 beside ours",
+                         {'duration': args.duration, 'wall_time': wall, 'mode': 'offline'})
+    print()
+    print(text_table(results))
+    print(f'\nquad_study: {len(results)} runs in {wall:.1f} s; wrote {paths["markdown"]} and '
+          f'{paths["json"]}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,161 @@
+"""
+The paper's 12-state quadrotor (SPEC 4): dynamics, mixer, RK4, ground plane.
+
+State ``x = (phi, phi', theta, theta', psi, psi', x, x', y, y', z, z')``, world
+frame z up, ZYX Euler angles. Every function takes an ``ops`` namespace from
+:mod:`quad_smc_nn.ops`, so a component is either a float (one world) or an
+array with one element per world (the batched simulator); the formulas are the
+same in both cases.
+"""
+
+import math
+from typing import NamedTuple, Sequence
+
+import numpy as np
+
+from quad_smc_nn.ops import SCALAR
+from quad_smc_nn.params import VehicleParams
+
+STATE_NAMES = ('phi', 'phi_dot', 'theta', 'theta_dot', 'psi', 'psi_dot',
+               'x', 'x_dot', 'y', 'y_dot', 'z', 'z_dot')
+STATE_SIZE = 12
+IZ, IVZ = 10, 11
+
+
+class Coefficients(NamedTuple):
+    """The normalised parameters a1..a8, b1..b3 and the drag terms (SPEC 4)."""
+
+    a1: object
+    a2: object
+    a3: object
+    a4: object
+    a5: object
+    a6: object
+    a7: object
+    a8: object
+    b1: object
+    b2: object
+    b3: object
+    kftx: object
+    kfty: object
+    kftz: object
+    gravity: object
+    kp: object
+    kd: object
+    rotor_speed_max: object
+
+    @classmethod
+    def of(cls, vehicle: VehicleParams) -> 'Coefficients':
+        """Return the coefficients of one airframe, as floats."""
+        v = vehicle
+        return cls(
+            a1=(v.iyy - v.izz) / v.ixx, a2=-v.kfax / v.ixx, a3=-v.rotor_inertia / v.ixx,
+            a4=(v.izz - v.ixx) / v.iyy, a5=-v.kfay / v.iyy, a6=v.rotor_inertia / v.iyy,
+            a7=(v.ixx - v.iyy) / v.izz, a8=-v.kfaz / v.izz,
+            b1=v.arm_length / v.ixx, b2=v.arm_length / v.iyy, b3=1.0 / v.izz,
+            kftx=v.kftx, kfty=v.kfty, kftz=v.kftz, gravity=v.gravity,
+            kp=v.thrust_coefficient, kd=v.drag_coefficient,
+            rotor_speed_max=v.rotor_speed_max)
+
+    @classmethod
+    def stack(cls, vehicles: Sequence[VehicleParams]) -> 'Coefficients':
+        """Return the coefficients of many airframes, one array element per world."""
+        each = [cls.of(v) for v in vehicles]
+        return cls(*(np.array(column) for column in zip(*each)))
+
+
+def mix(w1, w2, w3, w4, c: Coefficients):
+    """Return (U1, U2, U3, U4, Omega_bar) of the applied rotor speeds (eq. 7)."""
+    s1, s2, s3, s4 = w1 * w1, w2 * w2, w3 * w3, w4 * w4
+    kp = c.kp
+    return (kp * (s1 + s2 + s3 + s4), kp * (s3 - s1), kp * (s4 - s2),
+            c.kd * (s1 - s2 + s3 - s4), w1 - w2 + w3 - w4)
+
+
+def unmix(u1, u2, u3, u4, c: Coefficients, ops=SCALAR):
+    """
+    Return the rotor speeds (rad/s) that realise U1..U4, each clipped to [0, w_max].
+
+    Inverse of eq. 7; after the clip the applied U follow from :func:`mix`.
+    """
+    collective = u1 / (4.0 * c.kp)
+    roll, pitch, yaw = u2 / (2.0 * c.kp), u3 / (2.0 * c.kp), u4 / (4.0 * c.kd)
+    top = c.rotor_speed_max * c.rotor_speed_max
+    clip, sqrt = ops.clip, ops.sqrt
+    return (sqrt(clip(collective - roll + yaw, 0.0, top)),
+            sqrt(clip(collective - pitch - yaw, 0.0, top)),
+            sqrt(clip(collective + roll + yaw, 0.0, top)),
+            sqrt(clip(collective + pitch - yaw, 0.0, top)))
+
+
+def derivative(x, u, c: Coefficients, inv_mass, forcing, external, ops=SCALAR):
+    """
+    Return dx/dt of eqs. 9-20 as a 12-tuple.
+
+    ``u`` is (U1, U2, U3, U4, Omega_bar) of the applied rotor speeds; ``forcing``
+    the multipliers (A sin t, B cos t, C cos 2t, D sin 2t) of the paper's
+    disturbances fs1..fs4 (eqs. 33-34, literal state indices); ``external`` an
+    external acceleration (ax, ay, az) in the world frame, for example wind.
+    """
+    phi, p, theta, q, psi, r, _, vx, _, vy, _, vz = x
+    u1, u2, u3, u4, ob = u
+    fz, fphi, ftheta, fpsi = forcing
+    cos, sin = ops.cos, ops.sin
+    cphi, sphi = cos(phi), sin(phi)
+    ctheta, stheta = cos(theta), sin(theta)
+    cpsi, spsi = cos(psi), sin(psi)
+    acc = u1 * inv_mass
+    tilt = cphi * stheta
+    return (
+        p,
+        c.a1 * q * r + c.a2 * p * p + c.a3 * ob * q + c.b1 * u2 + fphi * phi,
+        q,
+        c.a4 * p * r + c.a5 * q * q + c.a6 * ob * p + c.b2 * u3 + ftheta * psi,
+        r,
+        c.a7 * p * q + c.a8 * r * r + c.b3 * u4 + fpsi * theta,
+        vx,
+        -c.kftx * inv_mass * vx + acc * (tilt * cpsi + sphi * spsi) + external[0],
+        vy,
+        -c.kfty * inv_mass * vy + acc * (tilt * spsi - sphi * cpsi) + external[1],
+        vz,
+        -c.kftz * inv_mass * vz + cphi * ctheta * acc - c.gravity + fz * phi + external[2],
+    )
+
+
+def paper_forcing(gains, t):
+    """Return the multipliers of fs1..fs4 at time t for gains (A, B, C, D) (eqs. 33-34)."""
+    a, b, cc, d = gains
+    return (a * math.sin(t), b * math.cos(t), cc * math.cos(2.0 * t), d * math.sin(2.0 * t))
+
+
+def rk4_step(x, t, h, u, c, inv_mass, gains, external, ops=SCALAR):
+    """Advance the state by one fixed RK4 step of length h, input held (SPEC 4)."""
+    f0 = paper_forcing(gains, t)
+    fh = paper_forcing(gains, t + 0.5 * h)
+    f1 = paper_forcing(gains, t + h)
+    half = 0.5 * h
+    k1 = derivative(x, u, c, inv_mass, f0, external, ops)
+    k2 = derivative([a + half * b for a, b in zip(x, k1)], u, c, inv_mass, fh, external, ops)
+    k3 = derivative([a + half * b for a, b in zip(x, k2)], u, c, inv_mass, fh, external, ops)
+    k4 = derivative([a + h * b for a, b in zip(x, k3)], u, c, inv_mass, f1, external, ops)
+    sixth = h / 6.0
+    return [a + sixth * (b1 + 2.0 * (b2 + b3) + b4)
+            for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
+
+
+def ground_contact(new, old, ops=SCALAR):
+    """
+    Apply the ground plane z >= 0: an inelastic, no-slip, no-tip contact.
+
+    Where the step ends below the ground the vehicle stays where it was in x, y
+    and attitude, at z = 0 with every velocity zero; elsewhere it is untouched.
+    """
+    if ops is SCALAR:
+        if new[IZ] >= 0.0:
+            return new
+        return [old[0], 0.0, old[2], 0.0, old[4], 0.0, old[6], 0.0, old[8], 0.0, 0.0, 0.0]
+    below = new[IZ] < 0.0
+    if not below.any():
+        return new
+    held = [old[0], 0.0, old[2], 0.0, old[4], 0.0, old[6], 0.0, old[8], 0.0, 0.0, 0.0]
+    return [np.where(below, h, n) for h, n in zip(held, new)]

@@ -1,0 +1,173 @@
+"""
+The simulated vehicle: model, rotors, disturbances and sensors over time.
+
+One :class:`Quadrotor` is either one world (parameters given as single objects,
+state components are floats) or a batch of worlds (parameters given as
+sequences, components are arrays). ``quad_sim_node`` and the offline simulators
+drive the same class through :meth:`Quadrotor.command` and :meth:`Quadrotor.step`.
+"""
+
+import math
+from typing import Sequence, Union
+
+import numpy as np
+
+from quad_sim_node.model import Coefficients, ground_contact, IZ, mix, rk4_step, STATE_SIZE
+from quad_smc_nn.ops import ARRAY, SCALAR
+from quad_smc_nn.params import DisturbanceParams, SimParams, VehicleParams
+
+GUST_STREAM, NOISE_STREAM = 1, 2
+
+
+class NormalStream:
+    """
+    Independent, reproducible standard normals per world, drawn in blocks.
+
+    Each world owns its generator (seeded by its own seed and the stream id), so
+    a world draws the same numbers whether it flies alone or in a batch.
+    """
+
+    def __init__(self, seeds: Sequence[int], stream: int, dims: int, batched: bool,
+                 block: int = 1000):
+        self._generators = [np.random.default_rng([int(s), stream]) for s in seeds]
+        self._dims, self._block, self._batched = dims, block, batched
+        self._buffer, self._next = None, block
+
+    def draw(self):
+        """Return the next ``dims`` normals (floats, or arrays over the worlds)."""
+        if self._next == self._block:
+            draws = [g.standard_normal((self._block, self._dims)) for g in self._generators]
+            self._buffer = np.stack(draws, axis=-1) if self._batched else draws[0].tolist()
+            self._next = 0
+        row = self._buffer[self._next]
+        self._next += 1
+        return row
+
+
+def _column(values, batched):
+    return np.array(values, dtype=float) if batched else values[0]
+
+
+class Quadrotor:
+    """Plant: RK4 physics, rotor limits and lag, ground, disturbances, noisy sensing."""
+
+    def __init__(self, vehicle: Union[VehicleParams, Sequence[VehicleParams]],
+                 sim: SimParams,
+                 disturbance: Union[DisturbanceParams, Sequence[DisturbanceParams]]):
+        self.batched = not isinstance(vehicle, VehicleParams)
+        vehicles = list(vehicle) if self.batched else [vehicle]
+        if isinstance(disturbance, DisturbanceParams):
+            disturbances = [disturbance] * len(vehicles)
+        else:
+            disturbances = list(disturbance)
+        if len(disturbances) != len(vehicles):
+            raise ValueError('one disturbance per vehicle is needed')
+        self.worlds = len(vehicles)
+        self.ops = ARRAY if self.batched else SCALAR
+        self.sim = sim
+        self.dt = sim.physics_step
+        plants = [v.scaled(1.0 + d.mass_mismatch, 1.0 + d.inertia_mismatch)
+                  for v, d in zip(vehicles, disturbances)]
+        self.coefficients = Coefficients.stack(plants) if self.batched else Coefficients.of(
+            plants[0])
+        col = lambda values: _column(values, self.batched)  # noqa: E731
+        self._mass = col([p.mass for p in plants])
+        self._payload_mass = col([d.payload_mass for d in disturbances])
+        self._payload_time = col([d.payload_time for d in disturbances])
+        self._has_payload = any(d.payload_mass > 0.0 for d in disturbances)
+        self.gains = tuple(col([getattr(d, 'gain_' + k) for d in disturbances]) for k in 'abcd')
+        self._wind = tuple(col([getattr(d, 'wind_' + k) for d in disturbances]) for k in 'xyz')
+        self._gust_std = col([d.gust_std for d in disturbances])
+        self._gust_decay = col([math.exp(-self.dt / d.gust_time_constant) for d in disturbances])
+        self._has_wind = any(d.wind_x or d.wind_y or d.wind_z or d.gust_std for d in disturbances)
+        self._has_gust = any(d.gust_std > 0.0 for d in disturbances)
+        std = [(d.noise_angle, d.noise_rate) * 3 + (d.noise_position, d.noise_velocity) * 3
+               for d in disturbances]
+        self._noise_std = [col(column) for column in zip(*std)]
+        self._has_noise = any(d.has_noise for d in disturbances)
+        seeds = [d.seed for d in disturbances]
+        self._gust_stream = NormalStream(seeds, GUST_STREAM, 3, self.batched)
+        self._noise_stream = NormalStream(seeds, NOISE_STREAM, STATE_SIZE, self.batched)
+        tau = sim.motor_time_constant
+        self._lag = 1.0 if tau == 0.0 else 1.0 - math.exp(-self.dt / tau)
+        self.reset()
+
+    def reset(self, initial_z=None):
+        """Put the vehicle at rest at (0, 0, initial_z), rotors stopped, time zero."""
+        zero = np.zeros(self.worlds) if self.batched else 0.0
+        self.state = [zero] * STATE_SIZE
+        self.state[IZ] = zero + (self.sim.initial_z if initial_z is None else initial_z)
+        self.rotor_speeds = (zero,) * 4
+        self.rotor_command = (zero,) * 4
+        self.gust = (zero,) * 3
+        self.steps = 0
+        self._inputs = mix(*self.rotor_speeds, self.coefficients)
+
+    @property
+    def time(self) -> float:
+        """Return the sim time in seconds, an exact multiple of the physics step."""
+        return self.steps * self.dt
+
+    @property
+    def inputs(self):
+        """Return (U1, U2, U3, U4, Omega_bar) of the applied rotor speeds."""
+        return self._inputs
+
+    def command(self, speeds):
+        """Take rotor speed commands in rad/s, clipped to [0, w_max]."""
+        top = self.coefficients.rotor_speed_max
+        clip = self.ops.clip
+        self.rotor_command = tuple(clip(w, 0.0, top) for w in speeds)
+        if self._lag == 1.0:
+            self.rotor_speeds = self.rotor_command
+            self._inputs = mix(*self.rotor_speeds, self.coefficients)
+
+    def mass_at(self, t):
+        """Plant mass at sim time t (the payload step adds its mass)."""
+        if not self._has_payload:
+            return self._mass
+        return self._mass + self.ops.where(t >= self._payload_time, self._payload_mass, 0.0)
+
+    def external_force(self):
+        """Wind force (N) on the vehicle now: constant part plus gust, world frame."""
+        return tuple(w + g for w, g in zip(self._wind, self.gust))
+
+    def step(self, count: int = 1):
+        """Advance the physics by ``count`` fixed steps."""
+        c, ops, h = self.coefficients, self.ops, self.dt
+        x = self.state
+        for _ in range(count):
+            t = self.steps * h
+            if self._lag != 1.0:
+                lag = self._lag
+                self.rotor_speeds = tuple(w + lag * (wc - w)
+                                          for w, wc in zip(self.rotor_speeds, self.rotor_command))
+                self._inputs = mix(*self.rotor_speeds, c)
+            inv_mass = 1.0 / self.mass_at(t)
+            if self._has_gust:
+                n = self._gust_stream.draw()
+                a, s = self._gust_decay, self._gust_std * ops.sqrt(1.0 - self._gust_decay ** 2)
+                self.gust = tuple(a * g + s * ni for g, ni in zip(self.gust, n))
+            external = ((0.0, 0.0, 0.0) if not self._has_wind
+                        else tuple(f * inv_mass for f in self.external_force()))
+            new = rk4_step(x, t, h, self._inputs, c, inv_mass, self.gains, external, ops)
+            if self.sim.ground:
+                new = ground_contact(new, x, ops)
+            x = new
+            self.steps += 1
+        self.state = x
+
+    def measure(self):
+        """Return the state as the sensors see it (with noise where it is on)."""
+        if not self._has_noise:
+            return list(self.state)
+        n = self._noise_stream.draw()
+        return [x + s * ni for x, s, ni in zip(self.state, self._noise_std, n)]
+
+    def disturbance(self):
+        """Return (fs1, fs2, fs3, fs4, Fx, Fy, Fz) acting now (eqs. 33-34 and wind)."""
+        t, x = self.time, self.state
+        a, b, cc, d = self.gains
+        forces = self.external_force()
+        return (a * x[0] * math.sin(t), b * x[0] * math.cos(t), cc * x[4] * math.cos(2.0 * t),
+                d * x[2] * math.sin(2.0 * t)) + forces

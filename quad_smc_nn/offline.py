@@ -1,0 +1,195 @@
+"""
+Offline closed loop: the plant, a reference and a controller without ROS.
+
+:func:`fly` flies one scenario in plain Python floats; :func:`fly_batch` flies
+many at once as arrays (one element per world) and returns the same logs as
+flying them one by one. Both compose the very objects the ROS nodes wrap.
+"""
+
+from dataclasses import dataclass, field, replace
+from typing import Any, Dict, List, Mapping, Optional, Sequence
+
+import numpy as np
+
+from quad_sim_node.plant import Quadrotor
+from quad_smc_nn.params import (ControllerParams, DisturbanceParams, ParameterError, SimParams,
+                                TrajectoryParams, VehicleParams)
+from smc_nn_controller_node.controllers import make_controller
+from trajectory_node.trajectories import make_trajectory
+
+SECTIONS = {'vehicle': VehicleParams, 'sim': SimParams, 'disturbance': DisturbanceParams,
+            'controller': ControllerParams, 'trajectory': TrajectoryParams}
+
+# Logged per control sample; the metrics read the keys they need.
+LOG_KEYS = ('t', 'state', 'position', 'position_ref', 'velocity_ref', 'yaw', 'yaw_ref',
+            'thrust_torques', 'rotor_speeds', 'gains', 'surfaces', 'errors', 'demand',
+            'disturbance')
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything that defines one flight."""
+
+    name: str = 'flight'
+    vehicle: VehicleParams = field(default_factory=VehicleParams)
+    sim: SimParams = field(default_factory=SimParams)
+    disturbance: DisturbanceParams = field(default_factory=DisturbanceParams)
+    controller: ControllerParams = field(default_factory=ControllerParams)
+    trajectory: TrajectoryParams = field(default_factory=TrajectoryParams)
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> 'Scenario':
+        """Build from a mapping with optional sections named as in :data:`SECTIONS`."""
+        unknown = sorted(set(values) - set(SECTIONS) - {'name'})
+        if unknown:
+            raise ParameterError(f'scenario: unknown section {unknown[0]!r} (known: '
+                                 f'{", ".join(["name", *SECTIONS])})')
+        groups = {k: SECTIONS[k].from_mapping(values.get(k)) for k in SECTIONS}
+        return cls(name=str(values.get('name', 'flight')), **groups)
+
+    def with_(self, **sections) -> 'Scenario':
+        """Return a copy with some sections updated from keyword mappings."""
+        changes = {}
+        for key, update in sections.items():
+            if key == 'name':
+                changes['name'] = update
+            else:
+                changes[key] = getattr(self, key).updated(**update)
+        return replace(self, **changes)
+
+    def as_dict(self) -> Dict[str, Any]:
+        """Return the scenario as nested plain dicts (YAML/JSON ready)."""
+        out: Dict[str, Any] = {'name': self.name}
+        out.update({k: getattr(self, k).as_dict() for k in SECTIONS})
+        return out
+
+
+def _check_batch(scenarios: Sequence[Scenario]) -> SimParams:
+    sim = scenarios[0].sim
+    if any(s.sim != sim for s in scenarios):
+        raise ValueError('a batch must share its sim parameters (rates, duration, ground)')
+    return sim
+
+
+class _Recorder:
+    """Collects one row per control sample and stacks them at the end."""
+
+    def __init__(self, keys):
+        self.keys = keys
+        self.rows: Dict[str, List] = {k: [] for k in keys}
+
+    def add(self, **values):
+        for key, value in values.items():
+            self.rows[key].append(value)
+
+    def arrays(self) -> Dict[str, np.ndarray]:
+        return {k: np.asarray(v, dtype=float) for k, v in self.rows.items()}
+
+
+def _reference_columns(trajectories, kinds, t, worlds):
+    """Return the reference components at t (with worlds, one element per world)."""
+    samples = [tr.sample(t) for tr in trajectories]
+    flat = [[*r.position, *r.velocity, *r.acceleration, r.yaw, r.yaw_rate, r.yaw_acceleration]
+            for r in samples]
+    if worlds is None:
+        row = flat[0]
+    else:
+        row = list(np.asarray(flat)[kinds].T)
+    return (tuple(row[0:3]), tuple(row[3:6]), tuple(row[6:9]), row[9], row[10], row[11]), row
+
+
+def _fly(scenarios: Sequence[Scenario], batched: bool,
+         keys: Optional[Sequence[str]]) -> Dict[str, np.ndarray]:
+    sim = _check_batch(scenarios)
+    if batched:
+        plant = Quadrotor([s.vehicle for s in scenarios], sim, [s.disturbance for s in scenarios])
+        controller = make_controller([s.vehicle for s in scenarios],
+                                     [s.controller for s in scenarios], sim.control_period)
+    else:
+        s = scenarios[0]
+        plant = Quadrotor(s.vehicle, sim, s.disturbance)
+        controller = make_controller(s.vehicle, s.controller, sim.control_period)
+    distinct = sorted({s.trajectory for s in scenarios}, key=lambda p: repr(p))
+    trajectories = [make_trajectory(p) for p in distinct]
+    kinds = np.array([distinct.index(s.trajectory) for s in scenarios])
+    samples = int(round(sim.duration * sim.control_rate))
+    worlds = len(scenarios) if batched else None
+    steps, period = sim.steps_per_control, sim.control_period
+    keys = LOG_KEYS if keys is None else tuple(keys)
+    want = set(keys)
+    if not controller.gains():
+        want.discard('gains')
+        keys = tuple(k for k in keys if k != 'gains')
+    log = _Recorder(keys)
+    for k in range(samples):
+        t = k * period
+        ref, ref_row = _reference_columns(trajectories, kinds, t, worlds)
+        speeds = controller.compute(plant.measure(), ref)
+        plant.command(speeds)
+        x = plant.state
+        row = {}
+        if 't' in want:
+            row['t'] = t
+        if 'state' in want:
+            row['state'] = x
+        if 'position' in want:
+            row['position'] = (x[6], x[8], x[10])
+        if 'position_ref' in want:
+            row['position_ref'] = ref_row[0:3]
+        if 'velocity_ref' in want:
+            row['velocity_ref'] = ref_row[3:6]
+        if 'yaw' in want:
+            row['yaw'] = x[4]
+        if 'yaw_ref' in want:
+            row['yaw_ref'] = ref_row[9]
+        if 'thrust_torques' in want:
+            row['thrust_torques'] = plant.inputs[:4]
+        if 'rotor_speeds' in want:
+            row['rotor_speeds'] = plant.rotor_speeds
+        if 'gains' in want:
+            row['gains'] = controller.gains()
+        if 'surfaces' in want:
+            row['surfaces'] = controller.surfaces
+        if 'errors' in want:
+            row['errors'] = controller.errors
+        if 'demand' in want:
+            row['demand'] = controller.demand
+        if 'disturbance' in want:
+            row['disturbance'] = plant.disturbance()
+        log.add(**row)
+        plant.step(steps)
+    arrays = log.arrays()
+    arrays['final_state'] = np.asarray(plant.state, dtype=float)
+    return arrays
+
+
+def fly(scenario: Scenario, keys: Optional[Sequence[str]] = None) -> Dict[str, np.ndarray]:
+    """Fly one scenario; return its log (arrays over control samples)."""
+    return _fly([scenario], False, keys)
+
+
+def fly_batch(scenarios: Sequence[Scenario],
+              keys: Optional[Sequence[str]] = None) -> List[Dict[str, np.ndarray]]:
+    """
+    Fly many scenarios at once as arrays; return one log per scenario.
+
+    The worlds must share their sim parameters; PID and SMC worlds are flown as
+    separate batches. The logs equal those of :func:`fly`, world by world.
+    """
+    if not scenarios:
+        return []
+    groups: Dict[bool, List[int]] = {}
+    for i, s in enumerate(scenarios):
+        groups.setdefault(s.controller.kind == 'pid', []).append(i)
+    logs: List[Optional[Dict[str, np.ndarray]]] = [None] * len(scenarios)
+    for indices in groups.values():
+        arrays = _fly([scenarios[i] for i in indices], True, keys)
+        for i, world_log in zip(indices, _split(arrays, len(indices))):
+            logs[i] = world_log
+    return logs  # type: ignore[return-value]
+
+
+def _split(arrays: Dict[str, np.ndarray], worlds: int) -> List[Dict[str, np.ndarray]]:
+    """Cut a batched log (worlds on the last axis) into per-world logs."""
+    return [{key: value if key == 't' else value[..., i] for key, value in arrays.items()}
+            for i in range(worlds)]

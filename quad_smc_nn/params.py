@@ -1,0 +1,308 @@
+"""
+Every tunable of the model, the controllers, the disturbances and the simulation.
+
+Each parameter is written once here, with its default, unit, range and meaning
+(SPEC sections 5-7). The offline simulator, the ROS parameter declarations, the
+YAML files in ``config/`` and the command lines all read from these tables.
+"""
+
+from dataclasses import dataclass, field, fields, replace
+import math
+from typing import Any, Dict, Mapping, Optional, Tuple
+
+
+def spec(default, unit: str, doc: str, minimum: Optional[float] = None,
+         maximum: Optional[float] = None, choices: Optional[Tuple[str, ...]] = None):
+    """Declare one parameter: default, unit, one-line meaning and inclusive range."""
+    return field(default=default, metadata={
+        'unit': unit, 'doc': doc, 'min': minimum, 'max': maximum, 'choices': choices})
+
+
+class ParameterError(ValueError):
+    """A parameter value outside its declared type or range."""
+
+
+def check_value(group: str, name: str, meta: Mapping[str, Any], default: Any, value: Any):
+    """Return ``value`` coerced to the type of ``default``, or raise ParameterError."""
+    where = f'{group}.{name}'
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise ParameterError(f'{where}: expected true or false, got {value!r}')
+        return value
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise ParameterError(f'{where}: expected a string, got {value!r}')
+        if meta['choices'] and value not in meta['choices']:
+            raise ParameterError(
+                f'{where}: {value!r} is not one of {", ".join(meta["choices"])}')
+        return value
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParameterError(f'{where}: expected a number, got {value!r}')
+    if isinstance(default, int) and not float(value).is_integer():
+        raise ParameterError(f'{where}: expected an integer, got {value!r}')
+    number = type(default)(value)
+    if not math.isfinite(number):
+        raise ParameterError(f'{where}: must be finite, got {value!r}')
+    unit = f' {meta["unit"]}' if meta['unit'] else ''
+    if meta['min'] is not None and number < meta['min']:
+        raise ParameterError(f'{where}: {value!r} is below the minimum {meta["min"]}{unit}')
+    if meta['max'] is not None and number > meta['max']:
+        raise ParameterError(f'{where}: {value!r} is above the maximum {meta["max"]}{unit}')
+    return number
+
+
+class ParamGroup:
+    """Mixin for the frozen dataclasses below: validation, updates and export."""
+
+    GROUP = ''
+
+    def __post_init__(self):
+        for f in fields(self):
+            value = check_value(self.GROUP, f.name, f.metadata, f.default, getattr(self, f.name))
+            object.__setattr__(self, f.name, value)
+        self.check()
+
+    def check(self):
+        """Cross-parameter checks; raise ParameterError."""
+
+    def updated(self, **changes):
+        """Return a validated copy with ``changes``; unknown names are an error."""
+        known = {f.name for f in fields(self)}
+        unknown = sorted(set(changes) - known)
+        if unknown:
+            raise ParameterError(f'{self.GROUP}: unknown parameter {unknown[0]!r}')
+        return replace(self, **changes)
+
+    @classmethod
+    def from_mapping(cls, values: Optional[Mapping[str, Any]] = None):
+        """Build from a mapping of overrides (for example a YAML section)."""
+        return cls().updated(**dict(values or {}))
+
+    def as_dict(self) -> Dict[str, Any]:
+        """Return the parameter values as a plain dict."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    @classmethod
+    def describe(cls):
+        """Yield (name, default, unit, min, max, choices, doc) for documentation."""
+        for f in fields(cls):
+            m = f.metadata
+            yield f.name, f.default, m['unit'], m['min'], m['max'], m['choices'], m['doc']
+
+
+@dataclass(frozen=True)
+class VehicleParams(ParamGroup):
+    """Airframe of the paper's Table 1, plus the chosen Kd and rotor limit (SPEC 5)."""
+
+    GROUP = 'vehicle'
+    mass: float = spec(2.0, 'kg', 'vehicle mass m', 0.05, 100.0)
+    arm_length: float = spec(0.45, 'm', 'arm length d', 0.01, 5.0)
+    thrust_coefficient: float = spec(7.73e-6, 'N s^2', 'rotor lift coefficient Kp = b', 1e-9, 1e-2)
+    drag_coefficient: float = spec(1.275e-7, 'N m s^2', 'rotor drag coefficient Kd', 1e-11, 1e-3)
+    ixx: float = spec(0.0119, 'kg m^2', 'inertia Ix', 1e-5, 10.0)
+    iyy: float = spec(0.0119, 'kg m^2', 'inertia Iy', 1e-5, 10.0)
+    izz: float = spec(0.0223, 'kg m^2', 'inertia Iz', 1e-5, 10.0)
+    kfax: float = spec(5.567e-4, 'N s/rad', 'aerodynamic friction about x', 0.0, 1.0)
+    kfay: float = spec(5.567e-4, 'N s/rad', 'aerodynamic friction about y', 0.0, 1.0)
+    kfaz: float = spec(6.354e-4, 'N s/rad', 'aerodynamic friction about z', 0.0, 1.0)
+    kftx: float = spec(5.567e-4, 'N s/m', 'translational drag along x', 0.0, 10.0)
+    kfty: float = spec(5.567e-4, 'N s/m', 'translational drag along y', 0.0, 10.0)
+    kftz: float = spec(6.354e-4, 'N s/m', 'translational drag along z', 0.0, 10.0)
+    rotor_inertia: float = spec(8.5e-4, 'kg m^2', 'rotor inertia Jr', 0.0, 1.0)
+    gravity: float = spec(9.81, 'm/s^2', 'gravitational acceleration g', 0.0, 30.0)
+    thrust_to_weight: float = spec(2.0, '', 'maximum thrust over weight; sets w_max', 1.05, 10.0)
+
+    @property
+    def hover_speed(self) -> float:
+        """Rotor speed at which four rotors carry the weight (rad/s)."""
+        return math.sqrt(self.mass * self.gravity / (4.0 * self.thrust_coefficient))
+
+    @property
+    def rotor_speed_max(self) -> float:
+        """Rotor speed limit w_max = sqrt(thrust/weight) * hover speed (rad/s)."""
+        return math.sqrt(self.thrust_to_weight) * self.hover_speed
+
+    def scaled(self, mass: float = 1.0, inertia: float = 1.0) -> 'VehicleParams':
+        """Return this airframe with mass and inertias multiplied (for mismatch)."""
+        return self.updated(mass=self.mass * mass, ixx=self.ixx * inertia,
+                            iyy=self.iyy * inertia, izz=self.izz * inertia)
+
+
+@dataclass(frozen=True)
+class SimParams(ParamGroup):
+    """Integration and sampling (SPEC 4 and 9)."""
+
+    GROUP = 'sim'
+    physics_rate: float = spec(1000.0, 'Hz', 'RK4 physics rate', 10.0, 20000.0)
+    control_rate: float = spec(250.0, 'Hz', 'control rate; must divide the physics rate',
+                               1.0, 20000.0)
+    duration: float = spec(60.0, 's', 'flight duration in sim time', 0.0, 36000.0)
+    motor_time_constant: float = spec(0.0, 's', 'first-order rotor lag; 0 = none', 0.0, 1.0)
+    ground: bool = spec(True, '', 'ground plane at z = 0 (the vehicle starts on it)')
+    initial_z: float = spec(0.0, 'm', 'initial height (0 = resting on the ground)', 0.0, 1e4)
+
+    def check(self):
+        ratio = self.physics_rate / self.control_rate
+        if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-9:
+            raise ParameterError(
+                f'sim.control_rate: {self.control_rate} Hz does not divide the physics rate '
+                f'{self.physics_rate} Hz')
+
+    @property
+    def steps_per_control(self) -> int:
+        """Physics steps per control period."""
+        return int(round(self.physics_rate / self.control_rate))
+
+    @property
+    def physics_step(self) -> float:
+        """Physics step (s)."""
+        return 1.0 / self.physics_rate
+
+    @property
+    def control_period(self) -> float:
+        """Control period (s), an exact multiple of the physics step."""
+        return self.steps_per_control / self.physics_rate
+
+
+@dataclass(frozen=True)
+class DisturbanceParams(ParamGroup):
+    """The paper's eqs. 33-34 and the stronger, physical disturbances (SPEC 7)."""
+
+    GROUP = 'disturbance'
+    gain_a: float = spec(0.0, '1/s^2', 'A in fs1 = A x1 sin t (z channel)', -100.0, 100.0)
+    gain_b: float = spec(0.0, '1/s^2', 'B in fs2 = B x1 cos t (roll channel)', -100.0, 100.0)
+    gain_c: float = spec(0.0, '1/s^2', 'C in fs3 = C x5 cos 2t (pitch channel)', -100.0, 100.0)
+    gain_d: float = spec(0.0, '1/s^2', 'D in fs4 = D x3 sin 2t (yaw channel)', -100.0, 100.0)
+    wind_x: float = spec(0.0, 'N', 'constant wind force along world x', -100.0, 100.0)
+    wind_y: float = spec(0.0, 'N', 'constant wind force along world y', -100.0, 100.0)
+    wind_z: float = spec(0.0, 'N', 'constant wind force along world z', -100.0, 100.0)
+    gust_std: float = spec(0.0, 'N', 'gust force standard deviation per axis', 0.0, 100.0)
+    gust_time_constant: float = spec(1.0, 's', 'gust correlation time (Gauss-Markov)', 0.01, 100.0)
+    payload_mass: float = spec(0.0, 'kg', 'mass added to the plant at payload_time', 0.0, 50.0)
+    payload_time: float = spec(20.0, 's', 'sim time of the payload step', 0.0, 36000.0)
+    mass_mismatch: float = spec(0.0, '', 'plant mass = nominal * (1 + this)', -0.9, 5.0)
+    inertia_mismatch: float = spec(0.0, '', 'plant inertias = nominal * (1 + this)', -0.9, 5.0)
+    noise_position: float = spec(0.0, 'm', 'std of noise on the measured position', 0.0, 10.0)
+    noise_velocity: float = spec(0.0, 'm/s', 'std of noise on the measured velocity', 0.0, 10.0)
+    noise_angle: float = spec(0.0, 'rad', 'std of noise on the measured angles', 0.0, 1.0)
+    noise_rate: float = spec(0.0, 'rad/s', 'std of noise on the measured body rates', 0.0, 10.0)
+    seed: int = spec(0, '', 'seed of the gust and noise generators', 0, 2**31 - 1)
+
+    @classmethod
+    def paper(cls, gain: float = 0.8) -> 'DisturbanceParams':
+        """Return the paper's time-varying disturbance with A = B = C = D = gain."""
+        return cls(gain_a=gain, gain_b=gain, gain_c=gain, gain_d=gain)
+
+    @property
+    def has_noise(self) -> bool:
+        """Whether any measurement noise is on."""
+        return any(v > 0.0 for v in (self.noise_position, self.noise_velocity,
+                                     self.noise_angle, self.noise_rate))
+
+
+CONTROLLERS = ('smc', 'smc_nn', 'pid')
+ADAPTATION_MODES = ('per_sample', 'continuous')
+
+
+@dataclass(frozen=True)
+class ControllerParams(ParamGroup):
+    """SMC / SMC-NN gains (Table 2 and SPEC 5-6) and the PID baseline's gains."""
+
+    GROUP = 'controller'
+    kind: str = spec('smc_nn', '', 'controller: smc (sign, frozen gains), smc_nn or pid',
+                     choices=CONTROLLERS)
+    adaptation: str = spec('per_sample', '', 'SMC-NN law: per control sample or continuous',
+                           choices=ADAPTATION_MODES)
+    eps_z: float = spec(1.0, '', 'initial switching gain eps1 (altitude)', 0.0, 1e3)
+    eps_phi: float = spec(2.0, '', 'initial switching gain eps2 (roll)', 0.0, 1e3)
+    eps_theta: float = spec(2.0, '', 'initial switching gain eps3 (pitch)', 0.0, 1e3)
+    eps_psi: float = spec(2.0, '', 'initial switching gain eps4 (yaw)', 0.0, 1e3)
+    w_z: float = spec(40.0, '1/s', 'initial surface slope w1 (altitude)', 0.0, 1e4)
+    w_phi: float = spec(10.0, '1/s', 'initial surface slope w2 (roll)', 0.0, 1e4)
+    w_theta: float = spec(10.0, '1/s', 'initial surface slope w3 (pitch)', 0.0, 1e4)
+    w_psi: float = spec(15.0, '1/s', 'initial surface slope w4 (yaw)', 0.0, 1e4)
+    eta_z: float = spec(0.01, '', 'learning rate eta1 (altitude)', 0.0, 10.0)
+    eta_phi: float = spec(0.01, '', 'learning rate eta2 (roll)', 0.0, 10.0)
+    eta_theta: float = spec(0.01, '', 'learning rate eta3 (pitch)', 0.0, 10.0)
+    eta_psi: float = spec(0.01, '', 'learning rate eta4 (yaw)', 0.0, 10.0)
+    eps_min: float = spec(0.1, '', 'lower projection bound of every eps', 0.0, 1e3)
+    eps_max: float = spec(50.0, '', 'upper projection bound of every eps', 0.0, 1e4)
+    w_min: float = spec(0.5, '1/s', 'lower projection bound of every w', 0.0, 1e4)
+    w_max: float = spec(200.0, '1/s', 'upper projection bound of every w', 0.0, 1e5)
+    k1: float = spec(10.0, '1/s', 'roll surface gain', 0.0, 1e4)
+    k2: float = spec(10.0, '1/s', 'pitch surface gain', 0.0, 1e4)
+    k3: float = spec(10.0, '1/s', 'yaw surface gain', 0.0, 1e4)
+    k4: float = spec(2.0, '1/s', 'x surface gain', 0.0, 1e4)
+    k5: float = spec(2.0, '1/s', 'y surface gain', 0.0, 1e4)
+    k6: float = spec(5.0, '1/s', 'altitude surface gain', 0.0, 1e4)
+    alpha_x: float = spec(1.0, '1/s', 'x surface slope alpha7', 0.0, 1e3)
+    alpha_y: float = spec(1.0, '1/s', 'y surface slope alpha9', 0.0, 1e3)
+    eps_position: float = spec(1.0, 'm/s^2', 'x and y switching gain', 0.0, 1e3)
+    tilt_limit: float = spec(35.0, 'deg', 'limit of the desired roll and pitch', 1.0, 89.0)
+    thrust_floor: float = spec(0.1, '', 'U1 floor before it divides Ux, Uy, in m g', 0.01, 1.0)
+    filter_omega: float = spec(20.0, 'rad/s', 'desired-angle filter natural frequency', 0.1, 1e3)
+    filter_zeta: float = spec(1.0, '', 'desired-angle filter damping', 0.1, 10.0)
+    pid_position_kp: float = spec(10.0, '1/s^2', 'PID position proportional gain', 0.0, 1e3)
+    pid_position_ki: float = spec(2.0, '1/s^3', 'PID position integral gain', 0.0, 1e3)
+    pid_position_kd: float = spec(6.0, '1/s', 'PID position derivative gain', 0.0, 1e3)
+    pid_attitude_kp: float = spec(400.0, '1/s^2', 'PID attitude proportional gain', 0.0, 1e5)
+    pid_attitude_kd: float = spec(40.0, '1/s', 'PID attitude derivative gain', 0.0, 1e4)
+    pid_integral_limit: float = spec(2.0, 'm s', 'PID position integrator clamp', 0.0, 1e3)
+
+    def check(self):
+        if self.eps_min > self.eps_max:
+            raise ParameterError(f'controller.eps_min: {self.eps_min} exceeds eps_max '
+                                 f'{self.eps_max}')
+        if self.w_min > self.w_max:
+            raise ParameterError(f'controller.w_min: {self.w_min} exceeds w_max {self.w_max}')
+
+    @property
+    def initial_eps(self) -> Tuple[float, float, float, float]:
+        """Return the initial switching gains (z, phi, theta, psi)."""
+        return (self.eps_z, self.eps_phi, self.eps_theta, self.eps_psi)
+
+    @property
+    def initial_w(self) -> Tuple[float, float, float, float]:
+        """Return the initial surface slopes (z, phi, theta, psi)."""
+        return (self.w_z, self.w_phi, self.w_theta, self.w_psi)
+
+    @property
+    def eta(self) -> Tuple[float, float, float, float]:
+        """Return the learning rates (z, phi, theta, psi)."""
+        return (self.eta_z, self.eta_phi, self.eta_theta, self.eta_psi)
+
+
+TRAJECTORIES = ('circle', 'spiral', 'lemniscate', 'hover')
+
+
+@dataclass(frozen=True)
+class TrajectoryParams(ParamGroup):
+    """Which reference to fly (Table 3), and the hover point."""
+
+    GROUP = 'trajectory'
+    kind: str = spec('circle', '', 'reference: circle, spiral, lemniscate or hover',
+                     choices=TRAJECTORIES)
+    hover_x: float = spec(0.0, 'm', 'hover point x', -1e4, 1e4)
+    hover_y: float = spec(0.0, 'm', 'hover point y', -1e4, 1e4)
+    hover_z: float = spec(1.0, 'm', 'hover point z', 0.0, 1e4)
+    hover_yaw: float = spec(0.0, 'rad', 'hover yaw', -math.pi, math.pi)
+    time_offset: float = spec(0.0, 's', 'reference time = sim time + this', -1e4, 1e4)
+
+
+GROUPS = (VehicleParams, SimParams, DisturbanceParams, ControllerParams, TrajectoryParams)
+
+
+def markdown_table(group) -> str:
+    """Return a Markdown table of a parameter group (name, default, unit, range, meaning)."""
+    lines = ['| parameter | default | unit | range | meaning |', '|---|---|---|---|---|']
+    for name, default, unit, lo, hi, choices, doc in group.describe():
+        if choices:
+            span = ', '.join(choices)
+        elif lo is None and hi is None:
+            span = '-'
+        else:
+            span = f'[{lo:g}, {hi:g}]'
+        value = str(default).lower() if isinstance(default, bool) else f'{default:g}' if (
+            isinstance(default, float)) else str(default)
+        lines.append(f'| `{group.GROUP}.{name}` | {value} | {unit or "-"} | {span} | {doc} |')
+    return '\n'.join(lines)

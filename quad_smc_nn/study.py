@@ -1,0 +1,124 @@
+"""
+The paper's study matrix and its Table-4-style report.
+
+Used by ``quad_study --offline`` (the core alone) and by the graph study, so both
+fly the same scenarios and print the same table beside the paper's numbers.
+"""
+
+import json
+import os
+from typing import Any, Dict, List, Sequence, Tuple
+
+from quad_smc_nn import metrics
+from quad_smc_nn.offline import Scenario
+
+PAPER_TRAJECTORIES = ('circle', 'spiral', 'lemniscate')
+# (controller, A = B = C = D): the paper's three cases plus SMC without disturbance.
+PAPER_CASES = (('smc', 0.8), ('smc_nn', 0.0), ('smc_nn', 0.8), ('smc', 0.0))
+CONTROLLER_LABELS = {'smc': 'SMC', 'smc_nn': 'SMC-NN', 'pid': 'PID'}
+
+
+def run_name(controller: str, trajectory: str, gain: float) -> str:
+    """Return the file-friendly name of one run, e.g. ``smc_nn-circle-d0.8``."""
+    return f'{controller}-{trajectory}-d{gain:g}'
+
+
+def paper_matrix(duration: float = 60.0, base: Scenario = Scenario(),
+                 cases: Sequence[Tuple[str, float]] = PAPER_CASES,
+                 trajectories: Sequence[str] = PAPER_TRAJECTORIES) -> List[Scenario]:
+    """Return the study's scenarios: every case on every trajectory."""
+    out = []
+    for trajectory in trajectories:
+        for controller, gain in cases:
+            out.append(base.with_(
+                name=run_name(controller, trajectory, gain),
+                sim={'duration': duration}, controller={'kind': controller},
+                trajectory={'kind': trajectory},
+                disturbance={'gain_a': gain, 'gain_b': gain, 'gain_c': gain, 'gain_d': gain}))
+    return out
+
+
+def evaluate_run(scenario: Scenario, log, transient: float = 10.0) -> Dict[str, Any]:
+    """Return the SPEC 8 metrics of one flight together with what defines it."""
+    v = scenario.vehicle
+    result = metrics.evaluate(log, mass=v.mass, gravity=v.gravity,
+                              rotor_speed_max=v.rotor_speed_max, transient=transient)
+    d = scenario.disturbance
+    result['scenario'] = {'name': scenario.name, 'controller': scenario.controller.kind,
+                          'trajectory': scenario.trajectory.kind,
+                          'gains': [d.gain_a, d.gain_b, d.gain_c, d.gain_d]}
+    return result
+
+
+def _fmt(value, digits=3):
+    if value is None:
+        return '-'
+    if isinstance(value, float) and (abs(value) >= 1e4 or (0 < abs(value) < 1e-3)):
+        return f'{value:.2e}'
+    return f'{value:.{digits}g}' if isinstance(value, float) else str(value)
+
+
+TABLE_COLUMNS = ('trajectory', 'controller', 'A..D', 'T_osc U1 [s]', 'paper [s]',
+                 'T_osc z [s]', 'U1 at theta x0.5/1/2 [s]', 'RMSE 3D >10s [m]',
+                 'max 3D >10s [m]', 'TV U1 [N/s]', 'saturated [s]', 'eps_z final',
+                 'w_z final')
+
+
+def table_rows(results: Sequence[Dict[str, Any]]) -> List[List[str]]:
+    """Return one row of :data:`TABLE_COLUMNS` per evaluated run."""
+    rows = []
+    for r in results:
+        s = r['scenario']
+        gain = s['gains'][0]
+        paper = metrics.PAPER_TABLE4.get(s['trajectory'], {}).get(s['controller'])
+        osc = r['oscillation']
+        sens = osc['u1']['sensitivity']
+        after = r['tracking']['after_transient'] or {}
+        gains = r.get('gains') or {}
+        rows.append([
+            s['trajectory'], CONTROLLER_LABELS.get(s['controller'], s['controller']),
+            _fmt(gain), _fmt(osc['u1']['seconds']),
+            _fmt(paper) if gain == 0.8 else '-', _fmt(osc['z_error']['seconds']),
+            '/'.join(_fmt(sens[k]) for k in sorted(sens, key=float)),
+            _fmt(after.get('rmse_3d')), _fmt(after.get('max_3d')),
+            _fmt(r['chattering']['u1']), _fmt((r.get('saturation') or {}).get('any')),
+            _fmt(gains.get('eps_z', {}).get('final')), _fmt(gains.get('w_z', {}).get('final')),
+        ])
+    return rows
+
+
+def markdown_table(results: Sequence[Dict[str, Any]]) -> str:
+    """Return the study table as GitHub Markdown."""
+    lines = ['| ' + ' | '.join(TABLE_COLUMNS) + ' |',
+             '|' + '|'.join('---' for _ in TABLE_COLUMNS) + '|']
+    lines += ['| ' + ' | '.join(row) + ' |' for row in table_rows(results)]
+    return '\n'.join(lines)
+
+
+def text_table(results: Sequence[Dict[str, Any]]) -> str:
+    """Return the study table aligned for a terminal."""
+    rows = [list(TABLE_COLUMNS)] + table_rows(results)
+    widths = [max(len(row[i]) for row in rows) for i in range(len(TABLE_COLUMNS))]
+    out = ['  '.join(c.ljust(w) for c, w in zip(row, widths)) for row in rows]
+    out.insert(1, '  '.join('-' * w for w in widths))
+    return '\n'.join(out)
+
+
+NOTES = (
+    'T_osc: 1 s windows of the linearly detrended signal whose RMS exceeds theta '
+    '(U1: 0.025 m g; z error: 5 mm) with at least 4 zero crossings (SPEC 8). '
+    'paper: Table 4 of the source paper (A = B = C = D = 0.8 only). '
+    'TV U1: total variation of U1 per second (chattering).')
+
+
+def write_report(results: Sequence[Dict[str, Any]], out_dir: str, title: str,
+                 extra: Dict[str, Any]) -> Dict[str, str]:
+    """Write ``study.json`` and ``study.md`` into ``out_dir``; return their paths."""
+    os.makedirs(out_dir, exist_ok=True)
+    paths = {'json': os.path.join(out_dir, 'study.json'),
+             'markdown': os.path.join(out_dir, 'study.md')}
+    with open(paths['json'], 'w') as f:
+        json.dump({'title': title, **extra, 'runs': list(results)}, f, indent=2)
+    with open(paths['markdown'], 'w') as f:
+        f.write(f'# {title}\n\n{markdown_table(results)}\n\n{NOTES}\n')
+    return paths

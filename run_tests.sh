@@ -1,0 +1,26 @@
+#!/usr/bin/env bash
+# Set up .venv, then run the test suite with ROS traffic kept on this machine.
+# Arguments are passed to pytest (e.g. ./run_tests.sh -k flake8 -x).
+set -euo pipefail
+
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+cd "$ROOT"
+./setup.sh
+
+VENV="$ROOT/.venv"
+# Network rule: DDS discovery stays on loopback; each run gets its own domain (1-101).
+export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( ($$ + RANDOM) % 101 + 1 ))}"
+case ":${AMENT_PREFIX_PATH:-}:" in
+  *":$VENV:"*) ;;
+  *) export AMENT_PREFIX_PATH="${AMENT_PREFIX_PATH:+$AMENT_PREFIX_PATH:}$VENV" ;;
+esac
+echo "run_tests.sh: ROS_DOMAIN_ID=$ROS_DOMAIN_ID ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST"
+
+rc=0
+"$VENV/bin/python" -m pytest "$@" || rc=$?
+if [ "$rc" -eq 5 ]; then
+  echo 'run_tests.sh: pytest collected no tests; that is a failure' >&2
+  exit 1
+fi
+exit "$rc"

@@ -1,0 +1,38 @@
+"""Packaging for quad_smc_nn (ament_python; also installable with pip)."""
+
+from glob import glob
+import os
+
+from setuptools import find_packages
+from setuptools import setup
+
+package_name = 'quad_smc_nn'
+here = os.path.dirname(os.path.abspath(__file__))
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*', 'benchmarks', 'benchmarks.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        # Relative paths (setuptools requires them); an empty glob installs nothing.
+        ('share/' + package_name + '/config',
+         sorted(os.path.relpath(p, here) for p in glob(os.path.join(here, 'config', '*.yaml')))),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='quad_smc_nn maintainers',
+    maintainer_email='maintainer@example.com',
+    description='Quadrotor SMC / SMC-NN controller, simulator and study as a ROS 2 graph.',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'quad_sim_node = quad_sim_node.node:main',
+            'trajectory_node = trajectory_node.node:main',
+            'smc_nn_controller_node = smc_nn_controller_node.node:main',
+            'quad_study = bringup_scripts.study:main',
+        ],
+    },
+)

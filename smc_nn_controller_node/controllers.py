@@ -1,0 +1,317 @@
+"""
+SMC, SMC-NN (SPEC 6, eqs. 21-32) and a cascaded PID baseline.
+
+Contract shared by every controller (tested for each entry of :data:`CONTROLLERS`):
+``compute(state, reference)`` takes the measured 12-state and a
+:class:`trajectory_node.trajectories.Reference` once per control period and
+returns the four rotor speed commands (rad/s) within [0, w_max]; ``telemetry()``
+returns the labelled internals (gains, surfaces, errors, demanded U) of that
+sample. A controller is one world (floats) or a batch (arrays), like the plant.
+"""
+
+import math
+from typing import Dict, Sequence, Union
+
+import numpy as np
+
+from quad_sim_node.model import Coefficients, unmix
+from quad_smc_nn.metrics import GAIN_NAMES  # noqa: F401 (the telemetry's gain labels)
+from quad_smc_nn.ops import ARRAY, SCALAR, wrap_angle
+from quad_smc_nn.params import ControllerParams, VehicleParams
+
+SURFACE_NAMES = ('s_z', 's_phi', 's_theta', 's_psi', 's_x', 's_y')
+ERROR_NAMES = ('e_z', 'e_phi', 'e_theta', 'e_psi', 'e_x', 'e_y')
+DEMAND_NAMES = ('u1', 'u2', 'u3', 'u4')
+ATTITUDE_NAMES = ('phi_d', 'theta_d', 'phi_c', 'theta_c')
+COS_FLOOR = 0.1  # keeps m/(cos phi cos theta) finite if the vehicle is tipped over
+
+
+def _expm(a: np.ndarray) -> np.ndarray:
+    """Matrix exponential by scaling and squaring of a Taylor series (small matrices)."""
+    norm = np.abs(a).sum(axis=1).max()
+    squarings = max(0, int(math.ceil(math.log2(norm))) + 1) if norm > 0.5 else 0
+    scaled = a / (2.0 ** squarings)
+    result, term = np.eye(len(a)), np.eye(len(a))
+    for k in range(1, 20):
+        term = term @ scaled / k
+        result = result + term
+    for _ in range(squarings):
+        result = result @ result
+    return result
+
+
+class CommandFilter:
+    """
+    Second-order filter c'' = wn^2 (d - c) - 2 zeta wn c' with exact zero-order hold.
+
+    :meth:`output` gives (c, c', c'') for the held input d at the current state;
+    :meth:`advance` then moves the state one sample on (SPEC 6).
+    """
+
+    def __init__(self, omega: float, zeta: float, period: float, zero):
+        self.omega, self.zeta = omega, zeta
+        augmented = np.zeros((3, 3))
+        augmented[0, 1] = 1.0
+        augmented[1] = (-omega ** 2, -2.0 * zeta * omega, omega ** 2)
+        phi = _expm(augmented * period)
+        self._phi = phi[:2, :2].tolist()
+        self._gamma = phi[:2, 2].tolist()
+        self.value, self.rate = zero, zero
+
+    def output(self, target):
+        """Return (c, c', c'') for the input ``target``."""
+        acc = self.omega ** 2 * (target - self.value) - 2.0 * self.zeta * self.omega * self.rate
+        return self.value, self.rate, acc
+
+    def advance(self, target):
+        """Advance one sample with ``target`` held."""
+        (p00, p01), (p10, p11) = self._phi
+        g0, g1 = self._gamma
+        self.value, self.rate = (p00 * self.value + p01 * self.rate + g0 * target,
+                                 p10 * self.value + p11 * self.rate + g1 * target)
+
+
+def _column(values, batched):
+    return np.array(values, dtype=float) if batched else values[0]
+
+
+class CascadedController:
+    """What SMC and PID share: nominal model, desired angles, filter, mixer."""
+
+    kind = ''
+
+    def __init__(self, vehicle: Union[VehicleParams, Sequence[VehicleParams]],
+                 params: Union[ControllerParams, Sequence[ControllerParams]],
+                 period: float):
+        self.batched = not isinstance(vehicle, VehicleParams)
+        vehicles = list(vehicle) if self.batched else [vehicle]
+        if isinstance(params, ControllerParams):
+            params = [params] * len(vehicles)
+        self.params = list(params)
+        if len(self.params) != len(vehicles):
+            raise ValueError('one controller parameter set per vehicle is needed')
+        self.worlds, self.period = len(vehicles), period
+        self.ops = ARRAY if self.batched else SCALAR
+        self.model = Coefficients.stack(vehicles) if self.batched else Coefficients.of(vehicles[0])
+        self.column = lambda values: _column(values, self.batched)
+        self.mass = self.column([v.mass for v in vehicles])
+        self.thrust_min = self.column(
+            [p.thrust_floor * v.mass * v.gravity for p, v in zip(self.params, vehicles)])
+        self.thrust_max = self.column(
+            [4.0 * v.thrust_coefficient * v.rotor_speed_max ** 2 for v in vehicles])
+        self.tilt = self.column([math.radians(p.tilt_limit) for p in self.params])
+        first = self.params[0]
+        if any((p.filter_omega, p.filter_zeta) != (first.filter_omega, first.filter_zeta)
+               for p in self.params):
+            raise ValueError('the batched command filter needs one filter_omega and filter_zeta')
+        self._filter_args = (first.filter_omega, first.filter_zeta, period)
+        self.reset()
+
+    def reset(self):
+        """Return to the initial gains and filter states."""
+        zero = np.zeros(self.worlds) if self.batched else 0.0
+        self.zero = zero
+        self.roll_filter = CommandFilter(*self._filter_args, zero)
+        self.pitch_filter = CommandFilter(*self._filter_args, zero)
+        self.omega_bar = zero
+        self.errors = (zero,) * len(ERROR_NAMES)
+        self.surfaces = (zero,) * len(SURFACE_NAMES)
+        self.demand = (zero,) * 4
+        self.attitude = (zero,) * 4
+
+    def desired_angles(self, ux, uy, psi):
+        """Desired roll and pitch from the virtual inputs Ux, Uy (SPEC 6), tilt-limited."""
+        ops = self.ops
+        sin_psi, cos_psi = ops.sin(psi), ops.cos(psi)
+        phi_d = ops.clip(ops.asin(ops.clip(ux * sin_psi - uy * cos_psi, -1.0, 1.0)),
+                         -self.tilt, self.tilt)
+        ratio = (ux * cos_psi + uy * sin_psi) / ops.cos(phi_d)
+        theta_d = ops.clip(ops.asin(ops.clip(ratio, -1.0, 1.0)), -self.tilt, self.tilt)
+        return phi_d, theta_d
+
+    def filtered_angles(self, phi_d, theta_d):
+        """Return the filtered (c, c', c'') of roll and pitch, and step the filters."""
+        roll = self.roll_filter.output(phi_d)
+        pitch = self.pitch_filter.output(theta_d)
+        self.roll_filter.advance(phi_d)
+        self.pitch_filter.advance(theta_d)
+        self.attitude = (phi_d, theta_d, roll[0], pitch[0])
+        return roll, pitch
+
+    def rotor_command(self, u1, u2, u3, u4):
+        """Mix the demanded U into rotor speeds; remember Omega_bar for the next sample."""
+        self.demand = (u1, u2, u3, u4)
+        thrust = self.ops.clip(u1, 0.0, self.thrust_max)
+        speeds = unmix(thrust, u2, u3, u4, self.model, self.ops)
+        self.omega_bar = speeds[0] - speeds[1] + speeds[2] - speeds[3]
+        return speeds
+
+    def gains(self):
+        """Return the current adaptive gains in GAIN_NAMES order (empty when none)."""
+        return ()
+
+    def telemetry(self) -> Dict[str, tuple]:
+        """Return the labelled internals of the last sample."""
+        return {'gains': self.gains(), 'surfaces': self.surfaces, 'errors': self.errors,
+                'demand': self.demand, 'attitude': self.attitude}
+
+
+class SlidingModeController(CascadedController):
+    """
+    SMC with sign() and frozen gains, or SMC-NN with tanh() and adaptive eps, w.
+
+    Per world, ``kind`` is 'smc' or 'smc_nn'; a batch may mix both.
+    """
+
+    kind = 'smc'
+
+    def reset(self):
+        super().reset()
+        col = self.column
+        p = self.params
+        self.smooth = col([q.kind == 'smc_nn' for q in p])
+        self.adaptive = any(q.kind == 'smc_nn' for q in p)
+        eta_scale = [0.0 if q.kind != 'smc_nn' else (
+            1.0 if q.adaptation == 'per_sample' else self.period) for q in p]
+        self.eta = tuple(col([e * s for e, s in zip(q_eta, eta_scale)])
+                         for q_eta in zip(*(q.eta for q in p)))
+        self.eps = tuple(col(v) for v in zip(*(q.initial_eps for q in p)))
+        self.slope = tuple(col(v) for v in zip(*(q.initial_w for q in p)))
+        self.eps_bounds = (col([q.eps_min for q in p]), col([q.eps_max for q in p]))
+        self.w_bounds = (col([q.w_min for q in p]), col([q.w_max for q in p]))
+        self.k = tuple(col([getattr(q, f'k{i}') for q in p]) for i in range(1, 7))
+        self.alpha = (col([q.alpha_x for q in p]), col([q.alpha_y for q in p]))
+        self.eps_position = col([q.eps_position for q in p])
+        if not self.batched:
+            self.sigma = self.ops.tanh if self.smooth else self.ops.sign
+        elif self.smooth.all() or not self.smooth.any():
+            self.sigma = np.tanh if self.smooth.all() else np.sign
+        else:
+            smooth = self.smooth.astype(bool)
+            self.sigma = lambda s: np.where(smooth, np.tanh(s), np.sign(s))
+
+    def gains(self):
+        return self.eps + self.slope
+
+    def compute(self, x, ref):
+        """Return the rotor speeds for state x and reference ref (eqs. 21-24)."""
+        ops, m, c, sig = self.ops, self.mass, self.model, self.sigma
+        phi, p, theta, q, psi, r, px, vx, py, vy, pz, vz = x
+        (xd, yd, zd), (vxd, vyd, vzd), (axd, ayd, azd) = ref[0], ref[1], ref[2]
+        eps1, eps2, eps3, eps4 = self.eps
+        w1, w2, w3, w4 = self.slope
+        k1, k2, k3, k4, k5, k6 = self.k
+        alpha_x, alpha_y = self.alpha
+        inv_m = 1.0 / m
+        # Altitude, eq. 24 with the descent-sign surface s = e' + w e.
+        e1, e1_dot = zd - pz, vzd - vz
+        s1 = e1_dot + w1 * e1
+        g1 = m / ops.maximum(ops.cos(phi) * ops.cos(theta), COS_FLOOR)
+        u1 = g1 * (eps1 * sig(s1) + k6 * s1 + c.kftz * inv_m * vz + azd + w1 * e1_dot
+                   + c.gravity)
+        # Position loop: virtual inputs Ux, Uy, then desired angles and their filter.
+        thrust = ops.clip(u1, self.thrust_min, self.thrust_max)
+        ex, ex_dot = xd - px, vxd - vx
+        ey, ey_dot = yd - py, vyd - vy
+        sx, sy = ex_dot + alpha_x * ex, ey_dot + alpha_y * ey
+        ux = m / thrust * (self.eps_position * sig(sx) + k4 * sx + c.kftx * inv_m * vx + axd
+                           + alpha_x * ex_dot)
+        uy = m / thrust * (self.eps_position * sig(sy) + k5 * sy + c.kfty * inv_m * vy + ayd
+                           + alpha_y * ey_dot)
+        roll, pitch = self.filtered_angles(*self.desired_angles(ux, uy, psi))
+        ob = self.omega_bar
+        # Roll, pitch, yaw: eqs. 21-23.
+        e2, e2_dot = roll[0] - phi, roll[1] - p
+        s2 = e2_dot + w2 * e2
+        u2 = (eps2 * sig(s2) + k1 * s2 - c.a1 * q * r - c.a2 * p * p - c.a3 * ob * q + roll[2]
+              + w2 * e2_dot) / c.b1
+        e3, e3_dot = pitch[0] - theta, pitch[1] - q
+        s3 = e3_dot + w3 * e3
+        u3 = (eps3 * sig(s3) + k2 * s3 - c.a4 * p * r - c.a5 * q * q - c.a6 * ob * p + pitch[2]
+              + w3 * e3_dot) / c.b2
+        e4, e4_dot = wrap_angle(ref[3] - psi, ops), ref[4] - r
+        s4 = e4_dot + w4 * e4
+        u4 = (eps4 * sig(s4) + k3 * s4 - c.a7 * p * q - c.a8 * r * r + ref[5]
+              + w4 * e4_dot) / c.b3
+        self.errors = (e1, e2, e3, e4, ex, ey)
+        self.surfaces = (s1, s2, s3, s4, sx, sy)
+        if self.adaptive:
+            self.adapt((e1, e2, e3, e4), (s1, s2, s3, s4),
+                       (g1, 1.0 / c.b1, 1.0 / c.b2, 1.0 / c.b3))
+        return self.rotor_command(u1, u2, u3, u4)
+
+    def adapt(self, errors, surfaces, plant_gains):
+        """
+        Backpropagation update of eps and w (eqs. 29-32), projected onto bounds.
+
+        Gradient descent on E = e^2/2 through the switching term G eps tanh(s)
+        with ds/dw = e and dy/dU = 1 (the paper's assumption).
+        """
+        ops = self.ops
+        new_eps, new_w = [], []
+        for e, s, g, eta, eps, w in zip(errors, surfaces, plant_gains, self.eta, self.eps,
+                                        self.slope):
+            th = ops.tanh(s)
+            new_eps.append(eps + eta * e * g * th)
+            new_w.append(w + eta * e * e * g * eps * (1.0 - th * th))
+        lo, hi = self.eps_bounds
+        self.eps = tuple(ops.clip(v, lo, hi) for v in new_eps)
+        lo, hi = self.w_bounds
+        self.slope = tuple(ops.clip(v, lo, hi) for v in new_w)
+
+
+class PidController(CascadedController):
+    """Cascaded baseline: PID on position, feedback-linearised PD on attitude and yaw."""
+
+    kind = 'pid'
+
+    def reset(self):
+        super().reset()
+        p, col = self.params, self.column
+        self.kp = col([q.pid_position_kp for q in p])
+        self.ki = col([q.pid_position_ki for q in p])
+        self.kd = col([q.pid_position_kd for q in p])
+        self.att_kp = col([q.pid_attitude_kp for q in p])
+        self.att_kd = col([q.pid_attitude_kd for q in p])
+        self.integral_limit = col([q.pid_integral_limit for q in p])
+        self.integral = (self.zero,) * 3
+
+    def compute(self, x, ref):
+        """Return the rotor speeds for state x and reference ref."""
+        ops, m, c = self.ops, self.mass, self.model
+        phi, p, theta, q, psi, r, px, vx, py, vy, pz, vz = x
+        position, velocity = (px, py, pz), (vx, vy, vz)
+        errors = [d - a for d, a in zip(ref[0], position)]
+        rates = [d - a for d, a in zip(ref[1], velocity)]
+        lim = self.integral_limit
+        self.integral = tuple(ops.clip(i + e * self.period, -lim, lim)
+                              for i, e in zip(self.integral, errors))
+        drag = (c.kftx, c.kfty, c.kftz)
+        acc = [a + self.kp * e + self.kd * v + self.ki * i + k / m * vel
+               for a, e, v, i, k, vel in zip(ref[2], errors, rates, self.integral, drag, velocity)]
+        u1 = m * (acc[2] + c.gravity) / ops.maximum(ops.cos(phi) * ops.cos(theta), COS_FLOOR)
+        thrust = ops.clip(u1, self.thrust_min, self.thrust_max)
+        roll, pitch = self.filtered_angles(*self.desired_angles(
+            m * acc[0] / thrust, m * acc[1] / thrust, psi))
+        ob, kp, kd = self.omega_bar, self.att_kp, self.att_kd
+        u2 = (roll[2] + kp * (roll[0] - phi) + kd * (roll[1] - p) - c.a1 * q * r
+              - c.a2 * p * p - c.a3 * ob * q) / c.b1
+        u3 = (pitch[2] + kp * (pitch[0] - theta) + kd * (pitch[1] - q) - c.a4 * p * r
+              - c.a5 * q * q - c.a6 * ob * p) / c.b2
+        e_psi = wrap_angle(ref[3] - psi, ops)
+        u4 = (ref[5] + kp * e_psi + kd * (ref[4] - r) - c.a7 * p * q - c.a8 * r * r) / c.b3
+        self.errors = (errors[2], roll[0] - phi, pitch[0] - theta, e_psi, errors[0], errors[1])
+        return self.rotor_command(u1, u2, u3, u4)
+
+
+CONTROLLERS = {'smc': SlidingModeController, 'smc_nn': SlidingModeController,
+               'pid': PidController}
+
+
+def make_controller(vehicle, params, period: float) -> CascadedController:
+    """Build the controller that ``params`` (one or one per world) select."""
+    kinds = {params.kind} if isinstance(params, ControllerParams) else {p.kind for p in params}
+    classes = {CONTROLLERS[k] for k in kinds}
+    if len(classes) != 1:
+        raise ValueError('a batch cannot mix PID with SMC worlds: fly them as two batches')
+    return classes.pop()(vehicle, params, period)

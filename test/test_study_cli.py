@@ -1,0 +1,62 @@
+"""The ``quad_study --offline`` console script, run as a user runs it."""
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+BIN = os.path.join(os.path.dirname(sys.executable), 'quad_study')
+
+
+def run(*args, timeout=300):
+    return subprocess.run([BIN, *args], capture_output=True, text=True, timeout=timeout)
+
+
+def test_offline_study_writes_the_table(tmp_path):
+    out = tmp_path / 'study'
+    proc = run('--offline', '--duration', '12', '--out', str(out), '--jobs', '2')
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads((out / 'study.json').read_text())
+    runs = {r['scenario']['name']: r for r in report['runs']}
+    assert len(runs) == 12
+    for trajectory in ('circle', 'spiral', 'lemniscate'):
+        smc = runs[f'smc-{trajectory}-d0.8']['oscillation']['u1']['seconds']
+        nn = runs[f'smc_nn-{trajectory}-d0.8']['oscillation']['u1']['seconds']
+        assert nn < smc
+    markdown = (out / 'study.md').read_text()
+    assert '| circle | SMC | 0.8 |' in markdown and '52' in markdown
+    assert '[12/12]' in proc.stdout
+
+
+def test_scenario_file_overrides_every_run(tmp_path):
+    scenario = tmp_path / 'heavy.yaml'
+    scenario.write_text('vehicle:\n  mass: 2.5\n')
+    out = tmp_path / 'study'
+    proc = run('--offline', '--duration', '2', '--trajectories', 'spiral', '--out', str(out),
+               '--scenario', str(scenario))
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads((out / 'study.json').read_text())
+    assert len(report['runs']) == 4
+
+
+@pytest.mark.parametrize('args, needle', [
+    ((), '--offline'),
+    (('--offline', '--duration', '-1'), '--duration'),
+    (('--offline', '--trajectories', 'square'), 'square'),
+    (('--offline', '--scenario', '/nonexistent.yaml'), 'nonexistent'),
+])
+def test_bad_arguments_are_refused(tmp_path, args, needle):
+    proc = run(*args, '--out', str(tmp_path / 'x'))
+    assert proc.returncode == 2
+    assert needle in proc.stderr
+    assert not (tmp_path / 'x').exists()
+
+
+def test_bad_scenario_value_is_one_line(tmp_path):
+    scenario = tmp_path / 'bad.yaml'
+    scenario.write_text('controller:\n  kind: lqr\n')
+    proc = run('--offline', '--scenario', str(scenario), '--out', str(tmp_path / 'x'))
+    assert proc.returncode == 2
+    assert proc.stderr.strip().count('\n') == 0 and 'controller.kind' in proc.stderr

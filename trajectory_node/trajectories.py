@@ -1,0 +1,126 @@
+"""
+The paper's references (Table 3) and a hover point, with analytic derivatives.
+
+Contract (tested for every entry of :data:`TRAJECTORIES`): ``sample(t)`` returns a
+:class:`Reference` whose velocity and acceleration are the exact first and
+second time derivatives of its position, and likewise for the yaw. ``t`` is a
+float or a numpy array of times (then every field is an array of that shape).
+"""
+
+import math
+from typing import Dict, NamedTuple, Tuple, Type
+
+import numpy as np
+
+from quad_smc_nn.params import TrajectoryParams
+
+
+class Reference(NamedTuple):
+    """Desired position, velocity, acceleration (world, m) and yaw with derivatives."""
+
+    position: Tuple
+    velocity: Tuple
+    acceleration: Tuple
+    yaw: object
+    yaw_rate: object
+    yaw_acceleration: object
+
+
+def _math(t):
+    return np if isinstance(t, np.ndarray) else math
+
+
+class Trajectory:
+    """Base class: subclasses set ``name`` and implement :meth:`sample`."""
+
+    name = ''
+
+    def sample(self, t) -> Reference:
+        """Return the reference at time t (s)."""
+        raise NotImplementedError
+
+
+class Circle(Trajectory):
+    """x = 0.5 cos(pi t/20), y = 0.5 sin(pi t/20), z = 3 - 2 cos(pi t/20), psi = sin(pi t/20)."""
+
+    name = 'circle'
+    rate = math.pi / 20.0
+
+    def sample(self, t):
+        m, w = _math(t), self.rate
+        c, s = m.cos(w * t), m.sin(w * t)
+        w2 = w * w
+        return Reference((0.5 * c, 0.5 * s, 3.0 - 2.0 * c),
+                         (-0.5 * w * s, 0.5 * w * c, 2.0 * w * s),
+                         (-0.5 * w2 * c, -0.5 * w2 * s, 2.0 * w2 * c),
+                         s, w * c, -w2 * s)
+
+
+class Spiral(Trajectory):
+    """x = sin(0.1 t), y = cos(0.1 t), z = 1 + t/10, psi = 0."""
+
+    name = 'spiral'
+    rate = 0.1
+
+    def sample(self, t):
+        m, w = _math(t), self.rate
+        c, s = m.cos(w * t), m.sin(w * t)
+        zero = 0.0 * t
+        return Reference((s, c, 1.0 + t / 10.0),
+                         (w * c, -w * s, zero + 0.1),
+                         (-w * w * s, -w * w * c, zero),
+                         zero, zero, zero)
+
+
+class Lemniscate(Trajectory):
+    """x = 10 - 10 cos(2 pi t/23), y = 5 sin(4 pi t/23), z = 3, psi = 0."""
+
+    name = 'lemniscate'
+    rate = 2.0 * math.pi / 23.0
+
+    def sample(self, t):
+        m, w = _math(t), self.rate
+        c1, s1 = m.cos(w * t), m.sin(w * t)
+        c2, s2 = m.cos(2.0 * w * t), m.sin(2.0 * w * t)
+        zero = 0.0 * t
+        return Reference((10.0 - 10.0 * c1, 5.0 * s2, zero + 3.0),
+                         (10.0 * w * s1, 10.0 * w * c2, zero),
+                         (10.0 * w * w * c1, -20.0 * w * w * s2, zero),
+                         zero, zero, zero)
+
+
+class Hover(Trajectory):
+    """A fixed point with a fixed yaw."""
+
+    name = 'hover'
+
+    def __init__(self, x=0.0, y=0.0, z=1.0, yaw=0.0):
+        self.point, self.yaw = (x, y, z), yaw
+
+    def sample(self, t):
+        zero = 0.0 * t
+        return Reference(tuple(zero + p for p in self.point), (zero,) * 3, (zero,) * 3,
+                         zero + self.yaw, zero, zero)
+
+
+TRAJECTORIES: Dict[str, Type[Trajectory]] = {
+    cls.name: cls for cls in (Circle, Spiral, Lemniscate, Hover)}
+
+
+class Shifted(Trajectory):
+    """A trajectory read at t + offset."""
+
+    def __init__(self, inner: Trajectory, offset: float):
+        self.inner, self.offset, self.name = inner, offset, inner.name
+
+    def sample(self, t):
+        return self.inner.sample(t + self.offset)
+
+
+def make_trajectory(params: TrajectoryParams) -> Trajectory:
+    """Build the trajectory that ``params`` select."""
+    if params.kind == 'hover':
+        trajectory = Hover(params.hover_x, params.hover_y, params.hover_z, params.hover_yaw)
+    else:
+        trajectory = TRAJECTORIES[params.kind]()
+    return Shifted(trajectory, params.time_offset) if params.time_offset else trajectory
