@@ -14,16 +14,43 @@ import time
 
 from quad_smc_nn.offline import fly, Scenario
 from quad_smc_nn.params import ParameterError
-from quad_smc_nn.study import (evaluate_run, paper_matrix, PAPER_TRAJECTORIES, text_table,
-                               write_report)
+from quad_smc_nn import plots
+from quad_smc_nn.study import (evaluate_run, paper_matrix, PAPER_TRAJECTORIES, run_name,
+                               text_table, write_report)
 import yaml
 
 
-def _fly_and_evaluate(scenario: Scenario):
+PLOT_KEYS = ('t', 'position', 'position_ref', 'thrust_torques', 'rotor_speeds', 'gains')
+
+
+def _fly_and_evaluate(scenario: Scenario, figure_dir):
     start = time.perf_counter()
-    result = evaluate_run(scenario, fly(scenario))
+    log = fly(scenario)
+    result = evaluate_run(scenario, log)
     result['wall_time'] = time.perf_counter() - start
-    return result
+    if figure_dir:
+        result['figure'] = plots.flight_figure(
+            log, scenario.name, os.path.join(figure_dir, f'{scenario.name}.png'))
+    return result, {k: log[k] for k in PLOT_KEYS if k in log}
+
+
+def write_figures(scenarios, results, logs, figure_dir):
+    """Write the comparison figures (paper's Figures 2-4 b/d/f, U1 chattering, Table 4)."""
+    by_name = dict(zip((s.name for s in scenarios), logs))
+    paths = [plots.table4_figure(results, os.path.join(figure_dir, 'table4.png'))]
+    for trajectory in sorted({s.trajectory.kind for s in scenarios}):
+        panels = {label: by_name[run_name(c, trajectory, g)] for label, c, g in (
+            ('SMC, A..D = 0.8 (Figure 2)', 'smc', 0.8),
+            ('SMC-NN, A..D = 0 (Figure 3)', 'smc_nn', 0.0),
+            ('SMC-NN, A..D = 0.8 (Figure 4)', 'smc_nn', 0.8)) if run_name(c, trajectory, g)
+            in by_name}
+        paths.append(plots.altitude_comparison(
+            panels, f'{trajectory}: z desired and actual',
+            os.path.join(figure_dir, f'altitude-{trajectory}.png')))
+        paths.append(plots.thrust_comparison(
+            panels, f'{trajectory}: U1 between 20 and 22 s',
+            os.path.join(figure_dir, f'thrust-{trajectory}.png')))
+    return paths
 
 
 def load_base(path):
@@ -54,6 +81,7 @@ def parse_args(argv):
                         choices=PAPER_TRAJECTORIES, help='trajectories to fly (default: all)')
     parser.add_argument('--scenario', default=None,
                         help='YAML scenario whose sections override the defaults of every run')
+    parser.add_argument('--no-plots', action='store_true', help='skip the PNG figures')
     parser.add_argument('--jobs', type=int, default=os.cpu_count() or 1,
                         help='parallel flights (default: %(default)s)')
     args = parser.parse_args(argv)
@@ -79,18 +107,26 @@ def main(argv=None):
     print(f'quad_study: flying {len(scenarios)} runs of {args.duration:g} s offline '
           f'on {args.jobs} process(es)', flush=True)
     start = time.perf_counter()
-    results = [None] * len(scenarios)
+    figure_dir = None if args.no_plots else os.path.join(args.out, 'figures')
+    if figure_dir:
+        os.makedirs(figure_dir, exist_ok=True)
+    results, logs = [None] * len(scenarios), [None] * len(scenarios)
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-        futures = {pool.submit(_fly_and_evaluate, s): i for i, s in enumerate(scenarios)}
+        futures = {pool.submit(_fly_and_evaluate, s, figure_dir): i
+                   for i, s in enumerate(scenarios)}
         for done, future in enumerate(as_completed(futures), start=1):
             i = futures[future]
-            results[i] = r = future.result()
+            results[i], logs[i] = future.result()
+            r = results[i]
             after = r['tracking']['after_transient'] or {}
             rmse = after.get('rmse_3d')
             osc = r['oscillation']['u1']['seconds']
             print(f'[{done:2d}/{len(scenarios)}] {scenarios[i].name:24s} '
                   f'{r["wall_time"]:5.2f} s wall  T_osc(U1) {osc:4.0f} s  '
                   f'RMSE>10s {rmse if rmse is None else f"{rmse:.2e}"} m', flush=True)
+    if figure_dir:
+        print('quad_study: writing the comparison figures', flush=True)
+        write_figures(scenarios, results, logs, figure_dir)
     wall = time.perf_counter() - start
     paths = write_report(results, args.out, "Offline study: the paper's Table 4 beside ours",
                          {'duration': args.duration, 'wall_time': wall, 'mode': 'offline'})

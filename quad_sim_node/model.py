@@ -100,6 +100,7 @@ def derivative(x, u, c: Coefficients, inv_mass, forcing, external, ops=SCALAR):
     phi, p, theta, q, psi, r, _, vx, _, vy, _, vz = x
     u1, u2, u3, u4, ob = u
     fz, fphi, ftheta, fpsi = forcing
+    a1, a2, a3, a4, a5, a6, a7, a8, b1, b2, b3, kftx, kfty, kftz, g = c[:15]
     cos, sin = ops.cos, ops.sin
     cphi, sphi = cos(phi), sin(phi)
     ctheta, stheta = cos(theta), sin(theta)
@@ -108,24 +109,33 @@ def derivative(x, u, c: Coefficients, inv_mass, forcing, external, ops=SCALAR):
     tilt = cphi * stheta
     return (
         p,
-        c.a1 * q * r + c.a2 * p * p + c.a3 * ob * q + c.b1 * u2 + fphi * phi,
+        a1 * q * r + a2 * p * p + a3 * ob * q + b1 * u2 + fphi * phi,
         q,
-        c.a4 * p * r + c.a5 * q * q + c.a6 * ob * p + c.b2 * u3 + ftheta * psi,
+        a4 * p * r + a5 * q * q + a6 * ob * p + b2 * u3 + ftheta * psi,
         r,
-        c.a7 * p * q + c.a8 * r * r + c.b3 * u4 + fpsi * theta,
+        a7 * p * q + a8 * r * r + b3 * u4 + fpsi * theta,
         vx,
-        -c.kftx * inv_mass * vx + acc * (tilt * cpsi + sphi * spsi) + external[0],
+        -kftx * inv_mass * vx + acc * (tilt * cpsi + sphi * spsi) + external[0],
         vy,
-        -c.kfty * inv_mass * vy + acc * (tilt * spsi - sphi * cpsi) + external[1],
+        -kfty * inv_mass * vy + acc * (tilt * spsi - sphi * cpsi) + external[1],
         vz,
-        -c.kftz * inv_mass * vz + cphi * ctheta * acc - c.gravity + fz * phi + external[2],
+        -kftz * inv_mass * vz + cphi * ctheta * acc - g + fz * phi + external[2],
     )
 
 
 def paper_forcing(gains, t):
     """Return the multipliers of fs1..fs4 at time t for gains (A, B, C, D) (eqs. 33-34)."""
     a, b, cc, d = gains
-    return (a * math.sin(t), b * math.cos(t), cc * math.cos(2.0 * t), d * math.sin(2.0 * t))
+    s, c = math.sin(t), math.cos(t)
+    return (a * s, b * c, cc * (c * c - s * s), d * (2.0 * s * c))
+
+
+def _moved(x, a, k):
+    # x + a k, unrolled: three times faster than a comprehension on floats (RK4's hot path).
+    x0, x1, x2, x3, x4, x5, x6, x7, x8, x9, x10, x11 = x
+    k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11 = k
+    return (x0 + a * k0, x1 + a * k1, x2 + a * k2, x3 + a * k3, x4 + a * k4, x5 + a * k5,
+            x6 + a * k6, x7 + a * k7, x8 + a * k8, x9 + a * k9, x10 + a * k10, x11 + a * k11)
 
 
 def rk4_step(x, t, h, u, c, inv_mass, gains, external, ops=SCALAR):
@@ -135,12 +145,10 @@ def rk4_step(x, t, h, u, c, inv_mass, gains, external, ops=SCALAR):
     f1 = paper_forcing(gains, t + h)
     half = 0.5 * h
     k1 = derivative(x, u, c, inv_mass, f0, external, ops)
-    k2 = derivative([a + half * b for a, b in zip(x, k1)], u, c, inv_mass, fh, external, ops)
-    k3 = derivative([a + half * b for a, b in zip(x, k2)], u, c, inv_mass, fh, external, ops)
-    k4 = derivative([a + h * b for a, b in zip(x, k3)], u, c, inv_mass, f1, external, ops)
-    sixth = h / 6.0
-    return [a + sixth * (b1 + 2.0 * (b2 + b3) + b4)
-            for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
+    k2 = derivative(_moved(x, half, k1), u, c, inv_mass, fh, external, ops)
+    k3 = derivative(_moved(x, half, k2), u, c, inv_mass, fh, external, ops)
+    k4 = derivative(_moved(x, h, k3), u, c, inv_mass, f1, external, ops)
+    return list(_moved(x, h / 6.0, _moved(_moved(k1, 2.0, k2), 2.0, _moved(k3, 0.5, k4))))
 
 
 def ground_contact(new, old, ops=SCALAR):

@@ -134,28 +134,29 @@ class Quadrotor:
 
     def step(self, count: int = 1):
         """Advance the physics by ``count`` fixed steps."""
-        c, ops, h = self.coefficients, self.ops, self.dt
-        x = self.state
+        c, ops, h, gains = self.coefficients, self.ops, self.dt, self.gains
+        lagged, ground, windy = self._lag != 1.0, self.sim.ground, self._has_wind
+        inv_mass, external = 1.0 / self._mass, (0.0, 0.0, 0.0)
+        gust_gain = self._gust_std * ops.sqrt(1.0 - self._gust_decay ** 2)
+        x, steps = self.state, self.steps
         for _ in range(count):
-            t = self.steps * h
-            if self._lag != 1.0:
+            t = steps * h
+            if lagged:
                 lag = self._lag
                 self.rotor_speeds = tuple(w + lag * (wc - w)
                                           for w, wc in zip(self.rotor_speeds, self.rotor_command))
                 self._inputs = mix(*self.rotor_speeds, c)
-            inv_mass = 1.0 / self.mass_at(t)
+            if self._has_payload:
+                inv_mass = 1.0 / self.mass_at(t)
             if self._has_gust:
-                n = self._gust_stream.draw()
-                a, s = self._gust_decay, self._gust_std * ops.sqrt(1.0 - self._gust_decay ** 2)
-                self.gust = tuple(a * g + s * ni for g, ni in zip(self.gust, n))
-            external = ((0.0, 0.0, 0.0) if not self._has_wind
-                        else tuple(f * inv_mass for f in self.external_force()))
-            new = rk4_step(x, t, h, self._inputs, c, inv_mass, self.gains, external, ops)
-            if self.sim.ground:
-                new = ground_contact(new, x, ops)
-            x = new
-            self.steps += 1
-        self.state = x
+                n, a = self._gust_stream.draw(), self._gust_decay
+                self.gust = tuple(a * g + gust_gain * ni for g, ni in zip(self.gust, n))
+            if windy:
+                external = tuple(f * inv_mass for f in self.external_force())
+            new = rk4_step(x, t, h, self._inputs, c, inv_mass, gains, external, ops)
+            x = ground_contact(new, x, ops) if ground else new
+            steps += 1
+        self.state, self.steps = x, steps
 
     def measure(self):
         """Return the state as the sensors see it (with noise where it is on)."""

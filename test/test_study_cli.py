@@ -28,6 +28,10 @@ def test_offline_study_writes_the_table(tmp_path):
     markdown = (out / 'study.md').read_text()
     assert '| circle | SMC | 0.8 |' in markdown and '52' in markdown
     assert '[12/12]' in proc.stdout
+    figures = {p.name for p in (out / 'figures').iterdir()}
+    assert {'table4.png', 'altitude-circle.png', 'thrust-lemniscate.png',
+            'smc_nn-spiral-d0.8.png'} <= figures
+    assert all((out / 'figures' / name).stat().st_size > 10000 for name in figures)
 
 
 def test_scenario_file_overrides_every_run(tmp_path):
@@ -35,7 +39,7 @@ def test_scenario_file_overrides_every_run(tmp_path):
     scenario.write_text('vehicle:\n  mass: 2.5\n')
     out = tmp_path / 'study'
     proc = run('--offline', '--duration', '2', '--trajectories', 'spiral', '--out', str(out),
-               '--scenario', str(scenario))
+               '--scenario', str(scenario), '--no-plots')
     assert proc.returncode == 0, proc.stderr
     report = json.loads((out / 'study.json').read_text())
     assert len(report['runs']) == 4

@@ -1,0 +1,165 @@
+"""
+Figures of flights: what a reader of the paper expects to see (its Figures 2-4).
+
+Every function takes flight logs (the mapping of arrays that the offline
+simulator and the bag reader both produce) and writes one PNG. matplotlib is
+imported lazily with the Agg backend, so nothing here needs a display.
+"""
+
+import math
+from typing import Dict, Mapping, Sequence
+
+import numpy as np
+
+from quad_smc_nn.metrics import GAIN_NAMES, PAPER_TABLE4
+
+
+def _pyplot():
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def flight_figure(log: Mapping[str, np.ndarray], title: str, path: str) -> str:
+    """
+    Write the six-panel figure of one flight and return its path.
+
+    3D path and X-Y plane (desired against actual), z(t), position errors,
+    U1..U4, rotor speeds and (when present) the adaptive gains over time.
+    """
+    plt = _pyplot()
+    t, p, r = log['t'], log['position'], log['position_ref']
+    fig = plt.figure(figsize=(16, 11))
+    fig.suptitle(title)
+    grid = fig.add_gridspec(3, 4)
+    ax = fig.add_subplot(grid[0, 0], projection='3d')
+    ax.plot(*r.T, 'k--', lw=1, label='desired')
+    ax.plot(*p.T, 'C0', lw=1, label='actual')
+    ax.set_xlabel('x [m]')
+    ax.set_ylabel('y [m]')
+    ax.set_zlabel('z [m]')
+    ax.legend(loc='upper left', fontsize=8)
+    ax.set_title('3D path')
+    ax = fig.add_subplot(grid[0, 1])
+    ax.plot(r[:, 0], r[:, 1], 'k--', lw=1, label='desired')
+    ax.plot(p[:, 0], p[:, 1], 'C0', lw=1, label='actual')
+    ax.set_xlabel('x [m]')
+    ax.set_ylabel('y [m]')
+    ax.set_aspect('equal', adjustable='datalim')
+    ax.set_title('X-Y plane')
+    ax = fig.add_subplot(grid[0, 2])
+    ax.plot(t, r[:, 2], 'k--', lw=1, label='desired')
+    ax.plot(t, p[:, 2], 'C0', lw=1, label='actual')
+    ax.set_xlabel('t [s]')
+    ax.set_ylabel('z [m]')
+    ax.legend(fontsize=8)
+    ax.set_title('altitude')
+    ax = fig.add_subplot(grid[0, 3])
+    for i, name in enumerate('xyz'):
+        ax.plot(t, r[:, i] - p[:, i], lw=1, label=f'e_{name}')
+    ax.set_yscale('symlog', linthresh=1e-3)
+    ax.set_xlabel('t [s]')
+    ax.set_ylabel('error [m]')
+    ax.legend(fontsize=8)
+    ax.set_title('position error (desired - actual)')
+    u = log['thrust_torques']
+    for i, (label, unit) in enumerate((('U1', 'N'), ('U2', 'N'), ('U3', 'N'), ('U4', 'N m'))):
+        ax = fig.add_subplot(grid[1, i])
+        ax.plot(t, u[:, i], f'C{i}', lw=0.6)
+        ax.set_xlabel('t [s]')
+        ax.set_ylabel(f'{label} [{unit}]')
+        ax.set_title(f'applied {label}')
+    ax = fig.add_subplot(grid[2, 0:2])
+    for i in range(4):
+        ax.plot(t, log['rotor_speeds'][:, i], lw=0.6, label=f'rotor {i + 1}')
+    ax.set_xlabel('t [s]')
+    ax.set_ylabel('rotor speed [rad/s]')
+    ax.legend(fontsize=8, ncol=4)
+    ax.set_title('applied rotor speeds')
+    ax = fig.add_subplot(grid[2, 2:4])
+    if 'gains' in log:
+        g = log['gains']
+        for i, name in enumerate(GAIN_NAMES):
+            ax.plot(t, g[:, i], lw=1, label=name, ls='-' if i < 4 else '--')
+        ax.set_yscale('log')
+        ax.legend(fontsize=8, ncol=4)
+        ax.set_title('adaptive gains (eps solid, w dashed)')
+    else:
+        ax.text(0.5, 0.5, 'no adaptive gains', ha='center', va='center')
+        ax.set_axis_off()
+    ax.set_xlabel('t [s]')
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def altitude_comparison(logs: Dict[str, Mapping[str, np.ndarray]], title: str,
+                        path: str) -> str:
+    """Write z(t) desired against actual for several flights (the paper's panels b, d, f)."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(len(logs), 1, figsize=(9, 2.4 * len(logs)), sharex=True,
+                             squeeze=False)
+    for ax, (label, log) in zip(axes[:, 0], logs.items()):
+        ax.plot(log['t'], log['position_ref'][:, 2], 'k--', lw=1, label='desired')
+        ax.plot(log['t'], log['position'][:, 2], 'C0', lw=1, label='actual')
+        ax.set_ylabel('z [m]')
+        ax.set_title(label, fontsize=9)
+        ax.legend(fontsize=8, loc='lower right')
+    axes[-1, 0].set_xlabel('t [s]')
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def thrust_comparison(logs: Dict[str, Mapping[str, np.ndarray]], title: str, path: str,
+                      window: Sequence[float] = (20.0, 22.0)) -> str:
+    """Write U1 over a short window for several flights: chattering made visible."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(9, 3.5))
+    for label, log in logs.items():
+        keep = (log['t'] >= window[0]) & (log['t'] <= window[1])
+        ax.plot(log['t'][keep], log['thrust_torques'][keep, 0], lw=0.8, label=label)
+    ax.set_xlabel('t [s]')
+    ax.set_ylabel('U1 [N]')
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def table4_figure(results: Sequence[Mapping], path: str) -> str:
+    """Write grouped bars of the oscillation time, ours against the paper's Table 4."""
+    plt = _pyplot()
+    rows = [r for r in results if r['scenario']['gains'][0] == 0.8
+            and r['scenario']['controller'] in ('smc', 'smc_nn')]
+    trajectories = [t for t in PAPER_TABLE4 if any(r['scenario']['trajectory'] == t
+                                                   for r in rows)]
+    fig, ax = plt.subplots(figsize=(8, 3.8))
+    width = 0.2
+    x = np.arange(len(trajectories))
+    series = []
+    for controller, label in (('smc', 'SMC'), ('smc_nn', 'SMC-NN')):
+        ours = [next((r['oscillation']['u1']['seconds'] for r in rows
+                      if r['scenario']['trajectory'] == t
+                      and r['scenario']['controller'] == controller), math.nan)
+                for t in trajectories]
+        paper = [PAPER_TABLE4[t][controller] for t in trajectories]
+        series += [(f'{label} paper', paper), (f'{label} ours', ours)]
+    for i, (label, values) in enumerate(series):
+        bars = ax.bar(x + (i - 1.5) * width, values, width, label=label,
+                      hatch='//' if 'paper' in label else None, alpha=0.85)
+        ax.bar_label(bars, fmt='%g', fontsize=8)
+    ax.set_xticks(x, trajectories)
+    ax.set_ylabel('oscillation time [s]')
+    ax.set_title('Table 4: oscillation time on U1, A = B = C = D = 0.8')
+    ax.legend(fontsize=8, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
