@@ -12,9 +12,9 @@ import os
 import sys
 import time
 
+from quad_smc_nn import plots
 from quad_smc_nn.offline import fly, Scenario
 from quad_smc_nn.params import ParameterError
-from quad_smc_nn import plots
 from quad_smc_nn.study import (evaluate_run, paper_matrix, PAPER_TRAJECTORIES, run_name,
                                text_table, write_report)
 import yaml

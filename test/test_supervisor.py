@@ -10,7 +10,7 @@ import pytest
 from quad_smc_nn.supervisor import LaunchError, Supervisor
 
 # A child that writes a marker when it gets SIGINT, then exits 0 (like a ROS node).
-POLITE = '''
+POLITE = """
 import signal, sys, time
 def stop(*_):
     open(sys.argv[1], 'w').write('sigint')
@@ -19,15 +19,15 @@ signal.signal(signal.SIGINT, stop)
 print('ready', flush=True)
 while True:
     time.sleep(0.05)
-'''
+"""
 # A child that ignores SIGINT and SIGTERM.
-STUBBORN = '''
+STUBBORN = """
 import signal, time
 signal.signal(signal.SIGINT, signal.SIG_IGN)
 signal.signal(signal.SIGTERM, signal.SIG_IGN)
 while True:
     time.sleep(0.05)
-'''
+"""
 CRASHING = 'import sys; sys.stderr.write("first\\nboom: bad thing\\n"); sys.exit(3)'
 
 
