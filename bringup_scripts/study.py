@@ -12,7 +12,7 @@ import os
 import sys
 import time
 
-from quad_smc_nn import plots
+from quad_smc_nn import plots, robustness
 from quad_smc_nn.offline import fly, Scenario
 from quad_smc_nn.params import ParameterError
 from quad_smc_nn.study import (evaluate_run, paper_matrix, PAPER_TRAJECTORIES, run_name,
@@ -71,12 +71,19 @@ def parse_args(argv):
     """Parse the command line."""
     parser = argparse.ArgumentParser(
         prog='quad_study', description="Fly the paper's study and print Table 4 beside it.")
-    parser.add_argument('--offline', action='store_true',
-                        help='fly the study with the offline core (no ROS graph)')
-    parser.add_argument('--out', default='results/offline_study',
-                        help='output folder (default: %(default)s)')
-    parser.add_argument('--duration', type=float, default=60.0,
-                        help='sim seconds per flight (default: %(default)s)')
+    mode = parser.add_mutually_exclusive_group()
+    mode.add_argument('--offline', action='store_true',
+                      help="fly the paper's study with the offline core (no ROS graph)")
+    mode.add_argument('--robustness', action='store_true',
+                      help='Monte Carlo robustness study on the batched core')
+    parser.add_argument('--out', default=None,
+                        help='output folder (default: results/offline_study or '
+                        'results/robustness)')
+    parser.add_argument('--duration', type=float, default=None,
+                        help='sim seconds per flight (default: 60, robustness: 40)')
+    parser.add_argument('--seeds', type=int, default=4,
+                        help='robustness: seeds per controller, trajectory and condition '
+                        '(default: %(default)s, giving 1,200 flights)')
     parser.add_argument('--trajectories', nargs='+', default=list(PAPER_TRAJECTORIES),
                         choices=PAPER_TRAJECTORIES, help='trajectories to fly (default: all)')
     parser.add_argument('--scenario', default=None,
@@ -85,9 +92,15 @@ def parse_args(argv):
     parser.add_argument('--jobs', type=int, default=os.cpu_count() or 1,
                         help='parallel flights (default: %(default)s)')
     args = parser.parse_args(argv)
-    if not args.offline:
-        parser.error('choose --offline (the study through the ROS graph is '
+    if not (args.offline or args.robustness):
+        parser.error('choose --offline or --robustness (the study through the ROS graph is '
                      '`quad_bringup study --paper`)')
+    if args.duration is None:
+        args.duration = 60.0 if args.offline else 40.0
+    if args.out is None:
+        args.out = 'results/offline_study' if args.offline else 'results/robustness'
+    if args.seeds < 1:
+        parser.error(f'--seeds must be at least 1, got {args.seeds}')
     if not args.duration > 0:
         parser.error(f'--duration must be positive, got {args.duration}')
     if args.jobs < 1:
@@ -98,6 +111,8 @@ def parse_args(argv):
 def main(argv=None):
     """Run the offline study; return the exit code."""
     args = parse_args(sys.argv[1:] if argv is None else argv)
+    if args.robustness:
+        return robustness_main(args)
     try:
         scenarios = paper_matrix(args.duration, load_base(args.scenario),
                                  trajectories=args.trajectories)
@@ -133,6 +148,23 @@ def main(argv=None):
     print()
     print(text_table(results))
     print(f'\nquad_study: {len(results)} runs in {wall:.1f} s; wrote {paths["markdown"]} and '
+          f'{paths["json"]}')
+    return 0
+
+
+def robustness_main(args):
+    """Run the Monte Carlo robustness study; return the exit code."""
+    flights = robustness.matrix(seeds=args.seeds, duration=args.duration,
+                                trajectories=args.trajectories)
+    print(f'quad_study: {len(flights)} robustness flights of {args.duration:g} s on the '
+          f'batched core, {args.jobs} process(es)', flush=True)
+    start = time.perf_counter()
+    results = robustness.run(flights, jobs=args.jobs)
+    wall = time.perf_counter() - start
+    paths = robustness.write_report(flights, results, args.out, args.seeds, args.duration, wall,
+                                    figures=not args.no_plots)
+    print(paths['conclusion'])
+    print(f'quad_study: {len(flights)} flights in {wall:.1f} s; wrote {paths["markdown"]} and '
           f'{paths["json"]}')
     return 0
 

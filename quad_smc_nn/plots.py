@@ -163,3 +163,68 @@ def table4_figure(results: Sequence[Mapping], path: str) -> str:
     fig.savefig(path, dpi=90)
     plt.close(fig)
     return path
+
+
+def robustness_boxes(groups: Dict[str, Dict[str, Sequence[float]]], ylabel: str, title: str,
+                     path: str, log_scale: bool = True) -> str:
+    """
+    Write one panel per disturbance kind with a box per controller.
+
+    ``groups`` maps kind -> controller -> the values of its flights.
+    """
+    plt = _pyplot()
+    kinds = list(groups)
+    cols = 3
+    rows = int(math.ceil(len(kinds) / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(5 * cols, 3.4 * rows), squeeze=False)
+    for ax, kind in zip(axes.flat, kinds):
+        labels = list(groups[kind])
+        data = [[v for v in groups[kind][c] if math.isfinite(v)] or [math.nan] for c in labels]
+        ax.boxplot(data, showfliers=True)
+        ax.set_xticks(range(1, len(labels) + 1), [c.replace(' (', '\n(') for c in labels],
+                      fontsize=7)
+        if log_scale:
+            ax.set_yscale('log')
+        ax.set_title(kind, fontsize=10)
+        ax.set_ylabel(ylabel, fontsize=8)
+    for ax in list(axes.flat)[len(kinds):]:
+        ax.set_axis_off()
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def robustness_curves(rows: Sequence[Mapping], path: str, bound: float) -> str:
+    """Write median (and 90th percentile) RMSE against magnitude, a panel per kind."""
+    plt = _pyplot()
+    kinds = [k for k in dict.fromkeys(r['kind'] for r in rows) if k != 'nominal']
+    controllers = list(dict.fromkeys(r['controller'] for r in rows))
+    cols = 3
+    n_rows = int(math.ceil(len(kinds) / cols))
+    fig, axes = plt.subplots(n_rows, cols, figsize=(5 * cols, 3.4 * n_rows), squeeze=False)
+    for ax, kind in zip(axes.flat, kinds):
+        for i, controller in enumerate(controllers):
+            mine = sorted((r for r in rows if r['kind'] == kind
+                           and r['controller'] == controller), key=lambda r: r['magnitude'])
+            x = [r['magnitude'] for r in mine]
+            med = [r['rmse_3d']['median'] or math.nan for r in mine]
+            p90 = [r['rmse_3d']['p90'] or math.nan for r in mine]
+            ax.plot(x, med, 'o-', color=f'C{i}', label=controller, lw=1.2)
+            ax.plot(x, p90, ':', color=f'C{i}', lw=1)
+        ax.axhline(bound, color='k', lw=0.8, ls='--')
+        ax.set_yscale('log')
+        unit = next((r['unit'] for r in rows if r['kind'] == kind), '')
+        ax.set_xlabel(f'magnitude [{unit}]' if unit else 'magnitude', fontsize=8)
+        ax.set_ylabel('RMSE 3D after 10 s [m]', fontsize=8)
+        ax.set_title(kind, fontsize=10)
+    for ax in list(axes.flat)[len(kinds):]:
+        ax.set_axis_off()
+    axes.flat[0].legend(fontsize=7)
+    fig.suptitle(f'RMSE against disturbance magnitude (solid: median, dotted: 90th percentile, '
+                 f'dashed: success bound {bound:g} m)')
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path

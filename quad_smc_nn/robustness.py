@@ -1,0 +1,353 @@
+"""
+Beyond the paper: a robustness study of when SMC-NN's online adaptation matters.
+
+A seeded Monte Carlo over disturbance kinds and magnitudes (constant wind,
+gusts, a payload step, mass and inertia mismatch up to 30 %, motor lag, sensor
+noise and the paper's gains A..D up to 5), flown by the batched core for SMC,
+SMC-NN (per-sample and continuous adaptation) and PID on the three paper
+trajectories, then summarised per controller and condition.
+"""
+
+from concurrent.futures import as_completed, ProcessPoolExecutor
+import math
+from typing import Any, Dict, List, NamedTuple, Sequence, Tuple
+
+import numpy as np
+
+from quad_smc_nn import metrics
+from quad_smc_nn.offline import fly, fly_batch, Scenario
+from quad_smc_nn.progress import Progress
+
+# label -> controller section overrides
+CONTROLLERS = {
+    'SMC': {'kind': 'smc'},
+    'SMC-NN': {'kind': 'smc_nn', 'adaptation': 'per_sample'},
+    'SMC-NN (continuous)': {'kind': 'smc_nn', 'adaptation': 'continuous'},
+    'PID': {'kind': 'pid'},
+}
+TRAJECTORIES = ('circle', 'spiral', 'lemniscate')
+SUCCESS_BOUND = 0.5  # m: a flight succeeds when its 3D error stays below this after the transient
+TRANSIENT = 10.0  # s
+KEYS = ('t', 'position', 'position_ref', 'yaw', 'yaw_ref', 'thrust_torques', 'rotor_speeds',
+        'gains')
+
+
+class Condition(NamedTuple):
+    """One disturbance kind at one magnitude."""
+
+    kind: str
+    magnitude: float
+    unit: str
+
+
+# kind -> (unit, magnitudes); 'nominal' is the undisturbed reference.
+KINDS: Dict[str, Tuple[str, Tuple[float, ...]]] = {
+    'nominal': ('', (0.0,)),
+    'paper A..D': ('1/s^2', (0.8, 2.0, 5.0)),
+    'constant wind': ('N', (1.0, 2.0, 4.0)),
+    'gusts': ('N std', (0.5, 1.0, 2.0)),
+    'payload step': ('kg', (0.2, 0.5, 1.0)),
+    'mass mismatch': ('', (-0.3, -0.15, 0.15, 0.3)),
+    'inertia mismatch': ('', (-0.3, 0.3)),
+    'motor lag': ('s', (0.02, 0.05, 0.1)),
+    'sensor noise': ('x base', (0.5, 1.0, 2.0)),
+}
+
+
+def conditions() -> List[Condition]:
+    """Return every (kind, magnitude) of the study."""
+    return [Condition(k, m, unit) for k, (unit, mags) in KINDS.items() for m in mags]
+
+
+def apply_condition(base: Scenario, condition: Condition, seed: int, duration: float) -> Scenario:
+    """Return ``base`` under ``condition``; the seed sets wind direction, gusts and noise."""
+    m = condition.magnitude
+    angle = np.random.default_rng([seed, 99]).uniform(0.0, 2.0 * math.pi)
+    disturbance: Dict[str, Any] = {'seed': seed}
+    sim: Dict[str, Any] = {'duration': duration}
+    if condition.kind == 'paper A..D':
+        disturbance.update(gain_a=m, gain_b=m, gain_c=m, gain_d=m)
+    elif condition.kind == 'constant wind':
+        disturbance.update(wind_x=m * math.cos(angle), wind_y=m * math.sin(angle))
+    elif condition.kind == 'gusts':
+        disturbance.update(gust_std=m, gust_time_constant=0.5)
+    elif condition.kind == 'payload step':
+        disturbance.update(payload_mass=m, payload_time=duration / 2.0)
+    elif condition.kind == 'mass mismatch':
+        disturbance.update(mass_mismatch=m)
+    elif condition.kind == 'inertia mismatch':
+        disturbance.update(inertia_mismatch=m)
+    elif condition.kind == 'motor lag':
+        sim.update(motor_time_constant=m)
+    elif condition.kind == 'sensor noise':
+        disturbance.update(noise_position=0.01 * m, noise_velocity=0.02 * m,
+                           noise_angle=0.005 * m, noise_rate=0.02 * m)
+    return base.with_(sim=sim, disturbance=disturbance)
+
+
+class Flight(NamedTuple):
+    """What defines one Monte Carlo flight."""
+
+    controller: str
+    trajectory: str
+    condition: Condition
+    seed: int
+    scenario: Scenario
+
+
+def matrix(seeds: int = 4, duration: float = 40.0,
+           controllers: Sequence[str] = tuple(CONTROLLERS),
+           trajectories: Sequence[str] = TRAJECTORIES) -> List[Flight]:
+    """Return every flight: controllers x trajectories x conditions x seeds."""
+    flights = []
+    for controller in controllers:
+        for trajectory in trajectories:
+            base = Scenario().with_(controller=CONTROLLERS[controller],
+                                    trajectory={'kind': trajectory})
+            for condition in conditions():
+                for seed in range(seeds):
+                    scenario = apply_condition(base, condition, seed, duration)
+                    scenario = scenario.with_(name=f'{controller}|{trajectory}|'
+                                              f'{condition.kind}={condition.magnitude:g}|{seed}')
+                    flights.append(Flight(controller, trajectory, condition, seed, scenario))
+    return flights
+
+
+def flight_metrics(log, scenario: Scenario) -> Dict[str, Any]:
+    """Return the few numbers per flight the study summarises."""
+    finite = all(np.all(np.isfinite(log[k])) for k in ('position', 'thrust_torques'))
+    if not finite:
+        return {'success': False, 'finite': False, 'rmse_3d': math.inf, 'max_3d': math.inf,
+                'osc_u1': math.nan, 'osc_z': math.nan, 'tv_u1': math.nan,
+                'gain_change': {'eps': None, 'w': None}}
+    tracking = metrics.tracking_errors(log['t'], log['position'], log['position_ref'],
+                                       log['yaw'], log['yaw_ref'], transient=TRANSIENT)
+    after = tracking['after_transient']
+    osc = metrics.oscillation_report(log['t'], log['thrust_torques'][:, 0],
+                                     log['position_ref'][:, 2] - log['position'][:, 2],
+                                     mass=scenario.vehicle.mass,
+                                     gravity=scenario.vehicle.gravity)
+    tv = metrics.chattering(log['t'], log['thrust_torques'])['u1']
+    change = {'eps': None, 'w': None}
+    if 'gains' in log:
+        g = log['gains']
+        relative = np.abs(g[-1] - g[0]) / np.maximum(np.abs(g[0]), 1e-12)
+        change = {'eps': float(relative[:4].max()), 'w': float(relative[4:].max())}
+    return {'success': bool(after['max_3d'] < SUCCESS_BOUND), 'finite': True,
+            'rmse_3d': after['rmse_3d'], 'max_3d': after['max_3d'],
+            'osc_u1': osc['u1']['seconds'], 'osc_z': osc['z_error']['seconds'], 'tv_u1': tv,
+            'gain_change': change}
+
+
+BATCH_MIN = 8  # below this many worlds, one-by-one floats beat numpy's per-call overhead
+
+
+def _fly_chunk(scenarios: Sequence[Scenario]) -> List[Dict[str, Any]]:
+    if len(scenarios) < BATCH_MIN:
+        logs = [fly(s, keys=KEYS) for s in scenarios]
+    else:
+        logs = fly_batch(scenarios, keys=KEYS)
+    return [flight_metrics(log, s) for log, s in zip(logs, scenarios)]
+
+
+def chunks(flights: Sequence[Flight], size: int) -> List[List[int]]:
+    """Group flight indices that can share a batch (same sim, same controller class)."""
+    groups: Dict[Any, List[int]] = {}
+    for i, f in enumerate(flights):
+        key = (f.scenario.sim, f.scenario.controller.kind == 'pid')
+        groups.setdefault(key, []).append(i)
+    out = []
+    for indices in groups.values():
+        out += [indices[i:i + size] for i in range(0, len(indices), size)]
+    return out
+
+
+def run(flights: Sequence[Flight], jobs: int = 2, chunk: int = 192,
+        progress: bool = True) -> List[Dict[str, Any]]:
+    """Fly every flight in batched chunks on ``jobs`` processes; return metrics in order."""
+    results: List[Dict[str, Any]] = [{} for _ in flights]
+    bar = Progress(len(flights), 'robustness', ' flights') if progress else None
+    done = 0
+    groups = chunks(flights, chunk)
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        futures = {pool.submit(_fly_chunk, [flights[i].scenario for i in g]): g for g in groups}
+        for future in as_completed(futures):
+            for i, r in zip(futures[future], future.result()):
+                results[i] = r
+            done += len(futures[future])
+            if bar:
+                bar.update(done)
+    if bar:
+        bar.close()
+    return results
+
+
+def _stats(values: Sequence[float]) -> Dict[str, float]:
+    v = np.asarray([x for x in values if math.isfinite(x)], dtype=float)
+    if not len(v):
+        return {'median': None, 'p90': None, 'max': None, 'mean': None}
+    return {'median': float(np.median(v)), 'p90': float(np.percentile(v, 90)),
+            'max': float(v.max()), 'mean': float(v.mean())}
+
+
+def summarize(flights: Sequence[Flight], results: Sequence[Dict[str, Any]]) -> List[Dict]:
+    """Return one row per (controller, condition): success rate and distributions."""
+    rows: Dict[Tuple, Dict[str, Any]] = {}
+    for f, r in zip(flights, results):
+        key = (f.controller, f.condition.kind, f.condition.magnitude)
+        row = rows.setdefault(key, {'controller': f.controller, 'kind': f.condition.kind,
+                                    'magnitude': f.condition.magnitude,
+                                    'unit': f.condition.unit, 'flights': 0, 'successes': 0,
+                                    '_rmse': [], '_osc': [], '_tv': [], '_eps': [],
+                                    '_w': []})
+        row['flights'] += 1
+        row['successes'] += int(r['success'])
+        row['_rmse'].append(r['rmse_3d'])
+        row['_osc'].append(r['osc_u1'])
+        row['_tv'].append(r['tv_u1'])
+        if r['gain_change']['eps'] is not None:
+            row['_eps'].append(r['gain_change']['eps'])
+            row['_w'].append(r['gain_change']['w'])
+    out = []
+    for row in rows.values():
+        row['success_rate'] = row['successes'] / row['flights']
+        row['rmse_3d'] = _stats(row.pop('_rmse'))
+        row['osc_u1'] = _stats(row.pop('_osc'))
+        row['tv_u1'] = _stats(row.pop('_tv'))
+        row['eps_change'] = _stats(row.pop('_eps'))
+        row['w_change'] = _stats(row.pop('_w'))
+        out.append(row)
+    return out
+
+
+def _pct(x):
+    return f'{100 * x:.0f} %'
+
+
+def _m(x):
+    return '-' if x is None else f'{x:.3g} m'
+
+
+def conclusion(rows: Sequence[Dict], flights: int, seeds: int, duration: float) -> str:
+    """Return the Markdown conclusion, every sentence computed from ``rows``."""
+    by = {(r['controller'], r['kind'], r['magnitude']): r for r in rows}
+    controllers = list(dict.fromkeys(r['controller'] for r in rows))
+    kinds = [k for k in KINDS if k != 'nominal']
+    lines = [f'{flights} flights of {duration:g} s ({seeds} seeds per cell), success = 3D error '
+             f'below {SUCCESS_BOUND:g} m for the whole flight after {TRANSIENT:g} s.', '']
+    nominal = {c: by[(c, 'nominal', 0.0)]['rmse_3d']['median'] for c in controllers
+               if (c, 'nominal', 0.0) in by}
+    if nominal:
+        lines.append('- Undisturbed, median RMSE: ' + ', '.join(
+            f'{c} {_m(v)}' for c, v in nominal.items()) + '.')
+    wins = {'SMC': 0, 'PID': 0}
+    osc_wins, cells = 0, 0
+    for kind in kinds:
+        top = max(KINDS[kind][1], key=abs)
+        cell = {c: by[(c, kind, top)] for c in controllers if (c, kind, top) in by}
+        if not cell:
+            continue
+        ranked = sorted(cell.values(), key=lambda r: (-r['success_rate'],
+                                                      r['rmse_3d']['median'] or math.inf))
+        best = ranked[0]
+        unit = KINDS[kind][0]
+        parts = ', '.join(f'{c} {_pct(r["success_rate"])} ({_m(r["rmse_3d"]["median"])})'
+                          for c, r in cell.items())
+        lines.append(f'- {kind} at {top:g} {unit}: success (median RMSE) {parts}; '
+                     f'best: {best["controller"]}.')
+        for mag in KINDS[kind][1]:
+            nn = by.get(('SMC-NN', kind, mag))
+            if nn is None:
+                continue
+            cells += 1
+            nn_rmse = nn['rmse_3d']['median'] or math.inf
+            for other in wins:
+                o = by.get((other, kind, mag))
+                if o and nn_rmse < (o['rmse_3d']['median'] or math.inf):
+                    wins[other] += 1
+            smc = by.get(('SMC', kind, mag))
+            if smc and (nn['osc_u1']['median'] or 0) < (smc['osc_u1']['median'] or 0):
+                osc_wins += 1
+    if cells:
+        lines += ['', f'- Over the {cells} disturbed conditions, SMC-NN has a lower median RMSE '
+                  f'than SMC in {wins["SMC"]} and than PID in {wins["PID"]}, and a shorter '
+                  f'median U1 oscillation time than SMC in {osc_wins}.']
+    changes = [r for r in rows if r['controller'].startswith('SMC-NN')
+               and r['w_change']['median'] is not None]
+    if changes:
+        eps = max(r['eps_change']['median'] for r in changes)
+        w = max(r['w_change']['median'] for r in changes)
+        lines.append(f'- How far the adaptation moves the gains (median of the largest '
+                     f'relative change per flight, worst condition): eps {_pct(eps)}, '
+                     f'w {_pct(w)}.')
+    per = [r for r in rows if r['controller'] == 'SMC-NN']
+    cont = [r for r in rows if r['controller'] == 'SMC-NN (continuous)']
+    if per and cont:
+        per_rate = np.mean([r['success_rate'] for r in per])
+        cont_rate = np.mean([r['success_rate'] for r in cont])
+        lines.append(f'- Mean success rate over all conditions: SMC-NN per-sample '
+                     f'{_pct(per_rate)}, continuous {_pct(cont_rate)}.')
+    return '\n'.join(lines) + '\n'
+
+
+def markdown_table(rows: Sequence[Dict]) -> str:
+    """Return the summary rows as a Markdown table."""
+    head = ('| condition | magnitude | controller | flights | success | RMSE median [m] | '
+            'RMSE p90 [m] | T_osc U1 median [s] | TV U1 median [N/s] |')
+    out = [head, '|---|---|---|---|---|---|---|---|---|']
+
+    def f(x):
+        return '-' if x is None else f'{x:.3g}'
+
+    for r in sorted(rows, key=lambda r: (list(KINDS).index(r['kind']), r['magnitude'],
+                                         list(CONTROLLERS).index(r['controller']))):
+        out.append(f'| {r["kind"]} | {r["magnitude"]:g} {r["unit"]} | {r["controller"]} | '
+                   f'{r["flights"]} | {_pct(r["success_rate"])} | {f(r["rmse_3d"]["median"])} | '
+                   f'{f(r["rmse_3d"]["p90"])} | {f(r["osc_u1"]["median"])} | '
+                   f'{f(r["tv_u1"]["median"])} |')
+    return '\n'.join(out)
+
+
+def write_report(flights: Sequence[Flight], results: Sequence[Dict[str, Any]],
+                 out_dir: str, seeds: int, duration: float, wall: float,
+                 figures: bool = True) -> Dict[str, str]:
+    """Write robustness.json, robustness.md and the figures; return their paths."""
+    import json
+    import os
+    from quad_smc_nn import plots
+    os.makedirs(out_dir, exist_ok=True)
+    rows = summarize(flights, results)
+    text = conclusion(rows, len(flights), seeds, duration)
+    paths = {'json': os.path.join(out_dir, 'robustness.json'),
+             'markdown': os.path.join(out_dir, 'robustness.md')}
+    figure_names = []
+    if figures:
+        fig_dir = os.path.join(out_dir, 'figures')
+        os.makedirs(fig_dir, exist_ok=True)
+        for metric, label, name, log in (('rmse_3d', 'RMSE 3D after 10 s [m]', 'rmse', True),
+                                         ('osc_u1', 'T_osc U1 [s]', 'oscillation', False)):
+            groups: Dict[str, Dict[str, List[float]]] = {}
+            for f, r in zip(flights, results):
+                groups.setdefault(f.condition.kind, {}).setdefault(f.controller, []).append(
+                    r[metric])
+            path = plots.robustness_boxes(groups, label, f'{label}, all magnitudes and seeds '
+                                          f'of each disturbance kind',
+                                          os.path.join(fig_dir, f'{name}_boxes.png'), log)
+            figure_names.append(os.path.relpath(path, out_dir))
+        path = plots.robustness_curves(rows, os.path.join(fig_dir, 'rmse_vs_magnitude.png'),
+                                       SUCCESS_BOUND)
+        figure_names.append(os.path.relpath(path, out_dir))
+    with open(paths['json'], 'w') as f:
+        json.dump({'flights': len(flights), 'seeds': seeds, 'duration': duration,
+                   'wall_time': wall, 'success_bound_m': SUCCESS_BOUND, 'summary': rows,
+                   'runs': [{'name': fl.scenario.name, 'controller': fl.controller,
+                             'trajectory': fl.trajectory, 'kind': fl.condition.kind,
+                             'magnitude': fl.condition.magnitude, 'seed': fl.seed, **r}
+                            for fl, r in zip(flights, results)]}, f, indent=1, default=str)
+    with open(paths['markdown'], 'w') as f:
+        f.write('# Robustness study: when does the adaptation matter?\n\n')
+        f.write(text + '\n')
+        f.write(''.join(f'![{n}]({n})\n' for n in figure_names) + '\n')
+        f.write(markdown_table(rows) + '\n')
+    paths['conclusion'] = text
+    return paths
