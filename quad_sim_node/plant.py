@@ -122,6 +122,14 @@ class Quadrotor:
             self.rotor_speeds = self.rotor_command
             self._inputs = mix(*self.rotor_speeds, self.coefficients)
 
+    def retune(self, disturbance: DisturbanceParams):
+        """Change the paper's gains A..D and the constant wind of a running one-world plant."""
+        if self.batched:
+            raise ValueError('retune one world at a time')
+        self.gains = tuple(getattr(disturbance, 'gain_' + k) for k in 'abcd')
+        self._wind = (disturbance.wind_x, disturbance.wind_y, disturbance.wind_z)
+        self._has_wind = self._has_gust or any(self._wind)
+
     def mass_at(self, t):
         """Plant mass at sim time t (the payload step adds its mass)."""
         if not self._has_payload:

@@ -1,0 +1,12 @@
+/**:
+  ros__parameters:
+    trajectory:
+      kind: 'circle'  # reference: circle, spiral, lemniscate or hover; one of circle, spiral, lemniscate, hover; settable at runtime
+      hover_x: 0.0  # hover point x [m]; range [-10000.0, 10000.0]; settable at runtime
+      hover_y: 0.0  # hover point y [m]; range [-10000.0, 10000.0]; settable at runtime
+      hover_z: 1.0  # hover point z [m]; range [0.0, 10000.0]; settable at runtime
+      hover_yaw: 0.0  # hover yaw [rad]; range [-3.141592653589793, 3.141592653589793]; settable at runtime
+      time_offset: 0.0  # reference time = sim time + this [s]; range [-10000.0, 10000.0]; settable at runtime
+    sim:
+      physics_rate: 1000.0  # RK4 physics rate [Hz]; range [10.0, 20000.0]
+      control_rate: 250.0  # control rate; must divide the physics rate [Hz]; range [1.0, 20000.0]

@@ -1,0 +1,366 @@
+"""
+quad_sim_node: the plant (:class:`quad_sim_node.plant.Quadrotor`) as a ROS 2 node.
+
+It owns sim time. Topics, QoS, time modes and the lockstep protocol are described
+in docs/graph.md; in short:
+
+- lockstep: publish /clock and /quad/odom for t_k, wait for the command stamped
+  t_k, apply it, step one control period, repeat. While it waits it republishes
+  /clock and the state every 0.1 s wall (so a late or lost message cannot hang the
+  graph) and warns once per stall after ``sim_node.lockstep_timeout``.
+- realtime: a dedicated thread steps the physics against absolute wall-clock
+  deadlines, publishes /clock at every physics step and the state at every control
+  instant; the command in force is the latest valid one.
+
+Both modes start once a controller is matched (/quad/odom has a subscriber and
+/quad/rotor_command a publisher) and, by default, /quad/reference has a publisher.
+"""
+
+import collections
+import threading
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import WrenchStamped
+from nav_msgs.msg import Odometry, Path
+from quad_sim_node.plant import Quadrotor
+from quad_smc_nn import conversions as cv
+from quad_smc_nn.params import DisturbanceParams, SimParams, VehicleParams
+from quad_smc_nn.ros_params import (GraphParams, GroupSpec, LiveParameters, run_node,
+                                    SimNodeParams)
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.task import Future
+from rosgraph_msgs.msg import Clock as ClockMessage
+from sensor_msgs.msg import JointState
+
+PARAMETERS = (
+    GroupSpec(GraphParams),
+    GroupSpec(SimNodeParams, runtime=('lockstep_timeout', 'lockstep_on_timeout',
+                                      'command_timeout')),
+    GroupSpec(SimParams),
+    GroupSpec(VehicleParams),
+    GroupSpec(DisturbanceParams, runtime=('gain_a', 'gain_b', 'gain_c', 'gain_d',
+                                          'wind_x', 'wind_y', 'wind_z')),
+)
+RESEND_PERIOD = 0.1  # s wall: lockstep republishes the awaited state this often
+HOLD_GRACE = 0.01  # s wall: lockstep 'hold', once timed out, waits this long per sample
+MAX_LAG = 0.2  # s wall: realtime re-anchors its clock when this far behind
+
+
+class QuadSimNode(Node):
+    """Simulate the quadrotor; publish its state, inputs, disturbance, path and /clock."""
+
+    def __init__(self):
+        super().__init__('quad_sim_node')
+        self.params = LiveParameters(self, PARAMETERS, {'disturbance': self._retune})
+        self.sim: SimParams = self.params['sim']
+        self.vehicle: VehicleParams = self.params['vehicle']
+        disturbance: DisturbanceParams = self.params['disturbance']
+        self.lockstep = self.params['graph'].time_mode == 'lockstep'
+        self.plant = Quadrotor(self.vehicle, self.sim, disturbance)
+        plant_vehicle = self.vehicle.scaled(1.0 + disturbance.mass_mismatch,
+                                            1.0 + disturbance.inertia_mismatch)
+        self.inertia = (plant_vehicle.ixx, plant_vehicle.iyy, plant_vehicle.izz)
+        self.speed_max = max(self.vehicle.rotor_speed_max,
+                             self.plant.coefficients.rotor_speed_max) * (1.0 + 1e-9)
+        self.samples = int(round(self.sim.duration * self.sim.control_rate))  # 0: unbounded
+        self.sample = 0
+        self.done = Future()
+        self.exit_code = 0
+
+        pub = lambda kind, topic: self.create_publisher(kind, topic, cv.qos(topic))  # noqa
+        self.clock_pub = pub(ClockMessage, cv.CLOCK)
+        self.odom_pub = pub(Odometry, cv.ODOM)
+        self.inputs_pub = pub(WrenchStamped, cv.CONTROL_INPUTS)
+        self.disturbance_pub = pub(WrenchStamped, cv.DISTURBANCE)
+        self.path_pub = pub(Path, cv.PATH)
+        self.diagnostics_pub = pub(DiagnosticArray, cv.DIAGNOSTICS)
+        self.command_sub = self.create_subscription(JointState, cv.COMMAND, self._on_command,
+                                                    cv.qos(cv.COMMAND))
+
+        self.counters = collections.Counter()
+        self.last_rejection = ''
+        self.held = (0.0, 0.0, 0.0, 0.0)
+        self.last_command_time = 0.0
+        self.idle = False
+        self.running = self.finished = False
+        self.poses = collections.deque(maxlen=self.params['sim_node'].path_length)
+        self.next_path_time, self.path_sent = 0.0, -1e9
+        self.latencies = collections.deque(maxlen=5000)
+        self.sent_at = {}  # stamp ns -> wall time of the odom publish (latency measurement)
+        self.wall_start = None
+        # lockstep wait state
+        self.awaiting = None  # stamp ns of the state whose command we wait for
+        self.wait_start = self.last_send = 0.0
+        self.timed_out = self.stalled = False
+        self.cached = None  # (clock, odom) messages of the awaited state, for resends
+        # realtime
+        self.lock = threading.Lock()
+        self.latest = None
+        self.thread = None
+        self.stop = threading.Event()
+
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        # (Not cancelled once started: cancelling a timer in its callback hangs the
+        # EventsExecutor of rclpy 7.1.6.)
+        self.create_timer(0.02, self._try_start, clock=steady)
+        self.create_timer(0.05 if self.lockstep else 0.1, self._watchdog, clock=steady)
+        self.create_timer(1.0, self._publish_diagnostics, clock=steady)
+        self.get_logger().info(
+            f'{self.params["graph"].time_mode}: {self.sim.physics_rate:g} Hz physics, '
+            f'{self.sim.control_rate:g} Hz control, duration {self.sim.duration:g} s; '
+            'waiting for a controller')
+
+    # Start, stop ------------------------------------------------------------------------
+
+    def _try_start(self):
+        if self.running:
+            return
+        self.clock_pub.publish(ClockMessage(clock=cv.stamp(self.plant.time)))
+        options = self.params['sim_node']
+        ready = (self.odom_pub.get_subscription_count() >= options.wait_for_subscribers
+                 and self.command_sub.get_publisher_count() > 0
+                 and (not options.wait_for_reference
+                      or self.count_publishers(cv.REFERENCE) > 0))
+        if not ready:
+            return
+        self.running = True
+        self.wall_start = time.monotonic()
+        self.get_logger().info('controller matched: flight starts')
+        if self.lockstep:
+            self._publish_sample()
+        else:
+            self.thread = threading.Thread(target=self._run_realtime, daemon=True)
+            self.thread.start()
+
+    def _finish(self):
+        self.finished = True
+        wall = time.monotonic() - self.wall_start
+        c = self.counters
+        self.get_logger().info(
+            f'flight finished at t = {self.plant.time:.3f} s after {wall:.2f} s wall '
+            f'(real-time factor {self.plant.time / max(wall, 1e-9):.2f}); commands '
+            f'{c["received"]}, rejected {c["rejected"]}, ignored {c["ignored"]}, '
+            f'command timeouts {c["command_timeouts"]}, lockstep waits {c["lockstep_waits"]}')
+        self._publish_diagnostics()
+
+    def destroy_node(self):
+        """Stop the physics thread, then destroy the node."""
+        self.stop.set()
+        if self.thread is not None:
+            self.thread.join(timeout=2.0)
+        return super().destroy_node()
+
+    # Commands -----------------------------------------------------------------------------
+
+    def _on_command(self, msg: JointState):
+        try:
+            speeds = cv.joint_state_to_rotor_speeds(msg, self.speed_max)
+        except ValueError as error:
+            self.counters['rejected'] += 1
+            self.last_rejection = str(error)
+            self.get_logger().warning(f'rotor command rejected ({self.counters["rejected"]} so '
+                                      f'far): {error}; holding the last valid one',
+                                      throttle_duration_sec=1.0)
+            return
+        ns = cv.nanoseconds(msg.header.stamp)
+        sent = self.sent_at.pop(ns, None)
+        if sent is not None:
+            self.latencies.append(time.monotonic() - sent)
+        if not self.lockstep:
+            self.counters['received'] += 1
+            with self.lock:
+                self.latest = speeds
+            return
+        if not self.running or self.finished or ns != self.awaiting:
+            self.counters['ignored'] += 1  # an answer to a resent or earlier state
+            return
+        self.counters['received'] += 1
+        if self.stalled:
+            self.stalled = False
+            self.get_logger().info(f'lockstep: commands are back at t = {self.plant.time:.3f} s')
+        self._apply(speeds)
+        self._advance()
+
+    def _apply(self, speeds):
+        """Apply a valid command (sim time of arrival restarts the command timeout)."""
+        self.plant.command(speeds)
+        self.held = speeds
+        self.last_command_time = self.plant.time
+        if self.idle:
+            self.idle = False
+            self.get_logger().info(f'commands resumed at t = {self.plant.time:.3f} s')
+
+    def _check_command_timeout(self):
+        timeout = self.params['sim_node'].command_timeout
+        if not self.idle and self.plant.time - self.last_command_time > timeout:
+            self.idle = True
+            self.counters['command_timeouts'] += 1
+            self.plant.command((0.0, 0.0, 0.0, 0.0))
+            self.get_logger().warning(
+                f'no valid command for {timeout:g} s (sim) at t = {self.plant.time:.3f} s: '
+                'motors idle (0 rad/s)')
+
+    # Lockstep -------------------------------------------------------------------------------
+
+    def _advance(self):
+        """Step one control period with the command in force and publish the next state."""
+        inputs, t = self.plant.inputs, self.plant.time
+        self.plant.step(self.sim.steps_per_control)
+        self.sample += 1
+        self._publish_sample(inputs, t)
+
+    def _publish_sample(self, inputs=None, inputs_time=0.0):
+        """Publish /clock and the state of sample k first (the critical path), then the rest."""
+        t = self.plant.time
+        clock = ClockMessage(clock=cv.stamp(t))
+        odom = cv.state_to_odometry(self.plant.measure(), t)
+        self.clock_pub.publish(clock)
+        self.odom_pub.publish(odom)
+        now = time.monotonic()
+        ns = cv.nanoseconds(odom.header.stamp)
+        self.sent_at = {ns: now}
+        if inputs is not None:
+            self.inputs_pub.publish(cv.inputs_to_wrench(inputs, inputs_time))
+        self._publish_extras(t)
+        if self.samples and self.sample >= self.samples:
+            self._finish()
+            return
+        self.awaiting, self.cached = ns, (clock, odom)
+        self.wait_start = self.last_send = now
+        self.timed_out = False
+
+    def _publish_extras(self, t):
+        self.disturbance_pub.publish(cv.disturbance_to_wrench(
+            self.plant.disturbance(), self.plant.mass_at(t), self.inertia, t))
+        if t >= self.next_path_time - 1e-9:
+            period = 1.0 / self.params['sim_node'].path_rate
+            self.next_path_time += period
+            self.poses.append(cv.pose_stamped(self.plant.state, t))
+            now = time.monotonic()
+            # Also at most path_rate in wall time: a long Path costs ms to publish.
+            if now - self.path_sent >= period or self.samples and self.sample >= self.samples:
+                self.path_sent = now
+                self.path_pub.publish(cv.path(self.poses, t))
+
+    def _watchdog(self):
+        if self.finished:
+            if self.params['sim_node'].on_finish == 'exit' and not self.done.done():
+                self.done.set_result(True)
+            return
+        if not (self.lockstep and self.running):
+            return
+        now = time.monotonic()
+        waited = now - self.wait_start
+        options = self.params['sim_node']
+        if now - self.last_send > RESEND_PERIOD:
+            self.last_send = now
+            self.counters['lockstep_resends'] += 1
+            for publisher, msg in zip((self.clock_pub, self.odom_pub), self.cached):
+                publisher.publish(msg)
+        limit = HOLD_GRACE if self.stalled else options.lockstep_timeout
+        if waited <= limit or self.timed_out:
+            return
+        self.timed_out = True
+        if not self.stalled:
+            self.stalled = True
+            self.counters['lockstep_waits'] += 1
+            action = ('holding the last command and stepping on'
+                      if options.lockstep_on_timeout == 'hold' else 'still waiting')
+            self.get_logger().warning(
+                f'lockstep: no command for t = {self.plant.time:.3f} s after {waited:.2f} s '
+                f'wall ({action})')
+        if options.lockstep_on_timeout == 'hold':
+            self._check_command_timeout()
+            self._advance()
+
+    # Realtime --------------------------------------------------------------------------------
+
+    def _run_realtime(self):
+        steps = self.sim.steps_per_control
+        dt = self.plant.dt
+        self._publish_realtime(True)
+        anchor, n = time.monotonic(), 0
+        while not self.stop.is_set():
+            n += 1
+            delay = anchor + n * dt - time.monotonic()
+            if delay > 0.0:
+                time.sleep(delay)
+            elif delay < -MAX_LAG:
+                self.counters['overruns'] += 1
+                anchor = time.monotonic() - n * dt
+            with self.lock:
+                speeds, self.latest = self.latest, None
+            if speeds is not None:
+                self._apply(speeds)
+            self._check_command_timeout()
+            self.plant.step(1)
+            control_instant = self.plant.steps % steps == 0
+            if control_instant:
+                self.sample += 1
+            self._publish_realtime(control_instant)
+            if control_instant and self.samples and self.sample >= self.samples:
+                self._finish()
+                return
+
+    def _publish_realtime(self, control_instant):
+        t = self.plant.time
+        self.clock_pub.publish(ClockMessage(clock=cv.stamp(t)))
+        if not control_instant:
+            return
+        odom = cv.state_to_odometry(self.plant.measure(), t)
+        self.odom_pub.publish(odom)
+        sent = self.sent_at
+        sent[cv.nanoseconds(odom.header.stamp)] = time.monotonic()
+        if len(sent) > 100:
+            sent.pop(next(iter(sent)))
+        self.inputs_pub.publish(cv.inputs_to_wrench(self.plant.inputs, t))
+        self._publish_extras(t)
+
+    # Parameters, diagnostics -------------------------------------------------------------------
+
+    def _retune(self, disturbance: DisturbanceParams):
+        """Apply the runtime-settable disturbance parameters to the running plant."""
+        self.plant.retune(disturbance)
+
+    def _publish_diagnostics(self):
+        c = self.counters
+        wall = time.monotonic() - self.wall_start if self.wall_start else 0.0
+        ordered = sorted(self.latencies)
+        pick = lambda q: ordered[min(len(ordered) - 1, int(q * len(ordered)))] * 1e6  # noqa
+        values = {
+            'time_mode': self.params['graph'].time_mode,
+            'state': ('finished' if self.finished else 'running' if self.running
+                      else 'waiting for a controller'),
+            'sim_time': f'{self.plant.time:.6f}', 'wall_time': f'{wall:.3f}',
+            'real_time_factor': f'{self.plant.time / wall:.3f}' if wall > 0 else '0',
+            'samples': str(self.sample),
+            'commands_received': str(c['received']), 'commands_rejected': str(c['rejected']),
+            'commands_ignored': str(c['ignored']), 'last_rejection': self.last_rejection,
+            'command_timeouts': str(c['command_timeouts']), 'motors_idle': str(self.idle),
+            'lockstep_waits': str(c['lockstep_waits']),
+            'lockstep_resends': str(c['lockstep_resends']), 'overruns': str(c['overruns']),
+            'latency_samples': str(len(ordered)),
+            'latency_p50_us': f'{pick(0.5):.1f}' if ordered else '',
+            'latency_p99_us': f'{pick(0.99):.1f}' if ordered else '',
+            'latency_max_us': f'{ordered[-1] * 1e6:.1f}' if ordered else '',
+        }
+        warn = self.idle or c['rejected'] or (self.lockstep and self.timed_out)
+        status = DiagnosticStatus(
+            level=DiagnosticStatus.WARN if warn else DiagnosticStatus.OK,
+            name='quad_sim_node: simulation', hardware_id='quad_sim',
+            message=values['state'] + (', motors idle' if self.idle else ''),
+            values=[KeyValue(key=k, value=v) for k, v in values.items()])
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = cv.stamp(self.plant.time)
+        self.diagnostics_pub.publish(msg)
+
+
+def main(args=None):
+    """Run quad_sim_node (its own clock is the plant's: use_sim_time does not matter)."""
+    return run_node(QuadSimNode, 'quad_sim_node', args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

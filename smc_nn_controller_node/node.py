@@ -1,0 +1,213 @@
+"""
+smc_nn_controller_node: the controllers (:mod:`.controllers`) as a ROS 2 node.
+
+On each /quad/odom it computes the rotor speeds with the reference of the same
+sample and publishes /quad/rotor_command (stamped with the state's stamp) and the
+telemetry. lockstep: if the reference of the state is not there yet it waits for it
+(``controller_node.reference_wait`` wall seconds at most). realtime: the reference
+of the state's sample, else the newest one no older than
+``controller_node.reference_timeout``. Without a usable reference it holds the
+position measured when the reference went missing; a state older than
+``controller_node.state_timeout`` against /clock is not answered. Both are logged
+and counted on /diagnostics. A repeated state (the sim resends while it waits) is
+answered with the same command, without a second adaptation step.
+"""
+
+import collections
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from nav_msgs.msg import Odometry
+from quad_smc_nn import conversions as cv
+from quad_smc_nn.params import ControllerParams, SimParams, VehicleParams
+from quad_smc_nn.ros_params import (ControllerNodeParams, GraphParams, GroupSpec,
+                                    LiveParameters, run_node)
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from smc_nn_controller_node.controllers import make_controller
+from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+from trajectory_node.trajectories import Hover
+
+FIXED = ('kind', 'adaptation', 'filter_omega', 'filter_zeta')
+PARAMETERS = (
+    GroupSpec(GraphParams),
+    GroupSpec(ControllerNodeParams, runtime=('reference_timeout', 'reference_wait',
+                                             'state_timeout')),
+    GroupSpec(SimParams, names=('physics_rate', 'control_rate')),
+    GroupSpec(VehicleParams),
+    GroupSpec(ControllerParams, runtime=tuple(
+        name for name in ControllerParams.__dataclass_fields__ if name not in FIXED)),
+)
+CARRIED = ('roll_filter', 'pitch_filter', 'omega_bar', 'integral')  # controller state kept
+KEPT_REFERENCES = 64
+
+
+class ControllerNode(Node):
+    """Answer every state with a rotor command."""
+
+    def __init__(self):
+        super().__init__('smc_nn_controller_node')
+        self.params = LiveParameters(self, PARAMETERS, {'controller': self._retune})
+        self.lockstep = self.params['graph'].time_mode == 'lockstep'
+        sim: SimParams = self.params['sim']
+        self.period, self.rate = sim.control_period, sim.control_rate
+        self.vehicle: VehicleParams = self.params['vehicle']
+        self.controller = make_controller(self.vehicle, self.params['controller'], self.period)
+        self.labels = cv.telemetry_labels(self.controller.telemetry())
+        self.command_pub = self.create_publisher(JointState, cv.COMMAND, cv.qos(cv.COMMAND))
+        self.telemetry_pub = self.create_publisher(Float64MultiArray, cv.TELEMETRY,
+                                                   cv.qos(cv.TELEMETRY))
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, cv.DIAGNOSTICS,
+                                                     cv.qos(cv.DIAGNOSTICS))
+        self.create_subscription(MultiDOFJointTrajectory, cv.REFERENCE, self._on_reference,
+                                 cv.qos(cv.REFERENCE))
+        self.create_subscription(Odometry, cv.ODOM, self._on_state, cv.qos(cv.ODOM))
+        self.references = collections.OrderedDict()  # sample index -> Reference
+        self.pending = None  # lockstep: (index, odom, wall time) waiting for its reference
+        self.answered, self.command = -1, None
+        self.hold = None  # the Reference held while no usable reference comes
+        self.last_state_time = None
+        self.state_missing = False
+        self.counters = collections.Counter()
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(0.05, self._watchdog, clock=steady)
+        self.create_timer(1.0, self._publish_diagnostics, clock=steady)
+        self.get_logger().info(
+            f'{self.params["controller"].kind} controller, {self.rate:g} Hz, '
+            f'{self.params["graph"].time_mode}')
+
+    def _on_reference(self, msg: MultiDOFJointTrajectory):
+        index = cv.sample_index(msg.header.stamp, self.rate)
+        self.references[index] = cv.trajectory_to_reference(msg)
+        while len(self.references) > KEPT_REFERENCES:
+            self.references.popitem(last=False)
+        if self.pending is not None and self.pending[0] == index:
+            _, odom, _ = self.pending
+            self.pending = None
+            self._answer(index, odom, self.references[index])
+
+    def _on_state(self, msg: Odometry):
+        index = cv.sample_index(msg.header.stamp, self.rate)
+        if index == self.answered and self.command is not None:
+            self.counters['repeated_states'] += 1
+            self.command_pub.publish(self.command)
+            return
+        if index < self.answered:
+            self.counters['old_states'] += 1
+            return
+        self.counters['states'] += 1
+        stamp = cv.seconds(msg.header.stamp)
+        self.last_state_time = stamp
+        age = self.get_clock().now().nanoseconds * 1e-9 - stamp
+        if age > self.params['controller_node'].state_timeout:
+            self.counters['stale_states'] += 1
+            self.get_logger().warning(f'state of t = {stamp:.3f} s is {age:.3f} s old: '
+                                      'not answered', throttle_duration_sec=1.0)
+            return
+        reference = self.references.get(index)
+        if reference is None and self.lockstep:
+            self.pending = (index, msg, time.monotonic())
+            self.counters['reference_waits'] += 1
+            return
+        if reference is None:
+            older = [k for k in self.references if k <= index]
+            limit = self.params['controller_node'].reference_timeout
+            if older and (index - max(older)) * self.period <= limit:
+                reference = self.references[max(older)]
+        self._answer(index, msg, reference)
+
+    def _answer(self, index, odom: Odometry, reference):
+        """Compute and publish the command of one state (hold position without a reference)."""
+        state = cv.odometry_to_state(odom)
+        t = cv.seconds(odom.header.stamp)
+        if reference is None:
+            if self.hold is None:
+                self.hold = Hover(state[6], state[8], state[10], state[4]).sample(0.0)
+                self.counters['holds'] += 1
+                self.get_logger().warning(
+                    f'no usable reference for t = {t:.3f} s: holding position '
+                    f'({state[6]:.2f}, {state[8]:.2f}, {state[10]:.2f}) m')
+            reference = self.hold
+        elif self.hold is not None:
+            self.hold = None
+            self.get_logger().info(f'reference back at t = {t:.3f} s: tracking again')
+        speeds = self.controller.compute(state, reference)
+        self.command = cv.rotor_speeds_to_joint_state(speeds, odom.header.stamp)
+        self.command_pub.publish(self.command)
+        self.answered = index
+        self.counters['commands'] += 1
+        self.telemetry_pub.publish(
+            cv.telemetry_to_array(self.controller.telemetry(), t, self.labels))
+
+    def _watchdog(self):
+        options = self.params['controller_node']
+        waited = time.monotonic() - self.pending[2] if self.pending is not None else 0.0
+        if waited > options.reference_wait:
+            index, odom, _ = self.pending
+            self.pending = None
+            self.counters['reference_timeouts'] += 1
+            self._answer(index, odom, None)
+        if self.last_state_time is None:
+            return
+        behind = self.get_clock().now().nanoseconds * 1e-9 - self.last_state_time
+        if behind > options.state_timeout and not self.state_missing:
+            self.state_missing = True
+            self.counters['state_timeouts'] += 1
+            self.get_logger().warning(f'no state since t = {self.last_state_time:.3f} s: '
+                                      'not commanding')
+        elif behind <= options.state_timeout and self.state_missing:
+            self.state_missing = False
+            self.get_logger().info('states are back')
+
+    def _retune(self, params: ControllerParams):
+        """
+        Rebuild the controller with new gains, keeping its filters and adapted gains.
+
+        An adaptive gain whose initial value was changed restarts from the new value.
+        """
+        old, old_params = self.controller, self.controller.params[0]
+        new = make_controller(self.vehicle, params, self.period)
+        for name in CARRIED:
+            if hasattr(old, name):
+                setattr(new, name, getattr(old, name))
+        if hasattr(old, 'eps'):
+            keep = lambda names, was, now: tuple(  # noqa: E731
+                w if getattr(old_params, n) == getattr(params, n) else v
+                for n, w, v in zip(names, was, now))
+            new.eps = keep(('eps_z', 'eps_phi', 'eps_theta', 'eps_psi'), old.eps, new.eps)
+            new.slope = keep(('w_z', 'w_phi', 'w_theta', 'w_psi'), old.slope, new.slope)
+        self.controller = new
+
+    def _publish_diagnostics(self):
+        c = self.counters
+        values = {'time_mode': self.params['graph'].time_mode,
+                  'holding_position': str(self.hold is not None),
+                  'state_missing': str(self.state_missing)}
+        values.update({k: str(c[k]) for k in (
+            'states', 'commands', 'repeated_states', 'old_states', 'stale_states',
+            'reference_waits', 'reference_timeouts', 'holds', 'state_timeouts')})
+        if self.controller.gains():
+            values.update({n: f'{v:.6g}' for n, v in zip(
+                self.labels[1:], self.controller.gains())})
+        warn = self.hold is not None or self.state_missing
+        status = DiagnosticStatus(
+            level=DiagnosticStatus.WARN if warn else DiagnosticStatus.OK,
+            name='smc_nn_controller_node: controller', hardware_id='quad_sim',
+            message='holding position' if self.hold is not None else (
+                'no state' if self.state_missing else 'tracking'),
+            values=[KeyValue(key=k, value=v) for k, v in values.items()])
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self.diagnostics_pub.publish(msg)
+
+
+def main(args=None):
+    """Run smc_nn_controller_node; use_sim_time defaults to true (a later -p overrides it)."""
+    return run_node(ControllerNode, 'smc_nn_controller_node', args, use_sim_time=True)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

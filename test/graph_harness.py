@@ -1,0 +1,277 @@
+"""
+Helpers for the graph tests: start the real nodes, observe them over real DDS.
+
+Every process (the nodes and this one's observer) runs with
+ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a domain of its own (:func:`next_domain`),
+and each node's environment has AMENT_PREFIX_PATH set to the venv prefix.
+"""
+
+import itertools
+import math
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+VENV = Path(sys.prefix)
+NODES = ('trajectory_node', 'smc_nn_controller_node', 'quad_sim_node')
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'  # this process's observer too
+_domains = itertools.count()
+
+
+def next_domain() -> int:
+    """
+    Return a domain ID (1-101) for one test: a counter plus a pid-based offset.
+
+    The run's own ROS_DOMAIN_ID (run_tests.sh sets one) is skipped.
+    """
+    taken = os.environ.get('ROS_DOMAIN_ID', '')
+    while True:
+        domain = 1 + (os.getpid() * 7 + next(_domains)) % 101
+        if str(domain) != taken:
+            return domain
+
+
+def node_env(domain: int) -> dict:
+    """Return the environment of a node process in ``domain``."""
+    env = dict(os.environ)
+    env.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               AMENT_PREFIX_PATH=str(VENV), PYTHONUNBUFFERED='1')
+    return env
+
+
+def ros_args(params: dict) -> list:
+    """Return ``--ros-args -p name:=value ...`` for a dict of parameters."""
+    args = ['--ros-args']
+    for name, value in params.items():
+        if isinstance(value, bool):
+            text = 'true' if value else 'false'
+        elif isinstance(value, float):
+            text = repr(value) if '.' in repr(value) or 'e' in repr(value) else f'{value}.0'
+        else:
+            text = str(value)
+        args += ['-p', f'{name}:={text}']
+    return args
+
+
+def run_once(node: str, params: dict, domain: int, timeout: float = 60.0):
+    """Run one node to completion; return (returncode, stdout, stderr)."""
+    done = subprocess.run([str(VENV / 'bin' / node), *ros_args(params)], env=node_env(domain),
+                          capture_output=True, text=True, timeout=timeout)
+    return done.returncode, done.stdout, done.stderr
+
+
+class Graph:
+    """The three nodes as child processes; :meth:`stop` sends SIGINT, then SIGKILL."""
+
+    def __init__(self, domain: int, params: dict, per_node=None, nodes=NODES,
+                 before_sim=None):
+        self.domain, self.processes, self.logs = domain, {}, {}
+        per_node = per_node or {}
+        for node in nodes:
+            if node == 'quad_sim_node' and before_sim is not None:
+                before_sim()
+            log = tempfile.TemporaryFile(mode='w+')
+            merged = {'use_sim_time': True, **params, **per_node.get(node, {})}
+            self.processes[node] = subprocess.Popen(
+                [str(VENV / 'bin' / node), *ros_args(merged)], env=node_env(domain),
+                stdout=log, stderr=subprocess.STDOUT, text=True)
+            self.logs[node] = log
+
+    def output(self, node: str) -> str:
+        """Return what a node printed so far."""
+        log = self.logs[node]
+        log.seek(0)
+        return log.read()
+
+    def alive(self) -> bool:
+        """Whether every node is still running."""
+        return all(p.poll() is None for p in self.processes.values())
+
+    def stop(self):
+        """Stop every node: SIGINT, up to 10 s to exit, then SIGKILL."""
+        for p in self.processes.values():
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        deadline = time.monotonic() + 10.0
+        for p in self.processes.values():
+            try:
+                p.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.stop()
+
+
+def wait_for(condition, timeout: float, what: str, poll: float = 0.05):
+    """Poll ``condition()`` until it is true; raise AssertionError after ``timeout`` s."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = condition()
+        if value:
+            return value
+        time.sleep(poll)
+    raise AssertionError(f'timed out after {timeout:g} s waiting for {what}')
+
+
+class Observer:
+    """An rclpy node in this process (own context, own domain) that records topics raw."""
+
+    def __init__(self, domain: int, topics=None):
+        import rclpy
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from rclpy.signals import SignalHandlerOptions
+
+        from quad_smc_nn import conversions as cv
+        from quad_smc_nn.ros_params import make_executor
+        self.types = self._types()
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain,
+                   signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node('graph_observer', context=self.context)
+        self.records = {}
+        self.lock = threading.Lock()
+        for topic in topics or self.types:
+            qos = (cv.qos(topic) if topic in (cv.CLOCK, cv.PATH)
+                   else QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE))
+            self.records[topic] = []
+            self.node.create_subscription(self.types[topic], topic, self._recorder(topic), qos,
+                                          raw=True)
+        self.executor = make_executor(self.context)
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    @staticmethod
+    def _types():
+        from diagnostic_msgs.msg import DiagnosticArray
+        from geometry_msgs.msg import WrenchStamped
+        from nav_msgs.msg import Odometry, Path
+        from rosgraph_msgs.msg import Clock
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Float64MultiArray
+        from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+        from quad_smc_nn import conversions as cv
+        return {cv.ODOM: Odometry, cv.REFERENCE: MultiDOFJointTrajectory,
+                cv.COMMAND: JointState, cv.CONTROL_INPUTS: WrenchStamped,
+                cv.DISTURBANCE: WrenchStamped, cv.TELEMETRY: Float64MultiArray,
+                cv.PATH: Path, cv.DIAGNOSTICS: DiagnosticArray, cv.CLOCK: Clock}
+
+    def _recorder(self, topic):
+        store = self.records[topic]
+
+        def record(data):
+            store.append((time.monotonic(), data))
+        return record
+
+    def _spin(self):
+        from rclpy.executors import ExternalShutdownException
+        try:
+            while self.context.ok():
+                self.executor.spin_once(timeout_sec=0.1)
+        except (ExternalShutdownException, Exception):  # noqa: B902 - shutting down
+            pass
+
+    def matched(self, topics, timeout: float = 30.0):
+        """Wait until each topic's subscription of the observer has a matched publisher."""
+        subs = {s.topic_name: s for s in self.node.subscriptions}
+        wait_for(lambda: all(subs[t].get_publisher_count() > 0 for t in topics), timeout,
+                 f'publishers of {", ".join(topics)}')
+
+    def count(self, topic: str) -> int:
+        """Return how many messages of a topic arrived."""
+        return len(self.records[topic])
+
+    def messages(self, topic: str):
+        """Return the deserialized messages of a topic, in arrival order."""
+        from rclpy.serialization import deserialize_message
+        kind = self.types[topic]
+        return [deserialize_message(data, kind) for _, data in list(self.records[topic])]
+
+    def last(self, topic: str):
+        """Return the last message of a topic, or None."""
+        from rclpy.serialization import deserialize_message
+        if not self.records[topic]:
+            return None
+        return deserialize_message(self.records[topic][-1][1], self.types[topic])
+
+    def diagnostics(self, name_prefix: str) -> dict:
+        """Return the key/values of the newest diagnostics status whose name starts so."""
+        for msg in reversed(self.messages('/diagnostics')):
+            for status in msg.status:
+                if status.name.startswith(name_prefix):
+                    return {kv.key: kv.value for kv in status.values}
+        return {}
+
+    def last_stamp(self, topic: str) -> float:
+        """Return the header stamp (s) of the last message of a topic (-1 if none)."""
+        msg = self.last(topic)
+        return -1.0 if msg is None else msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+    def publisher(self, kind, topic: str):
+        """Create a publisher on the observer node with the graph's QoS of that topic."""
+        from quad_smc_nn import conversions as cv
+        return self.node.create_publisher(kind, topic, cv.qos(topic))
+
+    def set_parameters(self, node: str, values: dict, timeout: float = 10.0):
+        """Set parameters of a node through its service; return the SetParametersResults."""
+        from rclpy.parameter import Parameter
+        from rclpy.parameter_client import AsyncParameterClient
+        client = AsyncParameterClient(self.node, node)
+        if not client.wait_for_services(timeout_sec=timeout):
+            raise AssertionError(f'{node}: parameter services not available')
+        future = client.set_parameters([Parameter(k, value=v) for k, v in values.items()])
+        wait_for(future.done, timeout, f'set_parameters on {node}')
+        return future.result().results
+
+    def close(self):
+        """Shut the observer down."""
+        self.context.try_shutdown()
+        self.thread.join(timeout=5.0)
+        self.node.destroy_node()
+
+
+def stamps(msgs) -> np.ndarray:
+    """Return the header stamp of each message, in seconds."""
+    return np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in msgs])
+
+
+def unique_by_stamp(msgs):
+    """Return the messages sorted by stamp, one per stamp (resends dropped)."""
+    seen = {}
+    for m in msgs:
+        seen.setdefault((m.header.stamp.sec, m.header.stamp.nanosec), m)
+    return [seen[k] for k in sorted(seen)]
+
+
+def rate_in_sim_time(msgs, start: float, end: float) -> float:
+    """Return messages per sim second whose stamps fall in [start, end)."""
+    t = stamps(msgs)
+    return float(np.count_nonzero((t >= start) & (t < end - 1e-9)) / (end - start))
+
+
+def tracking_error(odoms, references, after: float) -> float:
+    """Return the max 3D position error (m) of odometry against the reference, t > after."""
+    from quad_smc_nn import conversions as cv
+    refs = {(m.header.stamp.sec, m.header.stamp.nanosec): cv.trajectory_to_reference(m)
+            for m in references}
+    worst = 0.0
+    for m in odoms:
+        key = (m.header.stamp.sec, m.header.stamp.nanosec)
+        if key in refs and cv.seconds(m.header.stamp) > after:
+            p = m.pose.pose.position
+            worst = max(worst, math.dist((p.x, p.y, p.z), refs[key].position))
+    return worst

@@ -1,0 +1,71 @@
+"""
+trajectory_node: the reference (:mod:`trajectory_node.trajectories`) as a ROS 2 node.
+
+It follows /clock: at every /clock message it publishes, once each, the reference
+samples up to one control period ahead of that time, stamped with their own sample
+time. In lockstep the reference for t_k is therefore on its way while the plant
+still steps towards t_k, and the critical path of a control cycle is the state and
+the command only. A repeated /clock time (the sim republishes while it waits) makes
+it publish the current and next samples again, so a lost reference cannot stall the
+graph.
+"""
+
+import math
+
+from quad_smc_nn import conversions as cv
+from quad_smc_nn.params import SimParams, TrajectoryParams
+from quad_smc_nn.ros_params import GroupSpec, LiveParameters, run_node
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMessage
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+from trajectory_node.trajectories import make_trajectory
+
+PARAMETERS = (
+    GroupSpec(TrajectoryParams, runtime=('kind', 'hover_x', 'hover_y', 'hover_z', 'hover_yaw',
+                                         'time_offset')),
+    GroupSpec(SimParams, names=('physics_rate', 'control_rate')),
+)
+LEAD = 1  # control periods published ahead of /clock
+
+
+class TrajectoryNode(Node):
+    """Publish /quad/reference at the control rate, in sim time."""
+
+    def __init__(self):
+        super().__init__('trajectory_node')
+        self.params = LiveParameters(self, PARAMETERS, {'trajectory': self._rebuild})
+        sim: SimParams = self.params['sim']
+        self.period, self.rate = sim.control_period, sim.control_rate
+        self.trajectory = make_trajectory(self.params['trajectory'])
+        self.publisher = self.create_publisher(MultiDOFJointTrajectory, cv.REFERENCE,
+                                               cv.qos(cv.REFERENCE))
+        self.create_subscription(ClockMessage, cv.CLOCK, self._on_clock, cv.qos(cv.CLOCK))
+        self.published = -1  # last sample index published
+        self.last_clock = None
+
+    def _on_clock(self, msg: ClockMessage):
+        ns = cv.nanoseconds(msg.clock)
+        current = int(math.floor(ns * 1e-9 * self.rate + 1e-6))
+        if self.last_clock is not None and ns < self.last_clock:
+            self.published = -1  # the sim restarted
+        first = max(self.published + 1, current)
+        if ns == self.last_clock:
+            first = current  # a resend: the controller may have missed these
+        self.last_clock = ns
+        for k in range(first, current + LEAD + 1):
+            t = k * self.period
+            self.publisher.publish(cv.reference_to_trajectory(self.trajectory.sample(t), t))
+        self.published = max(self.published, current + LEAD)
+
+    def _rebuild(self, params: TrajectoryParams):
+        self.trajectory = make_trajectory(params)
+
+
+def main(args=None):
+    """Run trajectory_node; use_sim_time defaults to true (a later -p overrides it)."""
+    return run_node(TrajectoryNode, 'trajectory_node', args, use_sim_time=True)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
