@@ -33,6 +33,8 @@ setup(
             'trajectory_node = trajectory_node.node:main',
             'smc_nn_controller_node = smc_nn_controller_node.node:main',
             'quad_study = bringup_scripts.study:main',
+            'mcap_recorder_node = mcap_recorder_node.node:main',
+            'quad_bag = bringup_scripts.bag:main',
         ],
     },
 )

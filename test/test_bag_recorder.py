@@ -1,0 +1,177 @@
+"""The recorder node over real DDS: counts, three readers, SIGINT/SIGTERM/kill -9, quad_bag."""
+
+import os
+import signal
+import subprocess
+import time
+
+from bag_harness import (BIN, check_message, index_of, ROOT, ros_env, run_publisher,
+                         start_recorder, stop_recorder, TOPICS, VENV)
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+import pytest
+from quad_smc_nn import bag
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import get_types_from_msg, get_typestore, Stores
+
+os.environ.setdefault('AMENT_PREFIX_PATH', str(VENV))
+COUNT, RATE = 300, 250.0
+
+
+def record(tmp_path, slot, count=COUNT, params=(), topics=None, signum=signal.SIGINT):
+    """Record the publisher's messages; return (bag dir, counts sent, recorder output)."""
+    env = ros_env(slot)
+    out = tmp_path / f'bag{slot}'
+    recorder = start_recorder(out, env, *params)
+    try:
+        sent = run_publisher(env, count, RATE, topics)
+    except BaseException:
+        recorder.kill()
+        raise
+    log = stop_recorder(recorder, signum)
+    assert recorder.returncode == 0, log
+    return out, sent, log
+
+
+@pytest.fixture(scope='module')
+def recording(tmp_path_factory):
+    return record(tmp_path_factory.mktemp('recording'), slot=0)
+
+
+def test_sigint_gives_a_finalized_bag_with_every_message(recording):
+    out, sent, log = recording
+    info = bag.summary(str(out))
+    assert info['finalized']
+    assert info['statistics_message_count'] == info['message_count']
+    for topic, count in sent.items():
+        assert info['topics'][topic]['count'] == count, (topic, log)
+    assert 'wrote' in log and '/quad/odom: 300' in log
+
+
+def test_three_readers_decode_the_published_values(recording):
+    out, sent, _ = recording
+    mcap_path = bag.mcap_file(str(out))
+    seen = {topic: [] for topic in sent}
+    with open(mcap_path, 'rb') as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        for _, channel, message, decoded in reader.iter_decoded_messages(topics=list(sent)):
+            i = index_of(channel.topic, decoded)
+            check_message(channel.topic, decoded, i)
+            seen[channel.topic].append(i)
+            assert 0 < message.publish_time and 0 < message.log_time
+        for channel in reader.get_summary().channels.values():
+            assert channel.metadata['topic_type_hash'].startswith('RIHS01_')
+    assert all(sorted(v) == list(range(sent[t])) for t, v in seen.items())
+
+    store = get_typestore(Stores.EMPTY)
+    with Reader(out) as reader:
+        wanted = [c for c in reader.connections if c.topic in sent]
+        for connection in wanted:
+            store.register(get_types_from_msg(connection.msgdef.data, connection.msgtype))
+            assert connection.msgcount == sent[connection.topic]
+        counted = dict.fromkeys(sent, 0)
+        for connection, _, raw in reader.messages(connections=wanted):
+            msg = store.deserialize_cdr(raw, connection.msgtype)
+            check_message(connection.topic, msg, index_of(connection.topic, msg))
+            counted[connection.topic] += 1
+        assert counted == sent
+        clock = next(c for c in wanted if c.topic == '/clock')
+        assert clock.ext.offered_qos_profiles[0].reliability.name == 'BEST_EFFORT'
+
+    for topic, type_name, _, _, msg in bag.read_messages(str(out), ['/quad/reference']):
+        assert type_name == TOPICS[topic][0]
+        check_message(topic, msg, index_of(topic, msg))
+
+
+def test_sigterm_gives_a_finalized_bag_of_the_selected_topics(tmp_path):
+    out, sent, _ = record(tmp_path, slot=1, count=100, signum=signal.SIGTERM,
+                          topics=['/quad/odom', '/clock'],
+                          params=['topics:=[/quad/odom, /clock]', 'executor:=single',
+                                  'compression:=zstd'])
+    with open(bag.mcap_file(str(out)), 'rb') as stream:
+        summary = make_reader(stream).get_summary()
+    counts = {summary.channels[c].topic: n
+              for c, n in summary.statistics.channel_message_counts.items()}
+    assert counts == sent
+    assert {c.compression for c in summary.chunk_indexes} == {'zstd'}
+    # The SingleThreadedExecutor gives the send time (publish_time <= log_time).
+    for raw in bag.iter_raw(str(out)):
+        assert raw.publish_time <= raw.log_time
+
+
+def test_kill9_keeps_the_messages_of_finished_chunks(tmp_path):
+    env = ros_env(2)
+    out = tmp_path / 'killed'
+    chunk_size = 4096
+    recorder = start_recorder(out, env, f'chunk_size:={chunk_size}')
+    try:
+        sent = run_publisher(env, COUNT, RATE)
+        total = sum(sent.values())
+        per_chunk = chunk_size // (31 + 12) + 1  # smallest message record: a Clock
+        deadline = time.monotonic() + 30.0
+        while bag.summary(str(out))['message_count'] < total - per_chunk:
+            assert time.monotonic() < deadline, 'finished chunks did not reach the file'
+            time.sleep(0.1)
+    finally:
+        recorder.kill()
+        recorder.communicate()
+    info = bag.summary(str(out))
+    assert not info['finalized']
+    assert info['message_count'] >= total - per_chunk
+    odom = [index_of('/quad/odom', m[4]) for m in bag.read_messages(str(out), ['/quad/odom'])]
+    assert odom == list(range(len(odom))) and len(odom) >= COUNT - per_chunk
+    result = quad_bag('info', str(out))
+    assert result.returncode == 0 and 'finalized:   NO' in result.stdout
+
+
+def quad_bag(*args, **kwargs):
+    return subprocess.run([os.path.join(BIN, 'quad_bag'), *args], cwd=ROOT,
+                          env=ros_env(3), capture_output=True, text=True, timeout=120,
+                          **kwargs)
+
+
+def test_quad_bag_info_and_export(recording, tmp_path):
+    out, sent, _ = recording
+    result = quad_bag('info', str(out))
+    assert result.returncode == 0, result.stderr
+    assert 'finalized:   yes' in result.stdout
+    for topic in sent:
+        line = next(x for x in result.stdout.splitlines() if x.split()[:1] == [topic])
+        assert line.split()[1:3] == [TOPICS[topic][0], str(sent[topic])]
+    result = quad_bag('export', str(out), '--format', 'csv', '--out', str(tmp_path / 'csv'),
+                      '--topics', '/quad/odom')
+    assert result.returncode == 0, result.stderr
+    lines = (tmp_path / 'csv' / 'quad__odom.csv').read_text().splitlines()
+    header = lines[0].split(',')
+    assert len(lines) == COUNT + 1
+    assert {'log_time', 'header.stamp', 'pose.pose.position.x', 'pose.covariance[35]'} <= set(
+        header)
+    first = dict(zip(header, lines[1].split(',')))
+    assert float(first['header.stamp']) == pytest.approx(100.0)
+    result = quad_bag('export', str(out), '--format', 'npz', '--out', str(tmp_path / 'npz'))
+    assert result.returncode == 0, result.stderr
+    import numpy as np
+    with np.load(result.stdout.split()[-1]) as arrays:
+        assert arrays['quad/rotor_command/velocity[2]'].tolist() == [
+            float(i + 2) for i in range(COUNT)]
+        assert len(arrays['clock/clock']) == COUNT
+
+
+def test_quad_bag_errors_are_one_line_exit_2(tmp_path):
+    (tmp_path / 'junk.mcap').write_bytes(b'not an mcap file')
+    for path in (tmp_path / 'missing', tmp_path / 'junk.mcap'):
+        result = quad_bag('info', str(path))
+        assert result.returncode == 2
+        assert result.stderr.count('\n') == 1 and result.stderr.startswith('quad_bag: error:')
+
+
+def test_recorder_refuses_a_non_empty_output_and_a_missing_one(tmp_path):
+    (tmp_path / 'old').mkdir()
+    (tmp_path / 'old' / 'x').write_text('x')
+    for params in (['-p', f'output:={tmp_path / "old"}'], []):
+        result = subprocess.run(
+            [os.path.join(BIN, 'mcap_recorder_node'), '--ros-args', *params],
+            cwd=ROOT, env=ros_env(4), capture_output=True, text=True, timeout=60)
+        assert result.returncode == 2, result.stderr
+        errors = [x for x in result.stderr.splitlines() if x.startswith('mcap_recorder_node:')]
+        assert len(errors) == 1, result.stderr
