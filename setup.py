@@ -35,6 +35,7 @@ setup(
             'quad_study = bringup_scripts.study:main',
             'mcap_recorder_node = mcap_recorder_node.node:main',
             'quad_bag = bringup_scripts.bag:main',
+            'quad_bringup = bringup_scripts.bringup:main',
         ],
     },
 )

@@ -1,0 +1,280 @@
+"""
+Bring the graph up, fly one scenario, stop it in order, check the bag.
+
+No launch system: the recorder and the three nodes are child processes
+(:class:`quad_smc_nn.supervisor.Supervisor`) in a domain of their own with
+LOCALHOST discovery. An rclpy observer in this process waits for the graph to be
+connected (a condition, not a sleep) and follows sim time on /clock for the
+progress bar. The flight ends when the sim reaches ``sim.duration`` and exits;
+then the controller and the trajectory node get SIGINT, and the recorder last,
+so that it finalizes the bag with everything the others sent.
+"""
+
+import os
+import shutil
+import signal
+import sys
+import threading
+import time
+from typing import Dict, List, Optional
+
+from quad_smc_nn import bag
+from quad_smc_nn.offline import Scenario
+from quad_smc_nn.progress import Progress
+from quad_smc_nn.supervisor import LaunchError, Supervisor
+import yaml
+
+PACKAGE = 'quad_smc_nn'
+RECORDER, TRAJECTORY, CONTROLLER, SIM = ('mcap_recorder_node', 'trajectory_node',
+                                         'smc_nn_controller_node', 'quad_sim_node')
+# Topics the recorder must have subscribed before the sim may start flying.
+EARLY_TOPICS = ('/quad/reference', '/quad/rotor_command', '/quad/controller/telemetry')
+# Topics whose per-sample count the bag check verifies (one message per control sample).
+SAMPLED_TOPICS = ('/quad/odom', '/quad/reference', '/quad/rotor_command',
+                  '/quad/control_inputs', '/quad/controller/telemetry')
+STOP_ORDER = (SIM, CONTROLLER, TRAJECTORY, RECORDER)
+
+
+class RunError(RuntimeError):
+    """The run failed: a child died, the graph never connected, the bag is bad."""
+
+
+def executable(name: str) -> str:
+    """Return the path of a node's executable: colcon install, this venv, or PATH."""
+    try:
+        from ament_index_python.packages import get_package_prefix
+        candidate = os.path.join(get_package_prefix(PACKAGE), 'lib', PACKAGE, name)
+        if os.access(candidate, os.X_OK):
+            return candidate
+    except (ImportError, LookupError, OSError, ValueError):
+        pass
+    candidate = os.path.join(os.path.dirname(sys.executable), name)
+    if os.access(candidate, os.X_OK):
+        return candidate
+    found = shutil.which(name)
+    if found is None:
+        raise LaunchError(f'executable {name!r} not found (is the package installed? '
+                          'run ./setup.sh)')
+    return found
+
+
+def domain_id(value: Optional[str]) -> int:
+    """Return a usable ROS_DOMAIN_ID (0-101), or raise LaunchError with a one-line reason."""
+    if value is None or value == '':
+        return 1 + os.getpid() % 101
+    try:
+        number = int(value)
+    except ValueError:
+        raise LaunchError(f'ROS_DOMAIN_ID {value!r} is not an integer in 0-101') from None
+    if not 0 <= number <= 101:
+        raise LaunchError(f'ROS_DOMAIN_ID {number} is outside 0-101 (the range that keeps '
+                          'DDS ports valid on one machine)')
+    return number
+
+
+def graph_env(domain: int) -> Dict[str, str]:
+    """Return the children's environment: own domain, LOCALHOST unless set, ament prefix."""
+    env = dict(os.environ)
+    env['ROS_DOMAIN_ID'] = str(domain)
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    prefixes = [p for p in env.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
+    if sys.prefix not in prefixes and os.path.isdir(os.path.join(sys.prefix, 'share',
+                                                                 'ament_index')):
+        env['AMENT_PREFIX_PATH'] = os.pathsep.join(prefixes + [sys.prefix])
+    env['PYTHONUNBUFFERED'] = '1'
+    return env
+
+
+def node_parameters(scenario: Scenario, time_mode: str) -> Dict[str, Dict]:
+    """Return each node's ``ros__parameters`` for a scenario (nested by group)."""
+    graph = {'time_mode': time_mode}
+    sim = scenario.sim.as_dict()
+    return {
+        SIM: {'graph': graph, 'sim': sim, 'vehicle': scenario.vehicle.as_dict(),
+              'disturbance': scenario.disturbance.as_dict(),
+              'sim_node': {'on_finish': 'exit', 'wait_for_subscribers': 2}},
+        TRAJECTORY: {'use_sim_time': True, 'trajectory': scenario.trajectory.as_dict(),
+                     'sim': sim},
+        CONTROLLER: {'use_sim_time': True, 'graph': graph, 'sim': sim,
+                     'vehicle': scenario.vehicle.as_dict(),
+                     'controller': scenario.controller.as_dict()},
+    }
+
+
+class Observer:
+    """An rclpy node in its own context: graph introspection and sim time."""
+
+    def __init__(self, domain: int):
+        import rclpy
+        from rclpy.qos import qos_profile_sensor_data
+        from rosgraph_msgs.msg import Clock
+        self._rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = rclpy.create_node('quad_bringup_observer', context=self.context,
+                                      start_parameter_services=False)
+        self.sim_time = 0.0
+        self.node.create_subscription(Clock, '/clock', self._on_clock, qos_profile_sensor_data)
+        from rclpy.executors import SingleThreadedExecutor
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _on_clock(self, msg):
+        self.sim_time = msg.clock.sec + msg.clock.nanosec * 1e-9
+
+    def _spin(self):
+        while not self._stop.is_set() and self.context.ok():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def subscribers(self, topic: str) -> List[str]:
+        """Return the node names subscribed to ``topic``."""
+        return [i.node_name for i in self.node.get_subscriptions_info_by_topic(topic)]
+
+    def close(self):
+        """Stop spinning and shut the context down."""
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self._rclpy.try_shutdown(context=self.context)
+
+
+class Stopped(Exception):
+    """SIGINT or SIGTERM reached the orchestrator."""
+
+
+class Run:
+    """One flight of one scenario through the graph, recorded to ``out_dir/bag``."""
+
+    def __init__(self, scenario: Scenario, out_dir: str, time_mode: str = 'lockstep',
+                 domain: Optional[int] = None, progress: bool = True,
+                 connect_timeout: float = 60.0):
+        self.scenario, self.out_dir, self.time_mode = scenario, out_dir, time_mode
+        self.domain = domain_id(os.environ.get('ROS_DOMAIN_ID')) if domain is None else domain
+        self.progress, self.connect_timeout = progress, connect_timeout
+        self.bag_dir = os.path.join(out_dir, 'bag')
+        self.log_dir = os.path.join(out_dir, 'logs')
+        self.signal_received: Optional[int] = None
+        self.wall_time = 0.0
+
+    def _wall_limit(self) -> float:
+        duration = self.scenario.sim.duration
+        if self.time_mode == 'realtime':
+            return 2.0 * duration + 30.0
+        return 30.0 + 10.0 * duration  # lockstep: even a real-time factor of 0.1 passes
+
+    def _write_params(self) -> Dict[str, str]:
+        params_dir = os.path.join(self.out_dir, 'params')
+        os.makedirs(params_dir, exist_ok=True)
+        paths = {}
+        for node, values in node_parameters(self.scenario, self.time_mode).items():
+            paths[node] = os.path.join(params_dir, f'{node}.yaml')
+            with open(paths[node], 'w') as f:
+                yaml.safe_dump({node: {'ros__parameters': values}}, f, sort_keys=False)
+        return paths
+
+    def _check_children(self, supervisor: Supervisor, allowed=()):
+        for child in supervisor.dead():
+            if child.name in allowed and child.returncode() == 0:
+                continue
+            raise RunError(child.describe())
+        if self.signal_received is not None:
+            raise Stopped()
+
+    def _wait(self, supervisor, condition, what: str, timeout: float, allowed=()):
+        deadline = time.monotonic() + timeout
+        while not condition():
+            self._check_children(supervisor, allowed)
+            if time.monotonic() > deadline:
+                raise RunError(f'timed out after {timeout:g} s waiting for {what}')
+            time.sleep(0.02)
+
+    def _on_signal(self, signum, frame):
+        self.signal_received = signum
+
+    def execute(self) -> Dict:
+        """Fly; return a dict with the bag path, wall time and checks; raise on failure."""
+        if os.path.exists(self.bag_dir):
+            raise LaunchError(f'{self.bag_dir} exists: choose another --out')
+        os.makedirs(self.out_dir, exist_ok=True)
+        params = self._write_params()
+        argv = {name: [executable(name)] for name in (RECORDER, TRAJECTORY, CONTROLLER, SIM)}
+        supervisor = Supervisor(graph_env(self.domain), self.log_dir)
+        previous = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT,
+                                                                   signal.SIGTERM)}
+        observer = None
+        failure: Optional[BaseException] = None
+        start = time.monotonic()
+        try:
+            observer = Observer(self.domain)
+            supervisor.start(RECORDER, argv[RECORDER] + [
+                '--ros-args', '-p', f'output:={self.bag_dir}', '-p', 'discovery_period:=0.05'])
+            for name in (TRAJECTORY, CONTROLLER):
+                supervisor.start(name, argv[name] + ['--ros-args', '--params-file',
+                                                     params[name]])
+            self._wait(supervisor, lambda: all(RECORDER in observer.subscribers(t)
+                                               for t in EARLY_TOPICS),
+                       'the recorder to subscribe to the controller and the reference',
+                       self.connect_timeout)
+            supervisor.start(SIM, argv[SIM] + ['--ros-args', '--params-file', params[SIM]])
+            self._fly(supervisor, observer)
+        except (RunError, LaunchError, Stopped) as error:
+            failure = error
+        finally:
+            codes = supervisor.stop(STOP_ORDER[1:] if failure is None else STOP_ORDER)
+            if observer is not None:
+                observer.close()
+            for s, handler in previous.items():
+                signal.signal(s, handler)
+            self.wall_time = time.monotonic() - start
+        result = {'bag': self.bag_dir, 'wall_time': self.wall_time, 'domain': self.domain,
+                  'exit_codes': codes, 'logs': self.log_dir}
+        result['bag_check'] = self.check_bag(complete=failure is None)
+        if failure is not None:
+            if isinstance(failure, Stopped):
+                raise Stopped(f'stopped by {signal.Signals(self.signal_received).name}; '
+                              f'the bag in {self.bag_dir} is finalized') from None
+            raise RunError(f'{failure} (bag: {self.bag_dir}, logs: {self.log_dir})')
+        recorder_code = codes.get(RECORDER)
+        if recorder_code != 0:
+            raise RunError(supervisor.children[RECORDER].describe())
+        return result
+
+    def _fly(self, supervisor: Supervisor, observer: Observer):
+        duration = self.scenario.sim.duration
+        bar = Progress(duration, f'{self.scenario.name} ({self.time_mode})', ' s sim') if (
+            self.progress) else None
+        deadline = time.monotonic() + self._wall_limit()
+        sim = supervisor.children[SIM]
+        while sim.returncode() is None:
+            self._check_children(supervisor)
+            if time.monotonic() > deadline:
+                raise RunError(f'the flight did not finish within {self._wall_limit():g} s wall '
+                               f'(sim time {observer.sim_time:.2f} of {duration:g} s)')
+            if bar:
+                bar.update(observer.sim_time)
+            time.sleep(0.05)
+        if bar:
+            bar.update(duration)
+            bar.close()
+        self._check_children(supervisor, allowed=(SIM,))
+
+    def check_bag(self, complete: bool) -> Dict:
+        """Check that the bag is finalized and, after a full flight, holds every sample."""
+        if not os.path.isdir(self.bag_dir):
+            raise RunError(f'no bag was written in {self.bag_dir}')
+        info = bag.summary(self.bag_dir)
+        if not info.get('finalized'):
+            raise RunError(f'the bag {self.bag_dir} was not finalized')
+        counts = {t: v['count'] for t, v in info['topics'].items()}
+        expected = int(round(self.scenario.sim.duration * self.scenario.sim.control_rate))
+        missing = {t: counts.get(t, 0) for t in SAMPLED_TOPICS if counts.get(t, 0) < expected}
+        if complete and missing:
+            raise RunError(f'the bag lacks samples: expected at least {expected} of each, got '
+                           + ', '.join(f'{t} {n}' for t, n in missing.items()))
+        with open(os.path.join(self.bag_dir, 'scenario.yaml'), 'w') as f:
+            yaml.safe_dump(self.scenario.as_dict(), f, sort_keys=False)
+        return {'finalized': True, 'counts': counts, 'expected_samples': expected}

@@ -1,0 +1,141 @@
+"""quad_bringup end to end: real children, real DDS, real bags; faults and signals."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+from bringup_scripts.orchestrator import executable
+import pytest
+from quad_smc_nn import bag
+from quad_smc_nn.supervisor import LaunchError
+
+BIN = os.path.dirname(sys.executable)
+_domain = iter(range(20, 40))
+
+
+def env(domain=None):
+    e = dict(os.environ)
+    e.update(ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', AMENT_PREFIX_PATH=sys.prefix,
+             ROS_DOMAIN_ID=str(domain if domain is not None else
+                               20 + (os.getpid() + next(_domain)) % 20))
+    return e
+
+
+def bringup(*args, **kwargs):
+    return subprocess.Popen([os.path.join(BIN, 'quad_bringup'), *args], env=kwargs.pop(
+        'env', env()), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kwargs)
+
+
+def wait_for(condition, timeout, what):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if condition():
+            return
+        time.sleep(0.05)
+    raise AssertionError(f'timed out waiting for {what}')
+
+
+def flying(out):
+    log = out / 'logs' / 'quad_sim_node.log'
+    return log.exists() and 'flight starts' in log.read_text()
+
+
+def children_of(out):
+    """Return the pids whose command line names this run's parameter files or bag."""
+    marker = str(out)
+    pids = []
+    for entry in os.listdir('/proc'):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f'/proc/{entry}/cmdline', 'rb') as f:
+                cmdline = f.read().decode(errors='replace')
+            with open(f'/proc/{entry}/stat') as f:
+                state = f.read().split(')')[-1].split()[0]
+        except OSError:
+            continue
+        if marker in cmdline and 'quad_bringup' not in cmdline and state != 'Z':
+            pids.append(int(entry))
+    return pids
+
+
+def test_a_short_scenario_end_to_end(tmp_path):
+    out = tmp_path / 'run'
+    proc = bringup('run', '--controller', 'smc_nn', '--trajectory', 'spiral', '--duration', '3',
+                   '--out', str(out), '--no-eval', '--quiet')
+    stdout, stderr = proc.communicate(timeout=240)
+    assert proc.returncode == 0, stderr
+    info = bag.summary(str(out / 'bag'))
+    assert info['finalized']
+    for topic in ('/quad/odom', '/quad/rotor_command', '/quad/control_inputs',
+                  '/quad/controller/telemetry'):
+        assert info['topics'][topic]['count'] >= 750, topic
+    assert (out / 'bag' / 'scenario.yaml').exists()
+    assert 'bag finalized' in stdout
+    assert not children_of(out)
+
+
+def test_a_killed_controller_is_named_and_the_bag_survives(tmp_path):
+    out = tmp_path / 'run'
+    proc = bringup('run', '--duration', '60', '--out', str(out), '--no-eval', '--quiet')
+    try:
+        wait_for(lambda: flying(out), 120, 'the flight to start')
+        controllers = [p for p in children_of(out)
+                       if 'smc_nn_controller_node' in open(f'/proc/{p}/cmdline').read()]
+        assert controllers
+        os.kill(controllers[0], signal.SIGKILL)
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 1
+    assert 'smc_nn_controller_node' in stderr and 'SIGKILL' in stderr
+    info = bag.summary(str(out / 'bag'))
+    assert info['finalized'] and info['topics']['/quad/odom']['count'] > 0
+    assert not children_of(out)
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_to_the_orchestrator_leaves_no_child_and_a_valid_bag(tmp_path, sig):
+    out = tmp_path / 'run'
+    proc = bringup('run', '--duration', '60', '--out', str(out), '--no-eval', '--quiet')
+    try:
+        wait_for(lambda: flying(out), 120, 'the flight to start')
+        started = time.monotonic()
+        proc.send_signal(sig)
+        stdout, stderr = proc.communicate(timeout=30)
+        stopped_in = time.monotonic() - started
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, stderr
+    assert signal.Signals(sig).name in stderr
+    assert stopped_in < 20.0
+    assert not children_of(out)
+    info = bag.summary(str(out / 'bag'))
+    assert info['finalized'] and info['topics']['/quad/odom']['count'] > 0
+
+
+@pytest.mark.parametrize('args, domain, needle', [
+    (('run', '--controller', 'lqr'), '5', 'invalid choice'),
+    (('run',), '250', 'outside 0-101'),
+    (('run',), 'abc', 'not an integer'),
+    (('run', '--set', 'controller.kind=lqr'), '5', 'controller.kind'),
+    (('run', '--with', 'storm=3'), '5', 'unknown kind'),
+])
+def test_bad_input_is_a_one_line_error(tmp_path, args, domain, needle):
+    proc = bringup(*args, '--out', str(tmp_path / 'x'), env=env(domain))
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 2
+    assert needle in stderr
+    reasons = [line for line in stderr.splitlines() if needle in line]
+    assert len(reasons) == 1 and reasons[0].startswith('quad_bringup')
+    assert not (tmp_path / 'x').exists()
+
+
+def test_a_missing_executable_is_a_launch_error():
+    with pytest.raises(LaunchError, match="executable 'no_such_node' not found"):
+        executable('no_such_node')
+    assert executable('quad_sim_node').endswith('quad_sim_node')
