@@ -36,6 +36,7 @@ setup(
             'mcap_recorder_node = mcap_recorder_node.node:main',
             'quad_bag = bringup_scripts.bag:main',
             'quad_bringup = bringup_scripts.bringup:main',
+            'quad_eval = bringup_scripts.evaluate:main',
         ],
     },
 )

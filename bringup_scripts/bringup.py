@@ -14,7 +14,9 @@ import sys
 import time
 from typing import Dict, List, Sequence
 
+from bringup_scripts import evaluate as evaluation
 from bringup_scripts.orchestrator import domain_id, Run, RunError, Stopped
+from quad_smc_nn.bag_log import EvaluationError
 from quad_smc_nn.offline import Scenario
 from quad_smc_nn.params import ParameterError
 from quad_smc_nn.study import PAPER_CASES, paper_matrix, PAPER_TRAJECTORIES, run_name
@@ -106,10 +108,12 @@ def scenario_from_args(args) -> Scenario:
     return updated.with_(name=name)
 
 
-def evaluate(bag_dir: str, out_dir: str, plots: bool):
+def evaluate(bag_dir: str, out_dir: str, name: str, plots: bool):
     """Evaluate one bag into ``out_dir``; return its metrics dict."""
-    from bringup_scripts import evaluate as evaluation
-    return evaluation.evaluate_bags([bag_dir], out_dir, plots=plots)[0]
+    try:
+        return evaluation.evaluate_bags([bag_dir], out_dir, plots=plots, names=[name])[0]
+    except EvaluationError as err:
+        raise RunError(f'evaluation failed: {err}') from None
 
 
 def fly(scenario: Scenario, out_dir: str, args) -> Dict:
@@ -124,7 +128,7 @@ def fly(scenario: Scenario, out_dir: str, args) -> Dict:
         f'finalized, {counts.get("/quad/odom", 0)} states, {sum(counts.values())} messages')
     if not args.no_eval:
         result['metrics'] = evaluate(result['bag'], os.path.join(out_dir, 'eval'),
-                                     not args.no_plots)
+                                     scenario.name, not args.no_plots)
     return result
 
 
@@ -230,13 +234,16 @@ def run_study(args) -> int:
     if args.no_eval:
         say(f'study: {len(bags)} runs flown in {flown:.1f} s; evaluation skipped')
         return 0
-    from bringup_scripts import evaluate as evaluation
-    results = evaluation.evaluate_bags(bags, os.path.join(args.out, 'report'),
-                                       plots=not args.no_plots,
-                                       title=f"Graph study ({args.time_mode}): the paper's "
-                                       'Table 4 beside ours',
-                                       extra={'time_mode': args.time_mode,
-                                              'flight_wall_time': flown})
+    try:
+        results = evaluation.evaluate_bags(bags, os.path.join(args.out, 'report'),
+                                           plots=not args.no_plots,
+                                           names=[s.name for s in scenarios],
+                                           title=f'Graph study ({args.time_mode}): the '
+                                           "paper's Table 4 beside ours",
+                                           extra={'time_mode': args.time_mode,
+                                                  'flight_wall_time': flown})
+    except EvaluationError as err:
+        raise RunError(f'evaluation failed: {err}') from None
     from quad_smc_nn.study import text_table
     print()
     print(text_table(results))

@@ -232,12 +232,20 @@ class Run:
             self.wall_time = time.monotonic() - start
         result = {'bag': self.bag_dir, 'wall_time': self.wall_time, 'domain': self.domain,
                   'exit_codes': codes, 'logs': self.log_dir}
-        result['bag_check'] = self.check_bag(complete=failure is None)
-        if failure is not None:
-            if isinstance(failure, Stopped):
-                raise Stopped(f'stopped by {signal.Signals(self.signal_received).name}; '
-                              f'the bag in {self.bag_dir} is finalized') from None
-            raise RunError(f'{failure} (bag: {self.bag_dir}, logs: {self.log_dir})')
+        if failure is None:
+            result['bag_check'] = self.check_bag(complete=True)
+            return self._recorder_ok(supervisor, codes, result)
+        try:
+            self.check_bag(complete=False)
+            state = f'the bag in {self.bag_dir} is finalized'
+        except (RunError, bag.BagError, OSError) as error:
+            state = f'bag: {error}'
+        if isinstance(failure, Stopped):
+            raise Stopped(f'stopped by {signal.Signals(self.signal_received).name}; '
+                          f'{state}') from None
+        raise RunError(f'{failure}\n{state}; logs: {self.log_dir}')
+
+    def _recorder_ok(self, supervisor, codes, result):
         recorder_code = codes.get(RECORDER)
         if recorder_code != 0:
             raise RunError(supervisor.children[RECORDER].describe())
@@ -266,15 +274,16 @@ class Run:
         """Check that the bag is finalized and, after a full flight, holds every sample."""
         if not os.path.isdir(self.bag_dir):
             raise RunError(f'no bag was written in {self.bag_dir}')
+        with open(os.path.join(self.bag_dir, 'scenario.yaml'), 'w') as f:
+            yaml.safe_dump(self.scenario.as_dict(), f, sort_keys=False)
         info = bag.summary(self.bag_dir)
         if not info.get('finalized'):
-            raise RunError(f'the bag {self.bag_dir} was not finalized')
+            raise RunError(f'{self.bag_dir} was not finalized (a crashed recorder); its '
+                           f'{info["message_count"]} complete messages are readable')
         counts = {t: v['count'] for t, v in info['topics'].items()}
         expected = int(round(self.scenario.sim.duration * self.scenario.sim.control_rate))
         missing = {t: counts.get(t, 0) for t in SAMPLED_TOPICS if counts.get(t, 0) < expected}
         if complete and missing:
             raise RunError(f'the bag lacks samples: expected at least {expected} of each, got '
                            + ', '.join(f'{t} {n}' for t, n in missing.items()))
-        with open(os.path.join(self.bag_dir, 'scenario.yaml'), 'w') as f:
-            yaml.safe_dump(self.scenario.as_dict(), f, sort_keys=False)
         return {'finalized': True, 'counts': counts, 'expected_samples': expected}

@@ -1,0 +1,238 @@
+"""
+``quad_eval``: the SPEC 8 metrics and the figures of recorded flights.
+
+    quad_eval BAG [BAG ...] [--out DIR] [--transient 10] [--scenario YAML] [--no-plots]
+
+Each BAG (a bag directory or an .mcap file) is turned into a flight log aligned in
+sim time (``quad_smc_nn.bag_log``), evaluated like an offline run
+(``quad_smc_nn.study.evaluate_run``) and written to ``DIR/<bag name>/``:
+``metrics.json``, ``metrics.md`` and ``flight.png``. With several bags, the
+side-by-side table goes to ``DIR/study.json`` and ``DIR/study.md`` (and stdout),
+with ``altitude-<trajectory>.png`` per trajectory flown by several bags and
+``table4.png`` when SMC and SMC-NN under A..D = 0.8 share a trajectory. The
+scenario of a bag comes from ``--scenario``, else its ``scenario.yaml``, else the
+defaults. Exit 0 when every bag was evaluated, 2 otherwise (one line per problem).
+"""
+
+import argparse
+import json
+import os
+import sys
+import time
+
+from quad_smc_nn import plots
+from quad_smc_nn.bag_log import bag_scenario, EvaluationError, flight_log
+from quad_smc_nn.params import ParameterError
+from quad_smc_nn.study import (CONTROLLER_LABELS, evaluate_run, markdown_table, NOTES,
+                               text_table, write_report)
+
+ERROR_EXIT = 2
+
+
+def _progress(text: str) -> None:
+    print(f'quad_eval: {text}', file=sys.stderr, flush=True)
+
+
+def parse_args(argv):
+    """Parse the command line."""
+    parser = argparse.ArgumentParser(
+        prog='quad_eval', description='Evaluate recorded flights (SPEC 8 metrics, figures).')
+    parser.add_argument('bags', nargs='+', metavar='BAG',
+                        help='bag directory (metadata.yaml + .mcap) or .mcap file')
+    parser.add_argument('--out', default='eval', help='output directory (default: eval)')
+    parser.add_argument('--transient', type=float, default=10.0,
+                        help='seconds excluded by the after-transient errors (default: 10)')
+    parser.add_argument('--scenario', default=None,
+                        help="scenario YAML for every bag (default: each bag's scenario.yaml, "
+                             'else the defaults)')
+    parser.add_argument('--mass', type=float, default=None,
+                        help='vehicle mass in kg (overrides the scenario)')
+    parser.add_argument('--gravity', type=float, default=None,
+                        help='gravity in m/s^2 (overrides the scenario)')
+    parser.add_argument('--thrust-to-weight', type=float, default=None,
+                        help='thrust over weight, sets the rotor limit (overrides the scenario)')
+    parser.add_argument('--no-plots', action='store_true', help='write no figures')
+    return parser.parse_args(argv)
+
+
+def _names(bags):
+    """Return a distinct output name per bag (its directory or file name)."""
+    names, used = [], {}
+    for bag in bags:
+        base = os.path.basename(os.path.normpath(bag)) or 'bag'
+        if base.endswith('.mcap'):
+            base = base[:-len('.mcap')]
+        count = used.get(base, 0)
+        used[base] = count + 1
+        names.append(base if count == 0 else f'{base}-{count + 1}')
+    return names
+
+
+def _scenario(bag, args):
+    scenario, source = bag_scenario(bag, args.scenario)
+    vehicle = {key: value for key, value in (
+        ('mass', args.mass), ('gravity', args.gravity),
+        ('thrust_to_weight', args.thrust_to_weight)) if value is not None}
+    if vehicle:
+        try:
+            scenario = scenario.with_(vehicle=vehicle)
+        except ParameterError as exc:
+            raise EvaluationError(str(exc).splitlines()[0]) from None
+    return scenario, source
+
+
+def _label(result) -> str:
+    s = result['scenario']
+    return (f'{result["bag"]["name"]}: {CONTROLLER_LABELS.get(s["controller"], s["controller"])}'
+            f', A..D = {s["gains"][0]:g}')
+
+
+def bag_markdown(result) -> str:
+    """Return the Markdown report of one evaluated bag."""
+    info, s = result['bag'], result['scenario']
+    lines = [f'# {info["name"]}', '',
+             f'- bag: `{info["bag"]}`',
+             f'- scenario: {s["name"]} ({info["scenario_source"]}); controller '
+             f'{s["controller"]}, trajectory {s["trajectory"]}, A..D = '
+             f'{", ".join(f"{g:g}" for g in s["gains"])}',
+             f'- samples: {info["samples"]} from t = {info["t_start"]:.3f} s to '
+             f'{info["t_end"]:.3f} s; dropped {info["dropped"]["total"]} '
+             f'(lacking: {json.dumps(info["dropped"]["lacking"])}); '
+             f'{info["clipped_commands"]} commands clipped to w_max = '
+             f'{info["rotor_speed_max"]:.6g} rad/s', '',
+             markdown_table([result]), '', '## Tracking', '',
+             '| error | whole run | after transient |', '|---|---|---|']
+    tracking = result['tracking']
+    for key in tracking['all']:
+        late = tracking['after_transient'][key]
+        unit = 'rad' if 'yaw' in key else 'm'
+        lines.append(f'| {key} [{unit}] | {tracking["all"][key]:.6g} | '
+                     f'{"-" if late is None else format(late, ".6g")} |')
+    lines += ['', '## Oscillation, chattering, effort', '',
+              '| signal | threshold | T_osc [s] | theta x0.5/1/2 [s] |', '|---|---|---|---|']
+    for name, entry in result['oscillation'].items():
+        sens = '/'.join(f'{entry["sensitivity"][k]:g}' for k in sorted(
+            entry['sensitivity'], key=float))
+        lines.append(f'| {name} | {entry["threshold"]:.4g} | {entry["seconds"]:g} | {sens} |')
+    lines += ['', '| channel | TV per s | RMS | integral abs |', '|---|---|---|---|']
+    for name, tv in result['chattering'].items():
+        effort = result['control_effort'][name]
+        lines.append(f'| {name} | {tv:.6g} | {effort["rms"]:.6g} | '
+                     f'{effort["integral_abs"]:.6g} |')
+    saturation = result['saturation']
+    if saturation:
+        lines += ['', f'Rotor saturation: {saturation["any"]:g} s (per rotor: '
+                  f'{", ".join(f"{v:g}" for v in saturation["per_rotor"])} s).']
+    if result['gains']:
+        lines += ['', '## Adaptive gains', '', '| gain | initial | final | min | max |',
+                  '|---|---|---|---|---|']
+        for name, g in result['gains'].items():
+            lines.append(f'| {name} | {g["initial"]:.6g} | {g["final"]:.6g} | '
+                         f'{g["min"]:.6g} | {g["max"]:.6g} |')
+    lines += ['', NOTES, '']
+    return '\n'.join(lines)
+
+
+def evaluate_bag(bag, name, args):
+    """Evaluate one bag; write its JSON, Markdown and figure; return (result, log)."""
+    scenario, source = _scenario(bag, args)
+    log, info = flight_log(bag, scenario)
+    info.update(name=name, scenario_source=source)
+    try:
+        result = evaluate_run(scenario, log, transient=args.transient)
+    except ValueError as exc:
+        raise EvaluationError(f'{bag}: {exc}'.splitlines()[0]) from None
+    result['bag'] = info
+    result['scenario_parameters'] = scenario.as_dict()
+    out_dir = os.path.join(args.out, name)
+    os.makedirs(out_dir, exist_ok=True)
+    result['files'] = {'json': os.path.join(out_dir, 'metrics.json'),
+                       'markdown': os.path.join(out_dir, 'metrics.md')}
+    if not args.no_plots:
+        result['files']['figure'] = plots.flight_figure(
+            log, f'{name}: {scenario.controller.kind}, {scenario.trajectory.kind}',
+            os.path.join(out_dir, 'flight.png'))
+    with open(result['files']['json'], 'w', encoding='utf-8') as stream:
+        json.dump(result, stream, indent=2)
+    with open(result['files']['markdown'], 'w', encoding='utf-8') as stream:
+        stream.write(bag_markdown(result))
+    return result, log
+
+
+def comparison_figures(results, logs, out_dir):
+    """Write altitude-<trajectory>.png per shared trajectory and table4.png; return paths."""
+    paths = []
+    by_trajectory = {}
+    for result, log in zip(results, logs):
+        by_trajectory.setdefault(result['scenario']['trajectory'], []).append((result, log))
+    for trajectory, runs in sorted(by_trajectory.items()):
+        if len(runs) >= 2:
+            paths.append(plots.altitude_comparison(
+                {_label(r): log for r, log in runs}, f'{trajectory}: z desired and actual',
+                os.path.join(out_dir, f'altitude-{trajectory}.png')))
+    paper = {(r['scenario']['trajectory'], r['scenario']['controller']) for r in results
+             if r['scenario']['gains'] == [0.8] * 4}
+    if any((t, 'smc') in paper and (t, 'smc_nn') in paper for t, _ in paper):
+        paths.append(plots.table4_figure(results, os.path.join(out_dir, 'table4.png')))
+    return paths
+
+
+def evaluate_bags(bags, out_dir, plots=True, names=None, title='Evaluation of recorded flights',
+                  extra=None, transient=10.0):
+    """
+    Evaluate bags as ``quad_eval`` does (the orchestrator's entry point); return the results.
+
+    Raises EvaluationError on the first bag that cannot be evaluated.
+    """
+    args = parse_args([*bags, '--out', out_dir, '--transient', str(transient)]
+                      + ([] if plots else ['--no-plots']))
+    results, failed = evaluate_all(args, names, title, extra or {})
+    if failed:
+        raise EvaluationError(failed[0])
+    return results
+
+
+def evaluate_all(args, names=None, title='Evaluation of recorded flights', extra=None):
+    """Evaluate ``args.bags``; return (results, one-line errors)."""
+    results, logs, failed = [], [], []
+    for i, (bag, name) in enumerate(zip(args.bags, names or _names(args.bags)), 1):
+        start = time.perf_counter()
+        try:
+            result, log = evaluate_bag(bag, name, args)
+        except (EvaluationError, OSError) as exc:
+            line = str(exc).splitlines()[0]
+            print(f'quad_eval: error: {line}', file=sys.stderr, flush=True)
+            failed.append(line)
+            continue
+        results.append(result)
+        logs.append(log)
+        info = result['bag']
+        _progress(f'[{i}/{len(args.bags)}] {name}: {info["samples"]} samples '
+                  f'({info["dropped"]["total"]} dropped), T_osc U1 '
+                  f'{result["oscillation"]["u1"]["seconds"]:g} s, RMSE 3D '
+                  f'{result["tracking"]["all"]["rmse_3d"]:.4g} m '
+                  f'({time.perf_counter() - start:.1f} s) -> {os.path.join(args.out, name)}')
+    if len(results) >= 2:
+        paths = write_report(results, args.out, title,
+                             {'bags': [r['bag']['bag'] for r in results],
+                              'transient': args.transient, **(extra or {})})
+        if not args.no_plots:
+            paths['figures'] = comparison_figures(results, logs, args.out)
+        _progress(f'comparison of {len(results)} bags -> {paths["markdown"]}')
+    return results, failed
+
+
+def main(argv=None) -> int:
+    """Run quad_eval; return the exit code (0 only when every bag was evaluated)."""
+    args = parse_args(sys.argv[1:] if argv is None else argv)
+    results, failed = evaluate_all(args)
+    if results:
+        print(text_table(results))
+    if failed:
+        _progress(f'{len(failed)} of {len(args.bags)} bags could not be evaluated')
+        return ERROR_EXIT
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,214 @@
+"""
+Turn a recorded bag of the graph into the flight log the metrics and figures take.
+
+:func:`flight_log` reads a bag (directory or .mcap file) and aligns its streams in
+SIM time by their header stamps (never by the recorder's wall-clock log time): one
+sample per distinct ``/quad/odom`` stamp t_k, joined with the messages stamped t_k
+of ``/quad/reference`` (the sample's own stamp, although the trajectory node sends
+it a control period ahead), ``/quad/control_inputs`` (the applied U1..U4 in force
+from t_k), ``/quad/rotor_command`` (the command answering the state of t_k) and
+``/quad/controller/telemetry`` (its ``stamp`` field; adaptive gains by label). The
+result has the keys of :data:`quad_smc_nn.metrics.LOG_SHAPES` (plus ``state``,
+``velocity_ref`` and the telemetry sections), like :func:`quad_smc_nn.offline.fly`.
+
+The scenario (vehicle mass, rotor limit, controller, trajectory, disturbance gains)
+is not in the bag: ``/parameter_events`` carries only runtime changes, and the
+events of the nodes' start are sent before the recorder has matched them. It comes
+from ``scenario.yaml`` in the bag directory (``Scenario.as_dict()`` as YAML, written
+by whoever starts the flight), from a file given by the caller, or the defaults.
+docs/evaluation.md describes the contract.
+"""
+
+import math
+import os
+from typing import Any, Dict, Optional, Tuple
+
+import numpy as np
+
+from quad_smc_nn import conversions as cv
+from quad_smc_nn.bag import BagError, mcap_file, read_messages
+from quad_smc_nn.offline import Scenario
+from quad_smc_nn.params import ParameterError
+import yaml
+
+SCENARIO_FILE = 'scenario.yaml'
+# Streams every sample needs (topic -> message type as recorded).
+REQUIRED = {
+    cv.ODOM: 'nav_msgs/msg/Odometry',
+    cv.REFERENCE: 'trajectory_msgs/msg/MultiDOFJointTrajectory',
+    cv.CONTROL_INPUTS: 'geometry_msgs/msg/WrenchStamped',
+    cv.COMMAND: 'sensor_msgs/msg/JointState',
+}
+# Needed for the gains (absent for PID: the labels have no gain section).
+OPTIONAL = {cv.TELEMETRY: 'std_msgs/msg/Float64MultiArray'}
+
+
+class EvaluationError(Exception):
+    """A bag cannot be evaluated (the message is one line for the user)."""
+
+
+def scenario_path(bag_path: str) -> Optional[str]:
+    """Return the ``scenario.yaml`` stored with a bag, or None when there is none."""
+    directory = bag_path if os.path.isdir(bag_path) else os.path.dirname(bag_path)
+    candidate = os.path.join(directory or '.', SCENARIO_FILE)
+    return candidate if os.path.isfile(candidate) else None
+
+
+def load_scenario(path: str) -> Scenario:
+    """Return the Scenario of a YAML file (``Scenario.as_dict()`` or some of its sections)."""
+    try:
+        with open(path, encoding='utf-8') as stream:
+            values = yaml.safe_load(stream) or {}
+    except (OSError, yaml.YAMLError) as exc:
+        raise EvaluationError(f'{path}: cannot read the scenario ({exc})'.splitlines()[0])
+    if not isinstance(values, dict):
+        raise EvaluationError(f'{path}: a scenario file is a mapping of sections')
+    try:
+        return Scenario.from_mapping(values)
+    except ParameterError as exc:
+        raise EvaluationError(f'{path}: {exc}'.splitlines()[0]) from None
+
+
+def bag_scenario(bag_path: str, override: Optional[str] = None) -> Tuple[Scenario, str]:
+    """
+    Return (scenario, where it came from) for a bag.
+
+    ``override`` (a YAML file) wins; else the bag's ``scenario.yaml``; else the
+    defaults (``Scenario()``, i.e. ``VehicleParams()`` etc.), named after the bag.
+    """
+    if override:
+        return load_scenario(override), override
+    found = scenario_path(bag_path)
+    if found:
+        return load_scenario(found), found
+    name = os.path.basename(os.path.normpath(bag_path))
+    if name.endswith('.mcap'):
+        name = name[:-len('.mcap')]
+    return Scenario(name=name or 'flight'), 'defaults'
+
+
+def plant_rotor_speed_max(scenario: Scenario) -> float:
+    """Return the plant's w_max (rad/s): the vehicle with the scenario's mass/inertia mismatch."""
+    d = scenario.disturbance
+    plant = scenario.vehicle.scaled(1.0 + d.mass_mismatch, 1.0 + d.inertia_mismatch)
+    return plant.rotor_speed_max
+
+
+def _read(bag_path: str):
+    """Return {topic: {stamp ns: message}} (first message per stamp) and per-topic counts."""
+    topics = {**REQUIRED, **OPTIONAL}
+    by_stamp: Dict[str, Dict[int, Any]] = {t: {} for t in topics}
+    counts = dict.fromkeys(topics, 0)
+    labels = None
+    try:
+        mcap_file(bag_path)
+        for topic, type_name, _, _, msg in read_messages(bag_path, list(topics)):
+            if type_name != topics[topic]:
+                raise EvaluationError(f'{bag_path}: {topic} has type {type_name}, '
+                                      f'expected {topics[topic]}')
+            counts[topic] += 1
+            if topic == cv.TELEMETRY:
+                if not msg.layout.dim:
+                    continue
+                if labels is None:
+                    labels = msg.layout.dim[0].label.split(',')
+                values = cv.array_to_telemetry(msg)
+                if 'stamp' not in values:
+                    continue
+                ns = int(round(values['stamp'] * 1e9))
+            else:
+                ns = cv.nanoseconds(msg.header.stamp)
+            # Lockstep resends a state (and its cached answer) while it waits: keep one.
+            by_stamp[topic].setdefault(ns, msg)
+    except BagError as exc:
+        raise EvaluationError(str(exc).splitlines()[0]) from None
+    except EvaluationError:
+        raise
+    except Exception as exc:  # noqa: B902 - a corrupt file can fail anywhere in decoding
+        raise EvaluationError(f'{bag_path}: unreadable bag ({type(exc).__name__}: {exc})'
+                              .splitlines()[0]) from None
+    return by_stamp, counts, labels or []
+
+
+def flight_log(bag_path: str, scenario: Optional[Scenario] = None,
+               scenario_file: Optional[str] = None) -> Tuple[Dict[str, np.ndarray], Dict]:
+    """
+    Return (log, info) of a recorded flight, aligned in sim time by header stamps.
+
+    ``scenario`` (else :func:`bag_scenario` of the bag and ``scenario_file``) gives
+    the plant's rotor limit w_max: the rotor speeds of the log are the commands
+    answering each state, clipped to [0, w_max], which is what the plant applies
+    when it has no motor lag (``sim.motor_time_constant`` = 0; with a lag the
+    applied speeds trail the command). Samples lacking a required stream are
+    dropped (the final state has no applied input: it is never stepped) and
+    counted in ``info['dropped']``. Raise :class:`EvaluationError` (one line) for a
+    missing or unreadable bag, or one without a required topic (named).
+    """
+    source = 'argument'
+    if scenario is None:
+        scenario, source = bag_scenario(bag_path, scenario_file)
+    by_stamp, counts, labels = _read(bag_path)
+    for topic in REQUIRED:
+        if not counts[topic]:
+            raise EvaluationError(f'{bag_path}: no {topic} messages in the bag '
+                                  f'(needed: {", ".join(REQUIRED)})')
+    sections = [(name, names) for name, names in cv.TELEMETRY_SECTIONS
+                if all(label in labels for label in names)]
+    need = list(REQUIRED) + ([cv.TELEMETRY] if sections else [])
+    odom = by_stamp[cv.ODOM]
+    dropped = {topic: 0 for topic in need if topic != cv.ODOM}
+    stamps = []
+    for ns in sorted(odom):
+        missing = [topic for topic in need[1:] if ns not in by_stamp[topic]]
+        for topic in missing:
+            dropped[topic] += 1
+        if not missing:
+            stamps.append(ns)
+    if not stamps:
+        raise EvaluationError(f'{bag_path}: no /quad/odom stamp has all of '
+                              f'{", ".join(need[1:])}')
+    w_max = plant_rotor_speed_max(scenario)
+    rows = {k: [] for k in ('state', 'position_ref', 'velocity_ref', 'yaw_ref',
+                            'thrust_torques', 'rotor_speeds')}
+    rows.update({name: [] for name, _ in sections})
+    clipped = 0
+    for ns in stamps:
+        rows['state'].append(cv.odometry_to_state(odom[ns]))
+        ref = cv.trajectory_to_reference(by_stamp[cv.REFERENCE][ns])
+        rows['position_ref'].append(ref.position)
+        rows['velocity_ref'].append(ref.velocity)
+        rows['yaw_ref'].append(ref.yaw)
+        rows['thrust_torques'].append(cv.wrench_to_inputs(by_stamp[cv.CONTROL_INPUTS][ns]))
+        command = tuple(float(w) for w in by_stamp[cv.COMMAND][ns].velocity)
+        speeds = tuple(min(max(w, 0.0), w_max) if math.isfinite(w) else 0.0 for w in command)
+        clipped += speeds != command
+        rows['rotor_speeds'].append(speeds)
+        if sections:
+            values = cv.array_to_telemetry(by_stamp[cv.TELEMETRY][ns])
+            for name, names in sections:
+                rows[name].append([values[label] for label in names])
+    log = {key: np.asarray(value, dtype=float) for key, value in rows.items()}
+    state = log['state']
+    log['t'] = np.asarray(stamps, dtype=np.int64) * 1e-9
+    log['position'] = state[:, [6, 8, 10]]
+    # Decoding wraps yaw to (-pi, pi]; unwrap both (the metrics wrap the error anyway).
+    log['yaw'] = np.unwrap(state[:, 4])
+    log['yaw_ref'] = np.unwrap(log['yaw_ref'])
+    dt = np.diff(log['t'])
+    info = {
+        'bag': bag_path,
+        'samples': len(stamps),
+        'odom_stamps': len(odom),
+        'dropped': {'total': len(odom) - len(stamps), 'lacking': dropped},
+        'messages': counts,
+        't_start': float(log['t'][0]),
+        't_end': float(log['t'][-1]),
+        'sample_period': float(np.median(dt)) if dt.size else None,
+        'gaps': int(np.count_nonzero(dt > 1.5 * np.median(dt))) if dt.size else 0,
+        'rotor_speed_max': w_max,
+        'clipped_commands': int(clipped),
+        'telemetry_sections': [name for name, _ in sections],
+        'has_gains': 'gains' in log,
+        'scenario_source': source,
+    }
+    return log, info
