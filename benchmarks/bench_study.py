@@ -1,0 +1,123 @@
+"""
+Benchmark of the paper's study through the graph (SPEC 11); prints one JSON document.
+
+- ``graph``: wall time of ``quad_bringup study --paper --no-plots`` (lockstep, the
+  three nodes and the recorder per run, evaluation included) into a temporary
+  folder: total, the number of runs, and each run's wall time as the orchestrator
+  prints it (``[i/n] name: X s wall``), with its exit code;
+- ``offline``: wall time of ``quad_study --offline --no-plots`` (the offline core's
+  study, ``--jobs`` parallel flights) in the same run, and ``ratio`` = graph / offline.
+
+``--duration`` shortens each flight for a quick check (default 60 s: the real
+study); ``--trajectories`` is passed to both. Every process runs with
+ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and ROS_DOMAIN_ID ``--domain`` (default 86).
+
+Usage: ``.venv/bin/python benchmarks/bench_study.py [--duration 60]
+[--trajectories circle spiral lemniscate] [--jobs 2] [--domain 86]``
+"""
+
+import argparse
+import json
+import os
+from pathlib import Path
+import platform
+import re
+import subprocess
+import sys
+import tempfile
+import time
+
+ROOT = Path(__file__).resolve().parents[1]
+VENV = Path(sys.prefix)
+RUN = re.compile(r'\[(\d+)/(\d+)\] (\S+): ([0-9.]+) s wall')
+PLAN = re.compile(r'study: (\d+) runs')
+
+
+def log(text: str):
+    """Print progress to stderr."""
+    print(f'bench_study: {text}', file=sys.stderr, flush=True)
+
+
+def env(domain: int) -> dict:
+    """Return the environment of a benchmark process in ``domain``."""
+    out = dict(os.environ)
+    out.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               AMENT_PREFIX_PATH=str(VENV), PYTHONUNBUFFERED='1')
+    return out
+
+
+def timed_run(command, domain: int, timeout: float):
+    """Run a command; return (wall s, exit code, merged output)."""
+    start = time.perf_counter()
+    try:
+        done = subprocess.run(command, cwd=ROOT, env=env(domain), stdout=subprocess.PIPE,
+                              stderr=subprocess.STDOUT, text=True, timeout=timeout)
+        code, output = done.returncode, done.stdout
+    except subprocess.TimeoutExpired as error:
+        code = 'timeout'
+        output = error.stdout.decode() if isinstance(error.stdout, bytes) else (
+            error.stdout or '')
+    return time.perf_counter() - start, code, output
+
+
+def problems(output: str) -> list:
+    """Return the lines of an output that report a failure (at most 10)."""
+    keys = ('fail', 'error', 'culprit', 'traceback')
+    return [line for line in output.splitlines() if any(k in line.lower() for k in keys)][:10]
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
+    parser.add_argument('--duration', type=float, default=60.0,
+                        help='sim seconds per flight (default 60: the real study)')
+    parser.add_argument('--trajectories', nargs='+',
+                        choices=('circle', 'spiral', 'lemniscate'),
+                        help="trajectories to fly (default: the study's, all three)")
+    parser.add_argument('--jobs', type=int, default=2, help='quad_study --offline --jobs')
+    parser.add_argument('--domain', type=int, default=86, help='ROS_DOMAIN_ID of the graph')
+    parser.add_argument('--skip-offline', action='store_true')
+    args = parser.parse_args()
+    extra = ['--duration', f'{args.duration:g}']
+    if args.trajectories:
+        extra += ['--trajectories', *args.trajectories]
+    runs = 4 * len(args.trajectories or 'abc')
+    timeout = runs * (4.0 * args.duration + 60.0) + 120.0
+
+    with tempfile.TemporaryDirectory(prefix='bench_study_') as folder:
+        log(f'graph study (lockstep), {args.duration:g} s flights, domain {args.domain}')
+        graph_command = [str(VENV / 'bin' / 'quad_bringup'), 'study', '--paper', '--no-plots',
+                         '--quiet', '--out', os.path.join(folder, 'graph'),
+                         '--domain-id', str(args.domain), *extra]
+        wall, code, output = timed_run(graph_command, args.domain, timeout)
+        per_run = [{'run': m.group(3), 'wall_s': float(m.group(4))}
+                   for m in RUN.finditer(output)]
+        plan = PLAN.search(output)
+        graph = {'wall_s': round(wall, 3), 'exit_code': code,
+                 'runs_planned': int(plan.group(1)) if plan else None,
+                 'runs_finished': len(per_run),
+                 'run_wall_s_sum': round(sum(r['wall_s'] for r in per_run), 3),
+                 'per_run': per_run, 'problems': problems(output) if code != 0 else []}
+        offline = None
+        if not args.skip_offline:
+            log(f'offline study, --jobs {args.jobs}')
+            wall, code, output = timed_run(
+                [str(VENV / 'bin' / 'quad_study'), '--offline', '--no-plots',
+                 '--out', os.path.join(folder, 'offline'), '--jobs', str(args.jobs), *extra],
+                args.domain, timeout)
+            offline = {'wall_s': round(wall, 3), 'exit_code': code, 'jobs': args.jobs,
+                       'problems': problems(output) if code != 0 else []}
+
+    print(json.dumps({
+        'machine': {'cpus': os.cpu_count(), 'python': platform.python_version(),
+                    'processor': platform.machine(),
+                    'load_avg': [round(x, 2) for x in os.getloadavg()]},
+        'target': "SPEC 11: the paper's 9-run study through the graph in under 2 minutes",
+        'duration_s': args.duration, 'trajectories': args.trajectories or 'all',
+        'graph': graph, 'offline': offline,
+        'ratio_graph_over_offline': (round(graph['wall_s'] / offline['wall_s'], 2)
+                                     if offline and offline['wall_s'] > 0 else None),
+    }, indent=2))
+
+
+if __name__ == '__main__':
+    main()
