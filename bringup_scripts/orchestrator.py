@@ -92,7 +92,8 @@ def node_parameters(scenario: Scenario, time_mode: str) -> Dict[str, Dict]:
     return {
         SIM: {'graph': graph, 'sim': sim, 'vehicle': scenario.vehicle.as_dict(),
               'disturbance': scenario.disturbance.as_dict(),
-              'sim_node': {'on_finish': 'exit', 'wait_for_subscribers': 2}},
+              'sim_node': {'on_finish': 'exit', 'wait_for_subscribers': 2,
+                           'wait_for_recorder': True}},
         TRAJECTORY: {'use_sim_time': True, 'trajectory': scenario.trajectory.as_dict(),
                      'sim': sim},
         CONTROLLER: {'use_sim_time': True, 'graph': graph, 'sim': sim,

@@ -88,6 +88,10 @@ def parse_args(argv):
                         choices=PAPER_TRAJECTORIES, help='trajectories to fly (default: all)')
     parser.add_argument('--scenario', default=None,
                         help='YAML scenario whose sections override the defaults of every run')
+    parser.add_argument('--replay', type=int, default=0, metavar='N',
+                        help='robustness: replay N chosen flights (SMC-NN on the circle, the '
+                        'largest magnitude of each kind) through the real graph in lockstep '
+                        'and compare them with the batched core (default: %(default)s)')
     parser.add_argument('--no-plots', action='store_true', help='skip the PNG figures')
     parser.add_argument('--jobs', type=int, default=os.cpu_count() or 1,
                         help='parallel flights (default: %(default)s)')
@@ -164,9 +168,35 @@ def robustness_main(args):
     paths = robustness.write_report(flights, results, args.out, args.seeds, args.duration, wall,
                                     figures=not args.no_plots)
     print(paths['conclusion'])
+    if args.replay:
+        replay_through_graph(flights, results, args)
     print(f'quad_study: {len(flights)} flights in {wall:.1f} s; wrote {paths["markdown"]} and '
           f'{paths["json"]}')
     return 0
+
+
+def replay_through_graph(flights, results, args):
+    """Fly a chosen subset again through the ROS graph (lockstep); compare with the core."""
+    from bringup_scripts.orchestrator import Run
+    from quad_smc_nn.bag_log import flight_log
+    chosen = robustness.replay_subset(flights, args.replay)
+    rows = []
+    for n, i in enumerate(chosen, start=1):
+        flight = flights[i]
+        scenario = flight.scenario.with_(name=f'replay-{n}')
+        print(f'quad_study: replay [{n}/{len(chosen)}] {flight.scenario.name} through the '
+              f'graph', flush=True)
+        run = Run(scenario, os.path.join(args.out, 'replay', scenario.name), progress=False)
+        run.execute()
+        log, _ = flight_log(run.bag_dir, scenario)
+        graph = robustness.flight_metrics(log, scenario)
+        rows.append({'flight': flight.scenario.name, 'kind': flight.condition.kind,
+                     'magnitude': flight.condition.magnitude, 'core': results[i],
+                     'graph': graph, 'wall_time': run.wall_time})
+    text = robustness.replay_markdown(rows)
+    with open(os.path.join(args.out, 'replay.md'), 'w') as f:
+        f.write(text)
+    print(text)
 
 
 if __name__ == '__main__':

@@ -46,7 +46,9 @@ def adapted_qos(offered) -> QoSProfile:
     Return the subscription QoS for a topic's publishers, as rosbag2's adaptive QoS.
 
     Reliable only if every publisher is reliable, transient local only if every
-    publisher is; keep last ``QUEUE_DEPTH``.
+    publisher is. A reliable topic is kept with KEEP_ALL: a recorder that falls
+    behind then slows its writers down instead of losing samples; a best-effort one
+    keeps the last ``QUEUE_DEPTH``.
     """
     profiles = [info.qos_profile for info in offered]
     reliable = bool(profiles) and all(
@@ -54,7 +56,8 @@ def adapted_qos(offered) -> QoSProfile:
     latched = bool(profiles) and all(
         p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in profiles)
     return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=QUEUE_DEPTH,
+        history=HistoryPolicy.KEEP_ALL if reliable else HistoryPolicy.KEEP_LAST,
+        depth=QUEUE_DEPTH,
         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 

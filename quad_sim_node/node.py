@@ -4,7 +4,7 @@ quad_sim_node: the plant (:class:`quad_sim_node.plant.Quadrotor`) as a ROS 2 nod
 It owns sim time. Topics, QoS, time modes and the lockstep protocol are described
 in docs/graph.md; in short:
 
-- lockstep: publish /clock and /quad/odom for t_k, wait for the command stamped
+- lockstep: publish /quad/odom then /clock for t_k, wait for the command stamped
   t_k, apply it, step one control period, repeat. While it waits it republishes
   /clock and the state every 0.1 s wall (so a late or lost message cannot hang the
   graph) and warns once per stall after ``sim_node.lockstep_timeout``.
@@ -76,8 +76,9 @@ class QuadSimNode(Node):
         self.disturbance_pub = pub(WrenchStamped, cv.DISTURBANCE)
         self.path_pub = pub(Path, cv.PATH)
         self.diagnostics_pub = pub(DiagnosticArray, cv.DIAGNOSTICS)
+        # Hot-path messages travel as bytes (cv.*_cdr): see conversions.py, "Wire format".
         self.command_sub = self.create_subscription(JointState, cv.COMMAND, self._on_command,
-                                                    cv.qos(cv.COMMAND))
+                                                    cv.qos(cv.COMMAND), raw=True)
 
         self.counters = collections.Counter()
         self.last_rejection = ''
@@ -94,7 +95,7 @@ class QuadSimNode(Node):
         self.awaiting = None  # stamp ns of the state whose command we wait for
         self.wait_start = self.last_send = 0.0
         self.timed_out = self.stalled = False
-        self.cached = None  # (clock, odom) messages of the awaited state, for resends
+        self.cached = None  # (clock, odom) serialized messages of the awaited state, resends
         # realtime
         self.lock = threading.Lock()
         self.latest = None
@@ -117,9 +118,13 @@ class QuadSimNode(Node):
     def _try_start(self):
         if self.running:
             return
-        self.clock_pub.publish(ClockMessage(clock=cv.stamp(self.plant.time)))
+        self.clock_pub.publish(cv.clock_cdr(self.plant.time))
         options = self.params['sim_node']
+        # With a recorder, its readers of the sim's other streams must be matched too.
+        recorders = 1 if options.wait_for_recorder else 0
         ready = (self.odom_pub.get_subscription_count() >= options.wait_for_subscribers
+                 and self.inputs_pub.get_subscription_count() >= recorders
+                 and self.disturbance_pub.get_subscription_count() >= recorders
                  and self.command_sub.get_publisher_count() > 0
                  and (not options.wait_for_reference
                       or self.count_publishers(cv.REFERENCE) > 0))
@@ -154,9 +159,9 @@ class QuadSimNode(Node):
 
     # Commands -----------------------------------------------------------------------------
 
-    def _on_command(self, msg: JointState):
+    def _on_command(self, data: bytes):
         try:
-            speeds = cv.joint_state_to_rotor_speeds(msg, self.speed_max)
+            ns, speeds = cv.joint_state_cdr_to_rotor_speeds(data, self.speed_max, JointState)
         except ValueError as error:
             self.counters['rejected'] += 1
             self.last_rejection = str(error)
@@ -164,7 +169,6 @@ class QuadSimNode(Node):
                                       f'far): {error}; holding the last valid one',
                                       throttle_duration_sec=1.0)
             return
-        ns = cv.nanoseconds(msg.header.stamp)
         sent = self.sent_at.pop(ns, None)
         if sent is not None:
             self.latencies.append(time.monotonic() - sent)
@@ -212,17 +216,16 @@ class QuadSimNode(Node):
         self._publish_sample(inputs, t)
 
     def _publish_sample(self, inputs=None, inputs_time=0.0):
-        """Publish /clock and the state of sample k first (the critical path), then the rest."""
+        """Publish the state and /clock of sample k first (the critical path), then the rest."""
         t = self.plant.time
-        clock = ClockMessage(clock=cv.stamp(t))
-        odom = cv.state_to_odometry(self.plant.measure(), t)
+        clock = cv.clock_cdr(t)
+        odom, ns = cv.state_to_odometry_cdr(self.plant.measure(), t)
+        self.odom_pub.publish(odom)  # first: the controller answers it at once
         self.clock_pub.publish(clock)
-        self.odom_pub.publish(odom)
         now = time.monotonic()
-        ns = cv.nanoseconds(odom.header.stamp)
         self.sent_at = {ns: now}
         if inputs is not None:
-            self.inputs_pub.publish(cv.inputs_to_wrench(inputs, inputs_time))
+            self.inputs_pub.publish(cv.inputs_to_wrench_cdr(inputs, inputs_time))
         self._publish_extras(t)
         if self.samples and self.sample >= self.samples:
             self._finish()
@@ -232,7 +235,7 @@ class QuadSimNode(Node):
         self.timed_out = False
 
     def _publish_extras(self, t):
-        self.disturbance_pub.publish(cv.disturbance_to_wrench(
+        self.disturbance_pub.publish(cv.disturbance_to_wrench_cdr(
             self.plant.disturbance(), self.plant.mass_at(t), self.inertia, t))
         if t >= self.next_path_time - 1e-9:
             period = 1.0 / self.params['sim_node'].path_rate
@@ -306,16 +309,16 @@ class QuadSimNode(Node):
 
     def _publish_realtime(self, control_instant):
         t = self.plant.time
-        self.clock_pub.publish(ClockMessage(clock=cv.stamp(t)))
+        self.clock_pub.publish(cv.clock_cdr(t))
         if not control_instant:
             return
-        odom = cv.state_to_odometry(self.plant.measure(), t)
+        odom, ns = cv.state_to_odometry_cdr(self.plant.measure(), t)
         self.odom_pub.publish(odom)
         sent = self.sent_at
-        sent[cv.nanoseconds(odom.header.stamp)] = time.monotonic()
+        sent[ns] = time.monotonic()
         if len(sent) > 100:
             sent.pop(next(iter(sent)))
-        self.inputs_pub.publish(cv.inputs_to_wrench(self.plant.inputs, t))
+        self.inputs_pub.publish(cv.inputs_to_wrench_cdr(self.plant.inputs, t))
         self._publish_extras(t)
 
     # Parameters, diagnostics -------------------------------------------------------------------

@@ -26,6 +26,7 @@ Conventions (also in docs/graph.md):
 """
 
 import math
+import struct
 from typing import Dict, Mapping, Sequence, Tuple
 
 from builtin_interfaces.msg import Duration, Time
@@ -57,9 +58,9 @@ def qos(topic: str):
 
     /clock: ROS's clock QoS (best effort, keep last 1); /quad/path: reliable, keep
     last 1, transient local (a late viewer gets the latest path); everything else:
-    reliable, volatile, keep last 100: lockstep runs the 250 Hz streams at 2 kHz and
-    more of wall time, and a reliable writer drops what a slower reader (a recorder)
-    has not acknowledged once its history is full.
+    reliable, volatile, KEEP_ALL: lockstep runs the 250 Hz streams at kHz wall rates,
+    and a keep-last writer drops what a slower reader (a recorder on a busy machine)
+    has not acknowledged once its history is full; with KEEP_ALL it waits instead.
     """
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     if topic == CLOCK:
@@ -68,8 +69,8 @@ def qos(topic: str):
     if topic == PATH:
         return QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
-    return QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE)
+    return QoSProfile(depth=100, history=HistoryPolicy.KEEP_ALL,
+                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 
 
 # Time -------------------------------------------------------------------------------
@@ -146,11 +147,16 @@ def state_to_odometry(state: Sequence[float], t: float) -> Odometry:
 def odometry_to_state(msg: Odometry) -> list:
     """Return the 12-state of an Odometry (inverse of :func:`state_to_odometry`)."""
     q = msg.pose.pose.orientation
-    phi, theta, psi = quaternion_to_euler(q.x, q.y, q.z, q.w)
     p, lin, ang = msg.pose.pose.position, msg.twist.twist.linear, msg.twist.twist.angular
+    return _pose_twist_to_state(p.x, p.y, p.z, q.x, q.y, q.z, q.w, lin.x, lin.y, lin.z,
+                                ang.x, ang.y, ang.z)
+
+
+def _pose_twist_to_state(px, py, pz, qx, qy, qz, qw, lx, ly, lz, ax, ay, az) -> list:
+    phi, theta, psi = quaternion_to_euler(qx, qy, qz, qw)
     r = rotation(phi, theta, psi)
-    vx, vy, vz = (row[0] * lin.x + row[1] * lin.y + row[2] * lin.z for row in r)
-    return [phi, ang.x, theta, ang.y, psi, ang.z, p.x, vx, p.y, vy, p.z, vz]
+    vx, vy, vz = (row[0] * lx + row[1] * ly + row[2] * lz for row in r)
+    return [phi, ax, theta, ay, psi, az, px, vx, py, vy, pz, vz]
 
 
 # Reference <-> trajectory_msgs/MultiDOFJointTrajectory ------------------------------------
@@ -212,6 +218,11 @@ def joint_state_to_rotor_speeds(msg: JointState, speed_max: float) -> Tuple[floa
     speeds = tuple(float(w) for w in msg.velocity)
     if len(speeds) != 4:
         raise ValueError(f'4 velocities needed, got {len(speeds)}')
+    return check_rotor_speeds(speeds, speed_max)
+
+
+def check_rotor_speeds(speeds: Tuple[float, ...], speed_max: float) -> Tuple[float, ...]:
+    """Return four rotor speeds if each is finite and in [0, speed_max], else raise ValueError."""
     for name, w in zip(ROTOR_NAMES, speeds):
         if not math.isfinite(w):
             raise ValueError(f'{name} speed is not finite ({w})')
@@ -315,3 +326,209 @@ def path(poses: Sequence[PoseStamped], t: float) -> Path:
     msg.header.frame_id = WORLD_FRAME
     msg.poses = list(poses)
     return msg
+
+
+# Wire format (CDR) of the hot-path messages ------------------------------------------------
+#
+# The lockstep loop publishes and takes its per-sample messages as serialized bytes
+# (rclpy ``publish(bytes)``, subscriptions with ``raw=True``): building and parsing
+# rclpy's Python message objects costs more than the rest of a cycle's Python work.
+# The bytes are exactly the messages above (XCDR1 little endian, as rmw_fastrtps_cpp
+# writes them; padding zeroed), so subscribers see the same messages. Decoders take
+# the layout our nodes publish directly and deserialize anything else the ordinary way.
+
+_CDR_HEADER = b'\x00\x01\x00\x00'  # CDR, little endian, no options
+
+
+def _cdr_fields(*fields) -> bytes:
+    """
+    Return the payload after a header's stamp (offset 8): strings and uint32 counts.
+
+    Each str is a CDR string (length with the NUL, bytes, NUL), each int a uint32,
+    aligned to 4 with zero padding.
+    """
+    out = b''
+    for field in fields:
+        out += b'\x00' * (-(8 + len(out)) % 4)
+        if isinstance(field, str):
+            data = field.encode() + b'\x00'
+            out += struct.pack('<I', len(data)) + data
+        else:
+            out += struct.pack('<I', field)
+    return out
+
+
+def _pad8(size: int) -> str:
+    """Return the struct pad that aligns payload offset ``size`` to 8."""
+    return f'{-size % 8}x'
+
+
+def _cdr_skip_string(data: bytes, offset: int) -> int:
+    """Return the payload offset after the CDR string at ``offset`` (data has the header)."""
+    offset += -offset % 4
+    (length,) = struct.unpack_from('<I', data, 4 + offset)
+    return offset + 4 + length
+
+
+# Odometry: stamp, 'world', 'base_link', pose (7 d), covariance (36 d), twist (6 d), covariance.
+_ODOM_PREFIX = _cdr_fields(WORLD_FRAME, BODY_FRAME)
+_ODOM = struct.Struct(f'<4siI{len(_ODOM_PREFIX)}s{_pad8(8 + len(_ODOM_PREFIX))}7d288x6d288x')
+_POSE_TWIST = struct.Struct('<7d288x6d')
+
+
+def state_to_odometry_cdr(state: Sequence[float], t: float) -> Tuple[bytes, int]:
+    """Return (serialized :func:`state_to_odometry`, stamp in ns) of a 12-state at sim time t."""
+    phi, phi_dot, theta, theta_dot, psi, psi_dot, x, vx, y, vy, z, vz = (float(v) for v in state)
+    ns = int(round(t * 1e9))
+    qx, qy, qz, qw = euler_to_quaternion(phi, theta, psi)
+    r = rotation(phi, theta, psi)
+    lx, ly, lz = (r[0][i] * vx + r[1][i] * vy + r[2][i] * vz for i in range(3))
+    return _ODOM.pack(_CDR_HEADER, ns // 1_000_000_000, ns % 1_000_000_000, _ODOM_PREFIX,
+                      x, y, z, qx, qy, qz, qw, lx, ly, lz, phi_dot, theta_dot,
+                      psi_dot), ns
+
+
+def odometry_cdr_to_state(data: bytes) -> Tuple[int, list]:
+    """Return (stamp in ns, :func:`odometry_to_state`) of a serialized Odometry."""
+    sec, nanosec = struct.unpack_from('<iI', data, 4)
+    offset = _cdr_skip_string(data, _cdr_skip_string(data, 8))
+    offset += -offset % 8
+    return (sec * 1_000_000_000 + nanosec,
+            _pose_twist_to_state(*_POSE_TWIST.unpack_from(data, 4 + offset)))
+
+
+# Clock: stamp only.
+_CLOCK = struct.Struct('<4siI')
+
+
+def clock_cdr(t: float) -> bytes:
+    """Return the serialized rosgraph_msgs/Clock of sim time t (s)."""
+    ns = int(round(t * 1e9))
+    return _CLOCK.pack(_CDR_HEADER, ns // 1_000_000_000, ns % 1_000_000_000)
+
+
+def clock_cdr_nanoseconds(data: bytes) -> int:
+    """Return the time (ns) of a serialized rosgraph_msgs/Clock."""
+    sec, nanosec = struct.unpack_from('<iI', data, 4)
+    return sec * 1_000_000_000 + nanosec
+
+
+# MultiDOFJointTrajectory, one point: stamp, 'world', joint_names ['base_link'], points [1]:
+# transforms [1] (7 d), velocities [1] (6 d), accelerations [1] (6 d), time_from_start 0.
+_REF_PREFIX = _cdr_fields(WORLD_FRAME, 1, BODY_FRAME, 1, 1)
+_REF_BODY = f'{_pad8(8 + len(_REF_PREFIX))}7dI{_pad8(4)}6dI{_pad8(4)}6diI'
+_REF = struct.Struct(f'<4siI{len(_REF_PREFIX)}s{_REF_BODY}')
+_REF_POINT = struct.Struct(f'<{_REF_BODY}')
+_REF_POINT_OFFSET = 4 + 8 + len(_REF_PREFIX)
+
+
+def reference_to_trajectory_cdr(ref: Reference, t: float) -> bytes:
+    """Return the serialized :func:`reference_to_trajectory` of a Reference at sim time t."""
+    ns = int(round(t * 1e9))
+    rot = euler_to_quaternion(0.0, 0.0, float(ref.yaw))
+    return _REF.pack(_CDR_HEADER, ns // 1_000_000_000, ns % 1_000_000_000, _REF_PREFIX,
+                     *(float(v) for v in ref.position), *rot, 1,
+                     *(float(v) for v in ref.velocity), 0.0, 0.0, float(ref.yaw_rate), 1,
+                     *(float(v) for v in ref.acceleration), 0.0, 0.0,
+                     float(ref.yaw_acceleration), 0, 0)
+
+
+def trajectory_cdr_to_reference(data: bytes, message_type) -> Tuple[int, Reference]:
+    """
+    Return (stamp in ns, :func:`trajectory_to_reference`) of a serialized trajectory.
+
+    ``message_type`` (MultiDOFJointTrajectory) deserializes another layout than ours.
+    """
+    if (len(data) >= _REF.size and data[12:_REF_POINT_OFFSET] == _REF_PREFIX
+            and data[:4] == _CDR_HEADER):
+        v = _REF_POINT.unpack_from(data, _REF_POINT_OFFSET)
+        if v[7] == 1 and v[14] == 1:
+            sec, nanosec = struct.unpack_from('<iI', data, 4)
+            return (sec * 1_000_000_000 + nanosec,
+                    Reference(v[0:3], v[8:11], v[15:18],
+                              quaternion_to_euler(v[3], v[4], v[5], v[6])[2], v[13], v[20]))
+    from rclpy.serialization import deserialize_message
+    msg = deserialize_message(data, message_type)
+    return nanoseconds(msg.header.stamp), trajectory_to_reference(msg)
+
+
+# JointState: stamp, 'base_link', names rotor_1..4, position [], velocity [4 d], effort [].
+_JOINTS_PREFIX = _cdr_fields(BODY_FRAME, 4, *ROTOR_NAMES, 0, 4)
+_JOINTS = struct.Struct(f'<4siI{len(_JOINTS_PREFIX)}s{_pad8(8 + len(_JOINTS_PREFIX))}4dI4x')
+_JOINTS_SPEEDS = struct.Struct('<4dI')
+_JOINTS_SPEEDS_OFFSET = 4 + 8 + len(_JOINTS_PREFIX) + (-(8 + len(_JOINTS_PREFIX)) % 8)
+
+
+def rotor_speeds_to_joint_state_cdr(speeds: Sequence[float], ns: int) -> bytes:
+    """Return the serialized :func:`rotor_speeds_to_joint_state`, stamped ``ns`` nanoseconds."""
+    w1, w2, w3, w4 = (float(w) for w in speeds)
+    return _JOINTS.pack(_CDR_HEADER, ns // 1_000_000_000, ns % 1_000_000_000, _JOINTS_PREFIX,
+                        w1, w2, w3, w4, 0)
+
+
+def joint_state_cdr_to_rotor_speeds(data: bytes, speed_max: float,
+                                    message_type) -> Tuple[int, Tuple[float, ...]]:
+    """
+    Return (stamp in ns, rotor speeds) of a serialized command; raise ValueError if invalid.
+
+    The checks are :func:`joint_state_to_rotor_speeds`'; ``message_type`` (JointState)
+    deserializes another layout than ours.
+    """
+    if (len(data) >= _JOINTS_SPEEDS_OFFSET + _JOINTS_SPEEDS.size and data[:4] == _CDR_HEADER
+            and data[12:12 + len(_JOINTS_PREFIX)] == _JOINTS_PREFIX):
+        *speeds, efforts = _JOINTS_SPEEDS.unpack_from(data, _JOINTS_SPEEDS_OFFSET)
+        if efforts == 0:
+            sec, nanosec = struct.unpack_from('<iI', data, 4)
+            return sec * 1_000_000_000 + nanosec, check_rotor_speeds(tuple(speeds), speed_max)
+    from rclpy.serialization import deserialize_message
+    msg = deserialize_message(data, message_type)
+    return nanoseconds(msg.header.stamp), joint_state_to_rotor_speeds(msg, speed_max)
+
+
+# WrenchStamped: stamp, frame, wrench (6 d).
+def _wrench_struct(frame_id: str) -> Tuple[struct.Struct, bytes]:
+    prefix = _cdr_fields(frame_id)
+    return struct.Struct(f'<4siI{len(prefix)}s{_pad8(8 + len(prefix))}6d'), prefix
+
+
+_BODY_WRENCH, _WORLD_WRENCH = _wrench_struct(BODY_FRAME), _wrench_struct(WORLD_FRAME)
+
+
+def inputs_to_wrench_cdr(inputs: Sequence[float], t: float) -> bytes:
+    """Return the serialized :func:`inputs_to_wrench`."""
+    ns = int(round(t * 1e9))
+    layout, prefix = _BODY_WRENCH
+    return layout.pack(_CDR_HEADER, ns // 1_000_000_000, ns % 1_000_000_000, prefix, 0.0, 0.0,
+                       float(inputs[0]), float(inputs[1]), float(inputs[2]), float(inputs[3]))
+
+
+def disturbance_to_wrench_cdr(disturbance: Sequence[float], mass: float,
+                              inertia: Sequence[float], t: float) -> bytes:
+    """Return the serialized :func:`disturbance_to_wrench`."""
+    fs1, fs2, fs3, fs4, fx, fy, fz = (float(v) for v in disturbance)
+    ns = int(round(t * 1e9))
+    layout, prefix = _WORLD_WRENCH
+    return layout.pack(_CDR_HEADER, ns // 1_000_000_000, ns % 1_000_000_000, prefix,
+                       fx, fy, fz + mass * fs1, inertia[0] * fs2, inertia[1] * fs3,
+                       inertia[2] * fs4)
+
+
+class TelemetryEncoder:
+    """
+    Serialize :func:`telemetry_to_array` for fixed labels: ``encoder(telemetry, t)``.
+
+    The layout (one dimension, its label, size and stride) is built once.
+    """
+
+    def __init__(self, labels: Sequence[str]):
+        n = len(labels)
+        head = _cdr_fields(1, ','.join(labels), n, n, 0, n)  # 4-alignment as from offset 0
+        self._head = _CDR_HEADER + head + b'\x00' * (-len(head) % 8)
+        self._data = struct.Struct(f'<{n}d')
+
+    def __call__(self, telemetry: Mapping[str, Sequence[float]], t: float) -> bytes:
+        """Return the serialized array of a controller's ``telemetry()`` at sim time t."""
+        data = [float(t)]
+        for section, _ in TELEMETRY_SECTIONS:
+            data.extend(float(v) for v in telemetry.get(section, ()))
+        return self._head + self._data.pack(*data)

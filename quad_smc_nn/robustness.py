@@ -351,3 +351,38 @@ def write_report(flights: Sequence[Flight], results: Sequence[Dict[str, Any]],
         f.write(markdown_table(rows) + '\n')
     paths['conclusion'] = text
     return paths
+
+
+def replay_subset(flights: Sequence[Flight], count: int) -> List[int]:
+    """
+    Return up to ``count`` flight indices to replay through the graph.
+
+    One per kind in :data:`KINDS` order: SMC-NN on the circle, seed 0, at the
+    kind's largest magnitude.
+    """
+    chosen = []
+    for kind, (_, magnitudes) in KINDS.items():
+        top = max(magnitudes, key=abs)
+        for i, f in enumerate(flights):
+            if (f.controller, f.trajectory, f.seed, f.condition.kind, f.condition.magnitude) == (
+                    'SMC-NN', 'circle', 0, kind, top):
+                chosen.append(i)
+                break
+    return chosen[:count]
+
+
+def replay_markdown(rows: Sequence[Dict]) -> str:
+    """Return the graph-against-core comparison of replayed flights as Markdown."""
+    lines = ['# Replayed through the ROS graph (lockstep) against the batched core', '',
+             '| flight | RMSE core [m] | RMSE graph [m] | relative difference | T_osc U1 core / '
+             'graph [s] | success core / graph |', '|---|---|---|---|---|---|']
+    worst = 0.0
+    for r in rows:
+        a, b = r['core']['rmse_3d'], r['graph']['rmse_3d']
+        rel = abs(a - b) / max(abs(a), 1e-12)
+        worst = max(worst, rel)
+        lines.append(f"| {r['flight']} | {a:.6g} | {b:.6g} | {rel:.2e} | "
+                     f"{r['core']['osc_u1']:g} / {r['graph']['osc_u1']:g} | "
+                     f"{r['core']['success']} / {r['graph']['success']} |")
+    lines += ['', f'Largest relative RMSE difference: {worst:.2e}.', '']
+    return '\n'.join(lines)

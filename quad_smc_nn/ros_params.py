@@ -13,12 +13,14 @@ The node-level groups below (time mode, timeouts) are declared the same way.
 
 from dataclasses import dataclass, fields
 import math
+import signal
 import sys
 from typing import Any, Callable, Dict, Iterable, NamedTuple, Optional, Sequence, Tuple
 
 from quad_smc_nn.params import check_value, ParameterError, ParamGroup, spec
 
 TIME_MODES = ('lockstep', 'realtime')
+ACK_TIMEOUT = 5.0  # s: at exit, how long a publisher waits for its readers to acknowledge
 
 
 @dataclass(frozen=True)
@@ -44,6 +46,8 @@ class SimNodeParams(ParamGroup):
                                   'idle (0 rad/s)', 0.001, 3600.0)
     wait_for_subscribers: int = spec(1, '', 'start once /quad/odom has this many matched '
                                      'subscribers (2: a controller and a recorder)', 1, 100)
+    wait_for_recorder: bool = spec(False, '', 'also start only once /quad/control_inputs and '
+                                   '/quad/disturbance have a subscriber (a recorder)')
     wait_for_reference: bool = spec(True, '', 'start only once /quad/reference has a publisher '
                                     '(besides a matched controller)')
     path_rate: float = spec(10.0, 'Hz (sim)', 'rate of /quad/path', 0.1, 100.0)
@@ -276,10 +280,20 @@ def run_node(factory: Callable[[], Any], name: str, args=None, **defaults) -> in
     A ParameterError while the node is built is logged as one line and gives 2. The
     node may have a ``done`` future (spinning stops when it completes) and an
     ``exit_code``. ``defaults`` are parameter defaults placed before the user's args.
+    SIGINT and SIGTERM end the spin loop cleanly (our own handlers, not rclpy's,
+    which would shut the context down at once): before the node is destroyed,
+    every publisher waits until its readers (a recorder) acknowledged what it
+    sent, so a clean stop loses nothing.
     """
     import rclpy
+    from rclpy.duration import Duration
     from rclpy.executors import ExternalShutdownException
-    rclpy.init(args=default_args(args, **defaults) if defaults else args)
+    from rclpy.signals import SignalHandlerOptions
+    rclpy.init(args=default_args(args, **defaults) if defaults else args,
+               signal_handler_options=SignalHandlerOptions.NO)
+    stop = []
+    previous = {s: signal.signal(s, lambda signum, frame: stop.append(signum))
+                for s in (signal.SIGINT, signal.SIGTERM)}
     node = None
     try:
         node = factory()
@@ -287,7 +301,7 @@ def run_node(factory: Callable[[], Any], name: str, args=None, **defaults) -> in
         executor.add_node(node)
         done = getattr(node, 'done', None)
         # spin_once in a loop: EventsExecutor.spin() of rclpy 7.1.6 stalls timers here.
-        while rclpy.ok() and not (done is not None and done.done()):
+        while rclpy.ok() and not stop and not (done is not None and done.done()):
             executor.spin_once(timeout_sec=0.1)
     except ParameterError as error:
         rclpy.logging.get_logger(name).error(str(error))
@@ -296,6 +310,13 @@ def run_node(factory: Callable[[], Any], name: str, args=None, **defaults) -> in
         pass
     finally:
         if node is not None:
+            for publisher in node.publishers:
+                try:
+                    publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT))
+                except Exception:  # noqa: B902 (a context already shut down: nothing to wait for)
+                    break
             node.destroy_node()
         rclpy.try_shutdown()
+        for s, handler in previous.items():
+            signal.signal(s, handler)
     return getattr(node, 'exit_code', 0)

@@ -57,16 +57,18 @@ class ControllerNode(Node):
         self.vehicle: VehicleParams = self.params['vehicle']
         self.controller = make_controller(self.vehicle, self.params['controller'], self.period)
         self.labels = cv.telemetry_labels(self.controller.telemetry())
+        self.encode_telemetry = cv.TelemetryEncoder(self.labels)
         self.command_pub = self.create_publisher(JointState, cv.COMMAND, cv.qos(cv.COMMAND))
         self.telemetry_pub = self.create_publisher(Float64MultiArray, cv.TELEMETRY,
                                                    cv.qos(cv.TELEMETRY))
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, cv.DIAGNOSTICS,
                                                      cv.qos(cv.DIAGNOSTICS))
+        # Hot-path messages travel as bytes (cv.*_cdr): see conversions.py, "Wire format".
         self.create_subscription(MultiDOFJointTrajectory, cv.REFERENCE, self._on_reference,
-                                 cv.qos(cv.REFERENCE))
-        self.create_subscription(Odometry, cv.ODOM, self._on_state, cv.qos(cv.ODOM))
+                                 cv.qos(cv.REFERENCE), raw=True)
+        self.create_subscription(Odometry, cv.ODOM, self._on_state, cv.qos(cv.ODOM), raw=True)
         self.references = collections.OrderedDict()  # sample index -> Reference
-        self.pending = None  # lockstep: (index, odom, wall time) waiting for its reference
+        self.pending = None  # lockstep: (index, (stamp ns, state), wall time) awaiting its ref.
         self.answered, self.command = -1, None
         self.hold = None  # the Reference held while no usable reference comes
         self.last_state_time = None
@@ -79,9 +81,10 @@ class ControllerNode(Node):
             f'{self.params["controller"].kind} controller, {self.rate:g} Hz, '
             f'{self.params["graph"].time_mode}')
 
-    def _on_reference(self, msg: MultiDOFJointTrajectory):
-        index = cv.sample_index(msg.header.stamp, self.rate)
-        self.references[index] = cv.trajectory_to_reference(msg)
+    def _on_reference(self, data: bytes):
+        ns, reference = cv.trajectory_cdr_to_reference(data, MultiDOFJointTrajectory)
+        index = int(round(ns * 1e-9 * self.rate))  # cv.sample_index
+        self.references[index] = reference
         while len(self.references) > KEPT_REFERENCES:
             self.references.popitem(last=False)
         if self.pending is not None and self.pending[0] == index:
@@ -89,8 +92,9 @@ class ControllerNode(Node):
             self.pending = None
             self._answer(index, odom, self.references[index])
 
-    def _on_state(self, msg: Odometry):
-        index = cv.sample_index(msg.header.stamp, self.rate)
+    def _on_state(self, data: bytes):
+        odom = cv.odometry_cdr_to_state(data)  # (stamp ns, state)
+        index = int(round(odom[0] * 1e-9 * self.rate))  # cv.sample_index
         if index == self.answered and self.command is not None:
             self.counters['repeated_states'] += 1
             self.command_pub.publish(self.command)
@@ -99,7 +103,7 @@ class ControllerNode(Node):
             self.counters['old_states'] += 1
             return
         self.counters['states'] += 1
-        stamp = cv.seconds(msg.header.stamp)
+        stamp = odom[0] * 1e-9  # cv.seconds
         self.last_state_time = stamp
         age = self.get_clock().now().nanoseconds * 1e-9 - stamp
         if age > self.params['controller_node'].state_timeout:
@@ -109,7 +113,7 @@ class ControllerNode(Node):
             return
         reference = self.references.get(index)
         if reference is None and self.lockstep:
-            self.pending = (index, msg, time.monotonic())
+            self.pending = (index, odom, time.monotonic())
             self.counters['reference_waits'] += 1
             return
         if reference is None:
@@ -117,12 +121,12 @@ class ControllerNode(Node):
             limit = self.params['controller_node'].reference_timeout
             if older and (index - max(older)) * self.period <= limit:
                 reference = self.references[max(older)]
-        self._answer(index, msg, reference)
+        self._answer(index, odom, reference)
 
-    def _answer(self, index, odom: Odometry, reference):
-        """Compute and publish the command of one state (hold position without a reference)."""
-        state = cv.odometry_to_state(odom)
-        t = cv.seconds(odom.header.stamp)
+    def _answer(self, index, odom, reference):
+        """Compute and publish the command of (stamp ns, state); no reference: hold position."""
+        ns, state = odom
+        t = ns * 1e-9
         if reference is None:
             if self.hold is None:
                 self.hold = Hover(state[6], state[8], state[10], state[4]).sample(0.0)
@@ -135,12 +139,11 @@ class ControllerNode(Node):
             self.hold = None
             self.get_logger().info(f'reference back at t = {t:.3f} s: tracking again')
         speeds = self.controller.compute(state, reference)
-        self.command = cv.rotor_speeds_to_joint_state(speeds, odom.header.stamp)
-        self.command_pub.publish(self.command)
+        self.command = cv.rotor_speeds_to_joint_state_cdr(speeds, ns)
+        self.command_pub.publish(self.command)  # the critical path; then the telemetry
         self.answered = index
         self.counters['commands'] += 1
-        self.telemetry_pub.publish(
-            cv.telemetry_to_array(self.controller.telemetry(), t, self.labels))
+        self.telemetry_pub.publish(self.encode_telemetry(self.controller.telemetry(), t))
 
     def _watchdog(self):
         options = self.params['controller_node']

@@ -40,12 +40,14 @@ class TrajectoryNode(Node):
         self.trajectory = make_trajectory(self.params['trajectory'])
         self.publisher = self.create_publisher(MultiDOFJointTrajectory, cv.REFERENCE,
                                                cv.qos(cv.REFERENCE))
-        self.create_subscription(ClockMessage, cv.CLOCK, self._on_clock, cv.qos(cv.CLOCK))
+        # Bytes in and out (cv.*_cdr): see conversions.py, "Wire format".
+        self.create_subscription(ClockMessage, cv.CLOCK, self._on_clock, cv.qos(cv.CLOCK),
+                                 raw=True)
         self.published = -1  # last sample index published
         self.last_clock = None
 
-    def _on_clock(self, msg: ClockMessage):
-        ns = cv.nanoseconds(msg.clock)
+    def _on_clock(self, data: bytes):
+        ns = cv.clock_cdr_nanoseconds(data)
         current = int(math.floor(ns * 1e-9 * self.rate + 1e-6))
         if self.last_clock is not None and ns < self.last_clock:
             self.published = -1  # the sim restarted
@@ -55,7 +57,7 @@ class TrajectoryNode(Node):
         self.last_clock = ns
         for k in range(first, current + LEAD + 1):
             t = k * self.period
-            self.publisher.publish(cv.reference_to_trajectory(self.trajectory.sample(t), t))
+            self.publisher.publish(cv.reference_to_trajectory_cdr(self.trajectory.sample(t), t))
         self.published = max(self.published, current + LEAD)
 
     def _rebuild(self, params: TrajectoryParams):

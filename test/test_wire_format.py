@@ -1,0 +1,138 @@
+"""
+The hand-written CDR encoders give rclpy's messages, and the decoders invert them.
+
+Bytes are compared through deserialization (and length): rclpy leaves its CDR
+padding bytes uninitialised, ours are zero.
+"""
+
+import math
+
+from geometry_msgs.msg import WrenchStamped
+import numpy as np
+import pytest
+from quad_smc_nn import conversions as cv
+from quad_smc_nn.params import ControllerParams, VehicleParams
+from rclpy.serialization import deserialize_message, serialize_message
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from smc_nn_controller_node.controllers import make_controller
+from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+from trajectory_node.trajectories import Reference
+
+SEEDS = range(25)
+
+
+def same_message(data, message):
+    """Assert that ``data`` deserializes to ``message`` and has rclpy's length."""
+    assert deserialize_message(data, type(message)) == message
+    assert len(data) == len(serialize_message(message))
+
+
+def random_state(rng):
+    state = rng.normal(0.0, 2.0, 12)
+    state[[0, 2]] = rng.uniform(-1.2, 1.2, 2)
+    state[4] = rng.uniform(-math.pi, math.pi)
+    return list(state)
+
+
+def random_time(rng):
+    return float(rng.integers(0, 10 ** 6)) / 250.0
+
+
+@pytest.mark.parametrize('seed', SEEDS)
+def test_odometry_bytes_equal_rclpy_serialization(seed):
+    rng = np.random.default_rng(seed)
+    state, t = random_state(rng), random_time(rng)
+    data, ns = cv.state_to_odometry_cdr(state, t)
+    same_message(data, cv.state_to_odometry(state, t))
+    stamp, decoded = cv.odometry_cdr_to_state(data)
+    assert stamp == ns == int(round(t * 1e9))
+    assert np.allclose(decoded, state, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize('seed', SEEDS)
+def test_reference_bytes_equal_rclpy_serialization(seed):
+    rng = np.random.default_rng(seed)
+    v = rng.normal(0.0, 3.0, 12)
+    ref = Reference(tuple(v[0:3]), tuple(v[3:6]), tuple(v[6:9]),
+                    float(rng.uniform(-math.pi, math.pi)), float(v[10]), float(v[11]))
+    t = random_time(rng)
+    data = cv.reference_to_trajectory_cdr(ref, t)
+    same_message(data, cv.reference_to_trajectory(ref, t))
+    stamp, back = cv.trajectory_cdr_to_reference(data, MultiDOFJointTrajectory)
+    assert stamp == int(round(t * 1e9))
+    flat = [*back.position, *back.velocity, *back.acceleration, back.yaw, back.yaw_rate,
+            back.yaw_acceleration]
+    expected = [*ref.position, *ref.velocity, *ref.acceleration, ref.yaw, ref.yaw_rate,
+                ref.yaw_acceleration]
+    assert np.allclose(flat, expected, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize('seed', SEEDS)
+def test_command_bytes_equal_rclpy_serialization(seed):
+    rng = np.random.default_rng(seed)
+    speeds = tuple(float(w) for w in rng.uniform(0.0, 1000.0, 4))
+    t = random_time(rng)
+    ns = int(round(t * 1e9))
+    data = cv.rotor_speeds_to_joint_state_cdr(speeds, ns)
+    same_message(data, cv.rotor_speeds_to_joint_state(speeds, cv.stamp(t)))
+    assert cv.joint_state_cdr_to_rotor_speeds(data, 1000.0, JointState) == (ns, speeds)
+
+
+@pytest.mark.parametrize('seed', SEEDS)
+def test_wrench_bytes_equal_rclpy_serialization(seed):
+    rng = np.random.default_rng(seed)
+    t = random_time(rng)
+    inputs = tuple(rng.normal(0.0, 10.0, 5))
+    same_message(cv.inputs_to_wrench_cdr(inputs, t), cv.inputs_to_wrench(inputs, t))
+    disturbance = tuple(rng.normal(0.0, 1.0, 7))
+    inertia = tuple(rng.uniform(0.01, 0.05, 3))
+    mass = float(rng.uniform(1.0, 3.0))
+    data = cv.disturbance_to_wrench_cdr(disturbance, mass, inertia, t)
+    same_message(data, cv.disturbance_to_wrench(disturbance, mass, inertia, t))
+    assert isinstance(deserialize_message(data, WrenchStamped), WrenchStamped)
+
+
+@pytest.mark.parametrize('kind', ['smc', 'smc_nn', 'pid'])
+def test_telemetry_bytes_equal_rclpy_serialization(kind):
+    controller = make_controller(VehicleParams(), ControllerParams(kind=kind), 0.004)
+    rng = np.random.default_rng(1)
+    state = random_state(rng)
+    state[10] = abs(state[10]) + 1.0
+    controller.compute(state, Reference((0.0, 0.0, 1.0), (0.0,) * 3, (0.0,) * 3, 0.0, 0.0, 0.0))
+    telemetry = controller.telemetry()
+    labels = cv.telemetry_labels(telemetry)
+    encoder = cv.TelemetryEncoder(labels)
+    message = cv.telemetry_to_array(telemetry, 2.5, labels)
+    assert isinstance(message, Float64MultiArray)
+    same_message(encoder(telemetry, 2.5), message)
+
+
+@pytest.mark.parametrize('t', [0.0, 0.004, 12.345, 3600.5])
+def test_clock_bytes(t):
+    data = cv.clock_cdr(t)
+    same_message(data, Clock(clock=cv.stamp(t)))
+    assert cv.clock_cdr_nanoseconds(data) == int(round(t * 1e9))
+
+
+@pytest.mark.parametrize('speeds, needle', [
+    ((float('nan'), 1.0, 1.0, 1.0), 'finite'),
+    ((-1.0, 1.0, 1.0, 1.0), 'outside [0, 1000]'),
+    ((2000.0, 1.0, 1.0, 1.0), 'outside [0, 1000]'),
+])
+def test_bad_commands_in_bytes_get_the_same_reasons(speeds, needle):
+    data = cv.rotor_speeds_to_joint_state_cdr(speeds, 4_000_000)
+    with pytest.raises(ValueError) as raw_error:
+        cv.joint_state_cdr_to_rotor_speeds(data, 1000.0, JointState)
+    with pytest.raises(ValueError) as msg_error:
+        cv.joint_state_to_rotor_speeds(deserialize_message(data, JointState), 1000.0)
+    assert str(raw_error.value) == str(msg_error.value)
+    assert needle in str(raw_error.value)
+
+
+def test_foreign_layouts_fall_back_to_full_deserialization():
+    msg = JointState(name=['rotor_1', 'rotor_2', 'rotor_3', 'rotor_4', 'rotor_5'],
+                     velocity=[1.0] * 5)
+    with pytest.raises(ValueError):
+        cv.joint_state_cdr_to_rotor_speeds(serialize_message(msg), 1000.0, JointState)
