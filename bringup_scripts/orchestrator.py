@@ -30,8 +30,11 @@ RECORDER, TRAJECTORY, CONTROLLER, SIM = ('mcap_recorder_node', 'trajectory_node'
 # Topics the recorder must have subscribed before the sim may start flying.
 EARLY_TOPICS = ('/quad/reference', '/quad/rotor_command', '/quad/controller/telemetry')
 # Topics whose per-sample count the bag check verifies (one message per control sample).
+# In realtime the trajectory node follows a best-effort /clock and the controller answers
+# the states it gets, as on a robot: there only the sim's own streams must be complete.
 SAMPLED_TOPICS = ('/quad/odom', '/quad/reference', '/quad/rotor_command',
                   '/quad/control_inputs', '/quad/controller/telemetry')
+REALTIME_SAMPLED_TOPICS = ('/quad/odom', '/quad/control_inputs')
 STOP_ORDER = (SIM, CONTROLLER, TRAJECTORY, RECORDER)
 
 
@@ -283,7 +286,8 @@ class Run:
                            f'{info["message_count"]} complete messages are readable')
         counts = {t: v['count'] for t, v in info['topics'].items()}
         expected = int(round(self.scenario.sim.duration * self.scenario.sim.control_rate))
-        missing = {t: counts.get(t, 0) for t in SAMPLED_TOPICS if counts.get(t, 0) < expected}
+        strict = REALTIME_SAMPLED_TOPICS if self.time_mode == 'realtime' else SAMPLED_TOPICS
+        missing = {t: counts.get(t, 0) for t in strict if counts.get(t, 0) < expected}
         if complete and missing:
             raise RunError(f'the bag lacks samples: expected at least {expected} of each, got '
                            + ', '.join(f'{t} {n}' for t, n in missing.items()))
