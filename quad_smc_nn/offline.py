@@ -71,19 +71,54 @@ def _check_batch(scenarios: Sequence[Scenario]) -> SimParams:
     return sim
 
 
+# What each log key records per sample, from (t, state, reference row, plant, controller).
+_COLUMNS = {
+    't': lambda t, x, r, p, c: (t,),
+    'state': lambda t, x, r, p, c: x,
+    'position': lambda t, x, r, p, c: (x[6], x[8], x[10]),
+    'position_ref': lambda t, x, r, p, c: r[0:3],
+    'velocity_ref': lambda t, x, r, p, c: r[3:6],
+    'yaw': lambda t, x, r, p, c: (x[4],),
+    'yaw_ref': lambda t, x, r, p, c: (r[9],),
+    'thrust_torques': lambda t, x, r, p, c: p.inputs[:4],
+    'rotor_speeds': lambda t, x, r, p, c: p.rotor_speeds,
+    'gains': lambda t, x, r, p, c: c.gains(),
+    'surfaces': lambda t, x, r, p, c: c.surfaces,
+    'errors': lambda t, x, r, p, c: c.errors,
+    'demand': lambda t, x, r, p, c: c.demand,
+    'disturbance': lambda t, x, r, p, c: p.disturbance(),
+}
+_SCALAR_KEYS = ('t', 'yaw', 'yaw_ref')
+
+
 class _Recorder:
-    """Collects one row per control sample and stacks them at the end."""
+    """
+    Collects one row per control sample and stacks them at the end.
 
-    def __init__(self, keys):
-        self.keys = keys
+    One world: every row is extended onto one flat list per key (reshaped at the
+    end: far cheaper than a list of rows). A batch: rows of per-world arrays.
+    """
+
+    def __init__(self, keys, batched: bool):
+        self.batched = batched
         self.rows: Dict[str, List] = {k: [] for k in keys}
+        self.columns = [(_COLUMNS[k], self.rows[k].append if batched else self.rows[k].extend)
+                        for k in keys]
 
-    def add(self, **values):
-        for key, value in values.items():
-            self.rows[key].append(value)
+    def add(self, t, x, ref_row, plant, controller):
+        for column, add in self.columns:
+            add(column(t, x, ref_row, plant, controller))
 
-    def arrays(self) -> Dict[str, np.ndarray]:
-        return {k: np.asarray(v, dtype=float) for k, v in self.rows.items()}
+    def arrays(self, samples: int) -> Dict[str, np.ndarray]:
+        out = {}
+        for key, rows in self.rows.items():
+            data = np.asarray(rows, dtype=float)
+            if not self.batched:
+                data = data.reshape(samples, -1)
+            if key in _SCALAR_KEYS:
+                data = data[:, 0]
+            out[key] = data
+        return out
 
 
 def _reference_columns(trajectories, kinds, t, worlds):
@@ -116,49 +151,16 @@ def _fly(scenarios: Sequence[Scenario], batched: bool,
     worlds = len(scenarios) if batched else None
     steps, period = sim.steps_per_control, sim.control_period
     keys = LOG_KEYS if keys is None else tuple(keys)
-    want = set(keys)
     if not controller.gains():
-        want.discard('gains')
         keys = tuple(k for k in keys if k != 'gains')
-    log = _Recorder(keys)
+    log = _Recorder(keys, batched)
     for k in range(samples):
         t = k * period
         ref, ref_row = _reference_columns(trajectories, kinds, t, worlds)
-        speeds = controller.compute(plant.measure(), ref)
-        plant.command(speeds)
-        x = plant.state
-        row = {}
-        if 't' in want:
-            row['t'] = t
-        if 'state' in want:
-            row['state'] = x
-        if 'position' in want:
-            row['position'] = (x[6], x[8], x[10])
-        if 'position_ref' in want:
-            row['position_ref'] = ref_row[0:3]
-        if 'velocity_ref' in want:
-            row['velocity_ref'] = ref_row[3:6]
-        if 'yaw' in want:
-            row['yaw'] = x[4]
-        if 'yaw_ref' in want:
-            row['yaw_ref'] = ref_row[9]
-        if 'thrust_torques' in want:
-            row['thrust_torques'] = plant.inputs[:4]
-        if 'rotor_speeds' in want:
-            row['rotor_speeds'] = plant.rotor_speeds
-        if 'gains' in want:
-            row['gains'] = controller.gains()
-        if 'surfaces' in want:
-            row['surfaces'] = controller.surfaces
-        if 'errors' in want:
-            row['errors'] = controller.errors
-        if 'demand' in want:
-            row['demand'] = controller.demand
-        if 'disturbance' in want:
-            row['disturbance'] = plant.disturbance()
-        log.add(**row)
+        plant.command(controller.compute(plant.measure(), ref))
+        log.add(t, plant.state, ref_row, plant, controller)
         plant.step(steps)
-    arrays = log.arrays()
+    arrays = log.arrays(samples)
     arrays['final_state'] = np.asarray(plant.state, dtype=float)
     return arrays
 
