@@ -15,6 +15,7 @@ defaults. Exit 0 when every bag was evaluated, 2 otherwise (one line per problem
 """
 
 import argparse
+from concurrent.futures import as_completed, ProcessPoolExecutor
 import json
 import os
 import sys
@@ -192,26 +193,38 @@ def evaluate_bags(bags, out_dir, plots=True, names=None, title='Evaluation of re
     return results
 
 
+def _timed_evaluation(bag, name, args):
+    start = time.perf_counter()
+    try:
+        result, log = evaluate_bag(bag, name, args)
+    except (EvaluationError, OSError) as exc:
+        return None, None, str(exc).splitlines()[0], 0.0
+    return result, log, None, time.perf_counter() - start
+
+
 def evaluate_all(args, names=None, title='Evaluation of recorded flights', extra=None):
-    """Evaluate ``args.bags``; return (results, one-line errors)."""
-    results, logs, failed = [], [], []
-    for i, (bag, name) in enumerate(zip(args.bags, names or _names(args.bags)), 1):
-        start = time.perf_counter()
-        try:
-            result, log = evaluate_bag(bag, name, args)
-        except (EvaluationError, OSError) as exc:
-            line = str(exc).splitlines()[0]
-            print(f'quad_eval: error: {line}', file=sys.stderr, flush=True)
-            failed.append(line)
-            continue
-        results.append(result)
-        logs.append(log)
-        info = result['bag']
-        _progress(f'[{i}/{len(args.bags)}] {name}: {info["samples"]} samples '
-                  f'({info["dropped"]["total"]} dropped), T_osc U1 '
-                  f'{result["oscillation"]["u1"]["seconds"]:g} s, RMSE 3D '
-                  f'{result["tracking"]["all"]["rmse_3d"]:.4g} m '
-                  f'({time.perf_counter() - start:.1f} s) -> {os.path.join(args.out, name)}')
+    """Evaluate ``args.bags`` (in parallel processes when several); return (results, errors)."""
+    names = names or _names(args.bags)
+    jobs = min(len(args.bags), os.cpu_count() or 1)
+    outcomes = [None] * len(args.bags)
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        futures = {pool.submit(_timed_evaluation, bag, name, args): i
+                   for i, (bag, name) in enumerate(zip(args.bags, names))}
+        for done, future in enumerate(as_completed(futures), start=1):
+            i = futures[future]
+            outcomes[i] = result, _, error, wall = future.result()
+            if error is not None:
+                print(f'quad_eval: error: {error}', file=sys.stderr, flush=True)
+                continue
+            info = result['bag']
+            _progress(f'[{done}/{len(args.bags)}] {names[i]}: {info["samples"]} samples '
+                      f'({info["dropped"]["total"]} dropped), T_osc U1 '
+                      f'{result["oscillation"]["u1"]["seconds"]:g} s, RMSE 3D '
+                      f'{result["tracking"]["all"]["rmse_3d"]:.4g} m '
+                      f'({wall:.1f} s) -> {os.path.join(args.out, names[i])}')
+    results = [o[0] for o in outcomes if o[2] is None]
+    logs = [o[1] for o in outcomes if o[2] is None]
+    failed = [o[2] for o in outcomes if o[2] is not None]
     if len(results) >= 2:
         paths = write_report(results, args.out, title,
                              {'bags': [r['bag']['bag'] for r in results],

@@ -184,14 +184,32 @@ def reference_to_trajectory(ref: Reference, t: float) -> MultiDOFJointTrajectory
 
 
 def trajectory_to_reference(msg: MultiDOFJointTrajectory) -> Reference:
-    """Return the Reference of a one-point trajectory message (yaw wrapped to (-pi, pi])."""
+    """
+    Return the Reference of a one-point trajectory message (yaw wrapped to (-pi, pi]).
+
+    Raise ValueError if it has not exactly one point with a transform, a velocity and an
+    acceleration (the first of each is used).
+    """
+    if len(msg.points) != 1:
+        raise ValueError(f'one trajectory point needed, got {len(msg.points)}')
     point = msg.points[0]
+    if not (point.transforms and point.velocities and point.accelerations):
+        raise ValueError('the point needs a transform, a velocity and an acceleration')
     tr, rot = point.transforms[0].translation, point.transforms[0].rotation
     v, a = point.velocities[0], point.accelerations[0]
     return Reference((tr.x, tr.y, tr.z), (v.linear.x, v.linear.y, v.linear.z),
                      (a.linear.x, a.linear.y, a.linear.z),
                      quaternion_to_euler(rot.x, rot.y, rot.z, rot.w)[2], v.angular.z,
                      a.angular.z)
+
+
+def check_reference(ref: Reference) -> Reference:
+    """Return a Reference if every value of it is finite, else raise ValueError."""
+    values = (*ref.position, *ref.velocity, *ref.acceleration, ref.yaw, ref.yaw_rate,
+              ref.yaw_acceleration)
+    if not all(math.isfinite(v) for v in values):
+        raise ValueError(f'reference is not finite ({values})')
+    return ref
 
 
 # Rotor speeds <-> sensor_msgs/JointState -----------------------------------------------------

@@ -107,8 +107,9 @@ def matrix(seeds: int = 4, duration: float = 40.0,
             for condition in conditions():
                 for seed in range(seeds):
                     scenario = apply_condition(base, condition, seed, duration)
-                    scenario = scenario.with_(name=f'{controller}, {trajectory}, '
-                                              f'{condition.kind}={condition.magnitude:g}, seed {seed}')
+                    label = f'{condition.kind}={condition.magnitude:g}'
+                    scenario = scenario.with_(
+                        name=f'{controller}, {trajectory}, {label}, seed {seed}')
                     flights.append(Flight(controller, trajectory, condition, seed, scenario))
     return flights
 

@@ -82,7 +82,14 @@ class ControllerNode(Node):
             f'{self.params["graph"].time_mode}')
 
     def _on_reference(self, data: bytes):
-        ns, reference = cv.trajectory_cdr_to_reference(data, MultiDOFJointTrajectory)
+        try:
+            ns, reference = cv.trajectory_cdr_to_reference(data, MultiDOFJointTrajectory)
+            cv.check_reference(reference)
+        except ValueError as error:  # kept out: it must not replace a valid one
+            self.counters['references_rejected'] += 1
+            self.get_logger().warning(f'reference rejected ({self.counters["references_rejected"]}'
+                                      f' so far): {error}', throttle_duration_sec=1.0)
+            return
         index = int(round(ns * 1e-9 * self.rate))  # cv.sample_index
         self.references[index] = reference
         while len(self.references) > KEPT_REFERENCES:
@@ -102,11 +109,19 @@ class ControllerNode(Node):
         if index < self.answered:
             self.counters['old_states'] += 1
             return
-        self.counters['states'] += 1
         stamp = odom[0] * 1e-9  # cv.seconds
-        self.last_state_time = stamp
         age = self.get_clock().now().nanoseconds * 1e-9 - stamp
-        if age > self.params['controller_node'].state_timeout:
+        limit = self.params['controller_node'].state_timeout
+        if age < -(limit + 2.0 * self.period):
+            # Ahead of /clock (normally by one period at most): answering it would make
+            # every later state look old, and the graph would stop.
+            self.counters['future_states'] += 1
+            self.get_logger().warning(f'state of t = {stamp:.3f} s is {-age:.3f} s ahead of '
+                                      '/clock: not answered', throttle_duration_sec=1.0)
+            return
+        self.counters['states'] += 1
+        self.last_state_time = stamp
+        if age > limit:
             self.counters['stale_states'] += 1
             self.get_logger().warning(f'state of t = {stamp:.3f} s is {age:.3f} s old: '
                                       'not answered', throttle_duration_sec=1.0)
@@ -191,6 +206,7 @@ class ControllerNode(Node):
                   'state_missing': str(self.state_missing)}
         values.update({k: str(c[k]) for k in (
             'states', 'commands', 'repeated_states', 'old_states', 'stale_states',
+            'future_states', 'references_rejected',
             'reference_waits', 'reference_timeouts', 'holds', 'state_timeouts')})
         if self.controller.gains():
             values.update({n: f'{v:.6g}' for n, v in zip(
