@@ -40,20 +40,6 @@ def say(text: str):
     print(f'quad_bringup: {text}', flush=True)
 
 
-def load_scenario(path) -> Scenario:
-    """Return the scenario of a YAML file (sections as in Scenario), or the defaults."""
-    if path is None:
-        return Scenario()
-    try:
-        with open(path) as f:
-            values = yaml.safe_load(f) or {}
-    except (OSError, yaml.YAMLError) as err:
-        raise ParameterError(f'{path}: cannot read the scenario ({err})'.splitlines()[0])
-    if not isinstance(values, dict):
-        raise ParameterError(f'{path}: a scenario file is a mapping of sections')
-    return Scenario.from_mapping(values)
-
-
 def parse_kind(text: str):
     """Return (kind, value) of ``KIND=VALUE``."""
     kind, _, value = text.partition('=')
@@ -76,7 +62,7 @@ def parse_set(text: str):
 
 def scenario_from_args(args) -> Scenario:
     """Build the scenario: defaults, then --scenario YAML, then the flags."""
-    scenario = load_scenario(args.scenario)
+    scenario = Scenario.from_yaml(args.scenario)
     sections: Dict[str, Dict] = {'sim': {}, 'controller': {}, 'trajectory': {},
                                  'disturbance': {}}
     if args.duration is not None:
@@ -193,7 +179,7 @@ def parse_args(argv):
 
 def study_scenarios(args) -> List[Scenario]:
     """Return the study's scenarios."""
-    base = load_scenario(args.scenario)
+    base = Scenario.from_yaml(args.scenario)
     extra: Dict = {}
     for text in args.with_ or []:
         kind, value = parse_kind(text)

@@ -17,7 +17,6 @@ from quad_smc_nn.offline import fly, Scenario
 from quad_smc_nn.params import ParameterError
 from quad_smc_nn.study import (evaluate_run, paper_matrix, PAPER_TRAJECTORIES, run_name,
                                text_table, write_report)
-import yaml
 
 
 PLOT_KEYS = ('t', 'position', 'position_ref', 'thrust_torques', 'rotor_speeds', 'gains')
@@ -51,20 +50,6 @@ def write_figures(scenarios, results, logs, figure_dir):
             panels, f'{trajectory}: U1 between 20 and 22 s',
             os.path.join(figure_dir, f'thrust-{trajectory}.png')))
     return paths
-
-
-def load_base(path):
-    """Return the base scenario of a YAML file (sections as in the scenario format)."""
-    if path is None:
-        return Scenario()
-    try:
-        with open(path) as f:
-            values = yaml.safe_load(f) or {}
-    except (OSError, yaml.YAMLError) as err:
-        raise ParameterError(f'{path}: cannot read the scenario ({err})'.splitlines()[0])
-    if not isinstance(values, dict):
-        raise ParameterError(f'{path}: a scenario file is a mapping of sections')
-    return Scenario.from_mapping(values)
 
 
 def parse_args(argv):
@@ -118,7 +103,7 @@ def main(argv=None):
     if args.robustness:
         return robustness_main(args)
     try:
-        scenarios = paper_matrix(args.duration, load_base(args.scenario),
+        scenarios = paper_matrix(args.duration, Scenario.from_yaml(args.scenario),
                                  trajectories=args.trajectories)
     except ParameterError as err:
         print(f'quad_study: {err}', file=sys.stderr)

@@ -29,7 +29,6 @@ from quad_smc_nn import conversions as cv
 from quad_smc_nn.bag import BagError, mcap_file, read_messages
 from quad_smc_nn.offline import Scenario
 from quad_smc_nn.params import ParameterError
-import yaml
 
 SCENARIO_FILE = 'scenario.yaml'
 # Streams every sample needs (topic -> message type as recorded).
@@ -57,16 +56,9 @@ def scenario_path(bag_path: str) -> Optional[str]:
 def load_scenario(path: str) -> Scenario:
     """Return the Scenario of a YAML file (``Scenario.as_dict()`` or some of its sections)."""
     try:
-        with open(path, encoding='utf-8') as stream:
-            values = yaml.safe_load(stream) or {}
-    except (OSError, yaml.YAMLError) as exc:
-        raise EvaluationError(f'{path}: cannot read the scenario ({exc})'.splitlines()[0])
-    if not isinstance(values, dict):
-        raise EvaluationError(f'{path}: a scenario file is a mapping of sections')
-    try:
-        return Scenario.from_mapping(values)
+        return Scenario.from_yaml(path)
     except ParameterError as exc:
-        raise EvaluationError(f'{path}: {exc}'.splitlines()[0]) from None
+        raise EvaluationError(str(exc).splitlines()[0]) from None
 
 
 def bag_scenario(bag_path: str, override: Optional[str] = None) -> Tuple[Scenario, str]:

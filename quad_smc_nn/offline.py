@@ -47,6 +47,24 @@ class Scenario:
         groups = {k: SECTIONS[k].from_mapping(values.get(k)) for k in SECTIONS}
         return cls(name=str(values.get('name', 'flight')), **groups)
 
+    @classmethod
+    def from_yaml(cls, path: Optional[str]) -> 'Scenario':
+        """Return the scenario of a YAML file (the defaults for None); one-line errors."""
+        import yaml
+        if path is None:
+            return cls()
+        try:
+            with open(path, encoding='utf-8') as stream:
+                values = yaml.safe_load(stream) or {}
+        except (OSError, yaml.YAMLError) as err:
+            raise ParameterError(f'{path}: cannot read the scenario ({err})'.splitlines()[0])
+        if not isinstance(values, dict):
+            raise ParameterError(f'{path}: a scenario file is a mapping of sections')
+        try:
+            return cls.from_mapping(values)
+        except ParameterError as err:
+            raise ParameterError(f'{path}: {err}') from None
+
     def with_(self, **sections) -> 'Scenario':
         """Return a copy with some sections updated from keyword mappings."""
         changes = {}

@@ -86,7 +86,10 @@ def test_kill_9_mid_flight_names_the_culprit_and_keeps_the_bag(tmp_path, node):
         commands = sorted(commands)
         assert commands[0] == 0 and all(b - a == PERIOD_NS for a, b in
                                         zip(commands, commands[1:]))
-        assert commands[-1] >= (stamps[-1] if node == 'trajectory_node' else 0.5 * seen[-1])
+        # With the trajectory node killed the controller holds position and answers on;
+        # the last state or two may be sent as the orchestrator stops the controller.
+        assert commands[-1] >= (stamps[-1] - 2 * PERIOD_NS if node == 'trajectory_node'
+                                else 0.5 * seen[-1])
         return
     assert not info['finalized'], info
     lost = [s for s in seen if s > stamps[-1]]
