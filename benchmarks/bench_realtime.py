@@ -44,32 +44,17 @@ import time
 
 import numpy as np
 
+from common import env, PAPER, ros_args  # noqa: I100 (beside this script)
+
 ROOT = Path(__file__).resolve().parents[1]
 VENV = Path(sys.prefix)
 NODES = ('trajectory_node', 'smc_nn_controller_node', 'quad_sim_node')
-PAPER = {f'disturbance.gain_{k}': '0.8' for k in 'abcd'}
 TOPICS = ('/quad/odom', '/quad/rotor_command', '/clock', '/diagnostics')
 
 
 def log(text: str):
     """Print progress to stderr."""
     print(f'bench_realtime: {text}', file=sys.stderr, flush=True)
-
-
-def env(domain: int) -> dict:
-    """Return the environment of a benchmark process in ``domain``."""
-    out = dict(os.environ)
-    out.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               AMENT_PREFIX_PATH=str(VENV), PYTHONUNBUFFERED='1')
-    return out
-
-
-def ros_args(params: dict) -> list:
-    """Return ``--ros-args -p name:=value ...``."""
-    args = ['--ros-args']
-    for name, value in params.items():
-        args += ['-p', f'{name}:={value}']
-    return args
 
 
 def quantiles(values) -> dict:

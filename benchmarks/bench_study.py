@@ -27,6 +27,8 @@ import sys
 import tempfile
 import time
 
+from common import env  # noqa: I100 (beside this script)
+
 ROOT = Path(__file__).resolve().parents[1]
 VENV = Path(sys.prefix)
 RUN = re.compile(r'\[(\d+)/(\d+)\] (\S+): ([0-9.]+) s wall')
@@ -36,14 +38,6 @@ PLAN = re.compile(r'study: (\d+) runs')
 def log(text: str):
     """Print progress to stderr."""
     print(f'bench_study: {text}', file=sys.stderr, flush=True)
-
-
-def env(domain: int) -> dict:
-    """Return the environment of a benchmark process in ``domain``."""
-    out = dict(os.environ)
-    out.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               AMENT_PREFIX_PATH=str(VENV), PYTHONUNBUFFERED='1')
-    return out
 
 
 def timed_run(command, domain: int, timeout: float):

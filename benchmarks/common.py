@@ -1,0 +1,22 @@
+"""What the graph benchmarks share: the environment of their ROS processes, arguments."""
+
+import os
+import sys
+
+PAPER = {f'disturbance.gain_{k}': '0.8' for k in 'abcd'}
+
+
+def env(domain: int) -> dict:
+    """Return the environment of a benchmark process in ``domain`` (loopback only)."""
+    out = dict(os.environ)
+    out.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               AMENT_PREFIX_PATH=sys.prefix, PYTHONUNBUFFERED='1')
+    return out
+
+
+def ros_args(params: dict) -> list:
+    """Return ``--ros-args -p name:=value ...``."""
+    args = ['--ros-args']
+    for name, value in params.items():
+        args += ['-p', f'{name}:={value}']
+    return args
