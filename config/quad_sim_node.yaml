@@ -7,7 +7,7 @@
       lockstep_on_timeout: 'wait'  # lockstep, after the timeout: keep waiting, or hold the last command and step on; one of wait, hold; settable at runtime
       command_timeout: 0.5  # no valid command for this long: motors to idle (0 rad/s) [s (sim)]; range [0.001, 3600.0]; settable at runtime
       wait_for_subscribers: 1  # start once /quad/odom has this many matched subscribers (2: a controller and a recorder); range [1, 100]
-      wait_for_recorder: false  # also start only once /quad/control_inputs and /quad/disturbance have a subscriber (a recorder)
+      wait_for_recorder: false  # also start only once mcap_recorder_node subscribes /quad/odom, /quad/control_inputs and /quad/disturbance
       wait_for_reference: true  # start only once /quad/reference has a publisher (besides a matched controller)
       path_rate: 10.0  # rate of /quad/path [Hz (sim)]; range [0.1, 100.0]
       path_length: 300  # poses kept in /quad/path (oldest dropped); range [1, 100000]

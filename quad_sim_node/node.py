@@ -43,6 +43,7 @@ PARAMETERS = (
     GroupSpec(DisturbanceParams, runtime=('gain_a', 'gain_b', 'gain_c', 'gain_d',
                                           'wind_x', 'wind_y', 'wind_z')),
 )
+RECORDER = 'mcap_recorder_node'  # sim_node.wait_for_recorder waits for this node by name
 RESEND_PERIOD = 0.1  # s wall: lockstep republishes the awaited state this often
 HOLD_GRACE = 0.01  # s wall: lockstep 'hold', once timed out, waits this long per sample
 MAX_LAG = 0.2  # s wall: realtime re-anchors its clock when this far behind
@@ -128,6 +129,10 @@ class QuadSimNode(Node):
                  and self.command_sub.get_publisher_count() > 0
                  and (not options.wait_for_reference
                       or self.count_publishers(cv.REFERENCE) > 0))
+        if ready and options.wait_for_recorder:
+            # By name too: another odom subscriber (a viewer) must not stand in for it.
+            ready = all(RECORDER in {i.node_name for i in self.get_subscriptions_info_by_topic(t)}
+                        for t in (cv.ODOM, cv.CONTROL_INPUTS, cv.DISTURBANCE))
         if not ready:
             return
         self.running = True

@@ -46,8 +46,9 @@ class SimNodeParams(ParamGroup):
                                   'idle (0 rad/s)', 0.001, 3600.0)
     wait_for_subscribers: int = spec(1, '', 'start once /quad/odom has this many matched '
                                      'subscribers (2: a controller and a recorder)', 1, 100)
-    wait_for_recorder: bool = spec(False, '', 'also start only once /quad/control_inputs and '
-                                   '/quad/disturbance have a subscriber (a recorder)')
+    wait_for_recorder: bool = spec(False, '', 'also start only once mcap_recorder_node '
+                                   'subscribes /quad/odom, /quad/control_inputs and '
+                                   '/quad/disturbance')
     wait_for_reference: bool = spec(True, '', 'start only once /quad/reference has a publisher '
                                     '(besides a matched controller)')
     path_rate: float = spec(10.0, 'Hz (sim)', 'rate of /quad/path', 0.1, 100.0)
