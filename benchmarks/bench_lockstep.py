@@ -32,7 +32,7 @@ import subprocess
 import sys
 import time
 
-from common import env, PAPER, ros_args  # noqa: I100 (beside this script)
+from common import env, PAPER, ros_args, stop  # noqa: I100 (beside this script)
 
 ROOT = Path(__file__).resolve().parents[1]
 VENV = Path(sys.prefix)
@@ -56,13 +56,7 @@ def flight(domain: int, params: dict, timeout: float) -> str:
         sim = subprocess.run([str(VENV / 'bin' / NODES[2]), *ros_args(merged)], env=env(domain),
                              capture_output=True, text=True, timeout=timeout)
     finally:
-        for p in others:
-            p.terminate()
-        for p in others:
-            try:
-                p.wait(timeout=10.0)
-            except subprocess.TimeoutExpired:
-                p.kill()
+        stop(others)
     return sim.stdout + sim.stderr
 
 

@@ -44,7 +44,7 @@ import time
 
 import numpy as np
 
-from common import env, PAPER, ros_args  # noqa: I100 (beside this script)
+from common import env, PAPER, ros_args, stop  # noqa: I100 (beside this script)
 
 ROOT = Path(__file__).resolve().parents[1]
 VENV = Path(sys.prefix)
@@ -225,14 +225,7 @@ def flight(domain: int, rate: float, seconds: float, observe: bool, timeout: flo
             log(f'{rate:g} Hz: the sim did not finish within {timeout:g} s')
         time.sleep(0.5)  # the final /diagnostics and the last commands
     finally:
-        for p in others:
-            p.terminate()
-        for p in others:
-            try:
-                p.wait(timeout=10.0)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
+        stop(others)
     entry = {'control_hz': rate, 'physics_hz': physics, 'sim_s': seconds,
              'sim_exit_code': sim.returncode}
     final = [line for line in sim_out.splitlines() if 'flight finished' in line]

@@ -1,6 +1,7 @@
 """What the graph benchmarks share: the environment of their ROS processes, arguments."""
 
 import os
+import subprocess
 import sys
 
 PAPER = {f'disturbance.gain_{k}': '0.8' for k in 'abcd'}
@@ -20,3 +21,15 @@ def ros_args(params: dict) -> list:
     for name, value in params.items():
         args += ['-p', f'{name}:={value}']
     return args
+
+
+def stop(processes, timeout: float = 10.0):
+    """Terminate the processes, then kill what has not exited within ``timeout`` s."""
+    for p in processes:
+        p.terminate()
+    for p in processes:
+        try:
+            p.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
