@@ -18,8 +18,10 @@ setup(
         ('share/' + package_name, ['package.xml']),
         # Relative paths (setuptools requires them); an empty glob installs nothing.
         ('share/' + package_name + '/config',
-         sorted(os.path.relpath(p, here) for p in glob(os.path.join(here, 'config', '*.yaml')))),
+         sorted(os.path.relpath(p, here) for p in glob(os.path.join(here, 'config', '*.yaml')))
+         + ['quad_smc_nn/fastdds_profile.xml']),
     ],
+    package_data={'quad_smc_nn': ['fastdds_profile.xml']},
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='quad_smc_nn maintainers',

@@ -2,17 +2,16 @@
 
 import os
 import subprocess
-import sys
 
+from quad_smc_nn import dds
+
+dds.use_profile(os.environ)  # the benchmarks' own participants too
 PAPER = {f'disturbance.gain_{k}': '0.8' for k in 'abcd'}
 
 
 def env(domain: int) -> dict:
     """Return the environment of a benchmark process in ``domain`` (loopback only)."""
-    out = dict(os.environ)
-    out.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               AMENT_PREFIX_PATH=sys.prefix, PYTHONUNBUFFERED='1')
-    return out
+    return dds.graph_env(domain)
 
 
 def ros_args(params: dict) -> list:

@@ -9,10 +9,11 @@ numbers, and the figures) into one folder.
 """
 
 import argparse
+import math
 import os
 import sys
 import time
-from typing import Dict, List, Sequence
+from typing import Dict, List, Sequence, Tuple
 
 from bringup_scripts import evaluate as evaluation
 from bringup_scripts.orchestrator import domain_id, Run, RunError, Stopped
@@ -162,6 +163,10 @@ def parse_args(argv):
     study.add_argument('--sweep-gains', type=float, nargs='+', default=None, metavar='G',
                        help='fly SMC and SMC-NN at each of these A = B = C = D instead of the '
                        "paper's 0 and 0.8")
+    study.add_argument('--cases', nargs='+', type=parse_case, default=None,
+                       metavar='CONTROLLER:GAIN',
+                       help="fly only these cases of the paper's matrix, e.g. smc:0.8 "
+                       'smc_nn:0 smc_nn:0.8 (the nine runs of SPEC 11)')
     study.add_argument('--trajectories', nargs='+', choices=PAPER_TRAJECTORIES,
                        default=list(PAPER_TRAJECTORIES))
     study.add_argument('--out', default='results/graph_study', help='output folder '
@@ -177,6 +182,21 @@ def parse_args(argv):
     return args
 
 
+def parse_case(text: str) -> Tuple[str, float]:
+    """Parse ``CONTROLLER:GAIN`` (a case of the study) for argparse."""
+    controller, _, gain = text.partition(':')
+    if controller not in ('smc', 'smc_nn', 'pid'):
+        raise argparse.ArgumentTypeError(f'{text!r}: the controller is smc, smc_nn or pid')
+    try:
+        value = float(gain)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r}: the gain after ":" is a number, '
+                                         'e.g. smc_nn:0.8') from None
+    if not (math.isfinite(value) and value >= 0.0):
+        raise argparse.ArgumentTypeError(f'{text!r}: the gain is finite and >= 0')
+    return controller, value
+
+
 def study_scenarios(args) -> List[Scenario]:
     """Return the study's scenarios."""
     base = Scenario.from_yaml(args.scenario)
@@ -189,7 +209,7 @@ def study_scenarios(args) -> List[Scenario]:
         base = base.with_(**{section: {field: value}})
     if extra:
         base = base.with_(disturbance=extra)
-    cases: Sequence = PAPER_CASES
+    cases: Sequence = args.cases or PAPER_CASES
     if args.sweep_gains:
         cases = [(c, g) for g in args.sweep_gains for c in ('smc', 'smc_nn')]
     duration = args.duration if args.duration is not None else base.sim.duration
@@ -207,33 +227,37 @@ def run_study(args) -> int:
         raise LaunchError(f'{args.out} exists and is not empty: choose another --out')
     say(f'study: {len(scenarios)} runs through the graph ({args.time_mode}), into {args.out}')
     start = time.monotonic()
-    bags = []
-    for i, scenario in enumerate(scenarios, start=1):
-        say(f'[{i}/{len(scenarios)}] {scenario.name}')
-        result = Run(scenario, os.path.join(args.out, 'runs', scenario.name),
-                     time_mode=args.time_mode, domain=args.domain,
-                     progress=not args.quiet).execute()
-        say(f'[{i}/{len(scenarios)}] {scenario.name}: {result["wall_time"]:.1f} s wall, '
-            f'{result["bag_check"]["counts"].get("/quad/odom", 0)} states recorded')
-        bags.append(result['bag'])
-    flown = time.monotonic() - start
-    if args.no_eval:
-        say(f'study: {len(bags)} runs flown in {flown:.1f} s; evaluation skipped')
-        return 0
+    # Each bag is evaluated (in a worker process) as soon as its flight ended, while the
+    # next one flies: the flights leave about a third of the two cores idle.
+    pipeline = None if args.no_eval else evaluation.evaluation_for(
+        os.path.join(args.out, 'report'), plots=not args.no_plots)
     try:
-        results = evaluation.evaluate_bags(bags, os.path.join(args.out, 'report'),
-                                           plots=not args.no_plots,
-                                           names=[s.name for s in scenarios],
-                                           title=f'Graph study ({args.time_mode}): the '
-                                           "paper's Table 4 beside ours",
-                                           extra={'time_mode': args.time_mode,
-                                                  'flight_wall_time': flown})
-    except EvaluationError as err:
-        raise RunError(f'evaluation failed: {err}') from None
+        for i, scenario in enumerate(scenarios, start=1):
+            say(f'[{i}/{len(scenarios)}] {scenario.name}')
+            result = Run(scenario, os.path.join(args.out, 'runs', scenario.name),
+                         time_mode=args.time_mode, domain=args.domain,
+                         progress=not args.quiet).execute()
+            say(f'[{i}/{len(scenarios)}] {scenario.name}: {result["wall_time"]:.1f} s wall, '
+                f'{result["bag_check"]["counts"].get("/quad/odom", 0)} states recorded')
+            if pipeline is not None:
+                pipeline.report_ready()
+                pipeline.add(result['bag'], scenario.name)
+        flown = time.monotonic() - start
+        if pipeline is None:
+            say(f'study: {len(scenarios)} runs flown in {flown:.1f} s; evaluation skipped')
+            return 0
+        results, failed = pipeline.finish(
+            title=f"Graph study ({args.time_mode}): the paper's Table 4 beside ours",
+            extra={'time_mode': args.time_mode, 'flight_wall_time': flown})
+    finally:
+        if pipeline is not None:
+            pipeline.pool.shutdown(cancel_futures=True)
+    if failed:
+        raise RunError(f'evaluation failed: {failed[0]}')
     from quad_smc_nn.study import text_table
     print()
     print(text_table(results))
-    say(f'study: {len(bags)} runs in {time.monotonic() - start:.1f} s wall '
+    say(f'study: {len(scenarios)} runs in {time.monotonic() - start:.1f} s wall '
         f'({flown:.1f} s flying); report in {os.path.join(args.out, "report")}')
     return 0
 

@@ -17,6 +17,7 @@ defaults. Exit 0 when every bag was evaluated, 2 otherwise (one line per problem
 import argparse
 from concurrent.futures import as_completed, ProcessPoolExecutor
 import json
+import multiprocessing
 import os
 import sys
 import time
@@ -178,6 +179,14 @@ def comparison_figures(results, logs, out_dir):
     return paths
 
 
+def evaluation_for(out_dir, plots=True, transient=10.0, jobs=None) -> 'Evaluation':
+    """Return an :class:`Evaluation` into ``out_dir`` with quad_eval's default options."""
+    args = parse_args(['--out', out_dir, '--transient', str(transient)]
+                      + ([] if plots else ['--no-plots']) + ['--', 'none'])
+    args.bags = []
+    return Evaluation(args, jobs)
+
+
 def evaluate_bags(bags, out_dir, plots=True, names=None, title='Evaluation of recorded flights',
                   extra=None, transient=10.0):
     """
@@ -185,9 +194,11 @@ def evaluate_bags(bags, out_dir, plots=True, names=None, title='Evaluation of re
 
     Raises EvaluationError on the first bag that cannot be evaluated.
     """
-    args = parse_args([*bags, '--out', out_dir, '--transient', str(transient)]
-                      + ([] if plots else ['--no-plots']))
-    results, failed = evaluate_all(args, names, title, extra or {})
+    evaluation = evaluation_for(out_dir, plots, transient, jobs=min(len(bags),
+                                                                    os.cpu_count() or 1))
+    for bag, name in zip(bags, names or _names(bags)):
+        evaluation.add(bag, name)
+    results, failed = evaluation.finish(title, extra or {})
     if failed:
         raise EvaluationError(failed[0])
     return results
@@ -202,37 +213,78 @@ def _timed_evaluation(bag, name, args):
     return result, log, None, time.perf_counter() - start
 
 
+class Evaluation:
+    """
+    Evaluate bags in worker processes as they are added; finish() writes the report.
+
+    A study adds each bag as its flight ends, so the evaluation overlaps the next
+    flight; :meth:`finish` waits for all and writes the comparison report.
+
+    The workers come from a ``forkserver``: never forked from a process whose DDS
+    threads are running (the orchestrator's).
+    """
+
+    def __init__(self, args, jobs=None):
+        self.args = args
+        self.pool = ProcessPoolExecutor(max_workers=jobs or os.cpu_count() or 1,
+                                        mp_context=multiprocessing.get_context('forkserver'))
+        self.futures, self.names, self.outcomes, self.reported = [], [], [], set()
+
+    def add(self, bag: str, name: str) -> None:
+        """Start evaluating ``bag`` into ``args.out/name``."""
+        self.futures.append(self.pool.submit(_timed_evaluation, bag, name, self.args))
+        self.names.append(name)
+        self.outcomes.append(None)
+
+    def report_ready(self) -> None:
+        """Print the line of every evaluation that finished since the last call."""
+        for i, future in enumerate(self.futures):
+            if i not in self.reported and future.done():
+                self._report(i)
+
+    def _report(self, i: int) -> None:
+        self.reported.add(i)
+        self.outcomes[i] = result, _, error, wall = self.futures[i].result()
+        if error is not None:
+            print(f'quad_eval: error: {error}', file=sys.stderr, flush=True)
+            return
+        info = result['bag']
+        _progress(f'[{len(self.reported)}/{len(self.futures)}] {self.names[i]}: '
+                  f'{info["samples"]} samples ({info["dropped"]["total"]} dropped), T_osc U1 '
+                  f'{result["oscillation"]["u1"]["seconds"]:g} s, RMSE 3D '
+                  f'{result["tracking"]["all"]["rmse_3d"]:.4g} m ({wall:.1f} s) -> '
+                  f'{os.path.join(self.args.out, self.names[i])}')
+
+    def finish(self, title='Evaluation of recorded flights', extra=None):
+        """Wait for every evaluation, write the comparison; return (results, errors)."""
+        try:
+            index = {future: i for i, future in enumerate(self.futures)}
+            for future in as_completed(self.futures):
+                if index[future] not in self.reported:
+                    self._report(index[future])
+        finally:
+            self.pool.shutdown(cancel_futures=True)
+        outcomes = self.outcomes
+        results = [o[0] for o in outcomes if o[2] is None]
+        logs = [o[1] for o in outcomes if o[2] is None]
+        failed = [o[2] for o in outcomes if o[2] is not None]
+        if len(results) >= 2:
+            paths = write_report(results, self.args.out, title,
+                                 {'bags': [r['bag']['bag'] for r in results],
+                                  'transient': self.args.transient, **(extra or {})})
+            if not self.args.no_plots:
+                paths['figures'] = comparison_figures(results, logs, self.args.out)
+            _progress(f'comparison of {len(results)} bags -> {paths["markdown"]}')
+        return results, failed
+
+
 def evaluate_all(args, names=None, title='Evaluation of recorded flights', extra=None):
     """Evaluate ``args.bags`` (in parallel processes when several); return (results, errors)."""
     names = names or _names(args.bags)
-    jobs = min(len(args.bags), os.cpu_count() or 1)
-    outcomes = [None] * len(args.bags)
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
-        futures = {pool.submit(_timed_evaluation, bag, name, args): i
-                   for i, (bag, name) in enumerate(zip(args.bags, names))}
-        for done, future in enumerate(as_completed(futures), start=1):
-            i = futures[future]
-            outcomes[i] = result, _, error, wall = future.result()
-            if error is not None:
-                print(f'quad_eval: error: {error}', file=sys.stderr, flush=True)
-                continue
-            info = result['bag']
-            _progress(f'[{done}/{len(args.bags)}] {names[i]}: {info["samples"]} samples '
-                      f'({info["dropped"]["total"]} dropped), T_osc U1 '
-                      f'{result["oscillation"]["u1"]["seconds"]:g} s, RMSE 3D '
-                      f'{result["tracking"]["all"]["rmse_3d"]:.4g} m '
-                      f'({wall:.1f} s) -> {os.path.join(args.out, names[i])}')
-    results = [o[0] for o in outcomes if o[2] is None]
-    logs = [o[1] for o in outcomes if o[2] is None]
-    failed = [o[2] for o in outcomes if o[2] is not None]
-    if len(results) >= 2:
-        paths = write_report(results, args.out, title,
-                             {'bags': [r['bag']['bag'] for r in results],
-                              'transient': args.transient, **(extra or {})})
-        if not args.no_plots:
-            paths['figures'] = comparison_figures(results, logs, args.out)
-        _progress(f'comparison of {len(results)} bags -> {paths["markdown"]}')
-    return results, failed
+    evaluation = Evaluation(args, jobs=min(len(args.bags), os.cpu_count() or 1))
+    for bag, name in zip(args.bags, names):
+        evaluation.add(bag, name)
+    return evaluation.finish(title, extra)
 
 
 def main(argv=None) -> int:

@@ -14,11 +14,12 @@ import os
 import shutil
 import signal
 import sys
-import threading
 import time
 from typing import Dict, List, Optional
 
 from quad_smc_nn import bag
+from quad_smc_nn import conversions as cv
+from quad_smc_nn import dds
 from quad_smc_nn.offline import Scenario
 from quad_smc_nn.progress import Progress
 from quad_smc_nn.supervisor import LaunchError, Supervisor
@@ -35,7 +36,8 @@ EARLY_TOPICS = ('/quad/reference', '/quad/rotor_command', '/quad/controller/tele
 SAMPLED_TOPICS = ('/quad/odom', '/quad/reference', '/quad/rotor_command',
                   '/quad/control_inputs', '/quad/controller/telemetry')
 REALTIME_SAMPLED_TOPICS = ('/quad/odom', '/quad/control_inputs')
-STOP_ORDER = (SIM, CONTROLLER, TRAJECTORY, RECORDER)
+# Publishers first (the controller and the trajectory node together), the recorder last.
+STOP_ORDER = (SIM, (CONTROLLER, TRAJECTORY), RECORDER)
 
 
 class RunError(RuntimeError):
@@ -76,16 +78,8 @@ def domain_id(value: Optional[str]) -> int:
 
 
 def graph_env(domain: int) -> Dict[str, str]:
-    """Return the children's environment: own domain, LOCALHOST unless set, ament prefix."""
-    env = dict(os.environ)
-    env['ROS_DOMAIN_ID'] = str(domain)
-    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    prefixes = [p for p in env.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
-    if sys.prefix not in prefixes and os.path.isdir(os.path.join(sys.prefix, 'share',
-                                                                 'ament_index')):
-        env['AMENT_PREFIX_PATH'] = os.pathsep.join(prefixes + [sys.prefix])
-    env['PYTHONUNBUFFERED'] = '1'
-    return env
+    """Return the children's environment: own domain, LOCALHOST unless set, DDS profile."""
+    return dds.graph_env(domain, force_localhost=False)
 
 
 def node_parameters(scenario: Scenario, time_mode: str) -> Dict[str, Dict]:
@@ -106,42 +100,45 @@ def node_parameters(scenario: Scenario, time_mode: str) -> Dict[str, Dict]:
 
 
 class Observer:
-    """An rclpy node in its own context: graph introspection and sim time."""
+    """
+    An rclpy node in its own context: graph introspection and sim time, never spun.
+
+    The graph queries read the DDS discovery cache, and the sim time is taken from a
+    keep-last-1 /clock reader only when asked: the graph's /clock (1500 messages per
+    wall second in lockstep) costs this process no Python callback (the spinning
+    observer it replaces took a fifth of the graph's CPU).
+    """
 
     def __init__(self, domain: int):
         import rclpy
-        from rclpy.qos import qos_profile_sensor_data
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
         from rosgraph_msgs.msg import Clock
-        self._rclpy = rclpy
+        self._rclpy, self._clock_type = rclpy, Clock
+        dds.use_profile(os.environ)  # this process's participant too (before its first init)
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain)
         self.node = rclpy.create_node('quad_bringup_observer', context=self.context,
                                       start_parameter_services=False)
-        self.sim_time = 0.0
-        self.node.create_subscription(Clock, '/clock', self._on_clock, qos_profile_sensor_data)
-        from rclpy.executors import SingleThreadedExecutor
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
+        self._sim_time = 0.0
+        self._clock = self.node.create_subscription(
+            Clock, '/clock', lambda data: None,
+            QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT), raw=True)
 
-    def _on_clock(self, msg):
-        self.sim_time = msg.clock.sec + msg.clock.nanosec * 1e-9
-
-    def _spin(self):
-        while not self._stop.is_set() and self.context.ok():
-            self.executor.spin_once(timeout_sec=0.05)
+    @property
+    def sim_time(self) -> float:
+        """Return the latest /clock time received (s), 0 before the first."""
+        with self._clock.handle:
+            taken = self._clock.handle.take_message(self._clock_type, True)
+        if taken is not None:
+            self._sim_time = cv.clock_cdr_nanoseconds(taken[0]) * 1e-9
+        return self._sim_time
 
     def subscribers(self, topic: str) -> List[str]:
         """Return the node names subscribed to ``topic``."""
         return [i.node_name for i in self.node.get_subscriptions_info_by_topic(topic)]
 
     def close(self):
-        """Stop spinning and shut the context down."""
-        self._stop.set()
-        self._thread.join(timeout=2.0)
-        self.executor.shutdown()
+        """Destroy the node and shut the context down."""
         self.node.destroy_node()
         self._rclpy.try_shutdown(context=self.context)
 

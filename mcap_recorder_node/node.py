@@ -30,7 +30,7 @@ NODE_NAME = 'mcap_recorder_node'
 # Keep-last depth of each subscription: at 1 kHz this covers a 1 s stall without loss.
 QUEUE_DEPTH = 1000
 # How often the spin loop looks at the stop flag set by the signal handlers (s).
-SPIN_TIMEOUT = 0.2
+SPIN_TIMEOUT = 0.05
 # On stop, keep taking queued messages until DRAIN_IDLE_SPINS spins of DRAIN_IDLE s took
 # none (at most DRAIN_BUDGET s).
 DRAIN_IDLE, DRAIN_IDLE_SPINS, DRAIN_BUDGET = 0.05, 3, 2.0

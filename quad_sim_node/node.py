@@ -152,7 +152,8 @@ class QuadSimNode(Node):
             f'flight finished at t = {self.plant.time:.3f} s after {wall:.2f} s wall '
             f'(real-time factor {self.plant.time / max(wall, 1e-9):.2f}); commands '
             f'{c["received"]}, rejected {c["rejected"]}, ignored {c["ignored"]}, '
-            f'command timeouts {c["command_timeouts"]}, lockstep waits {c["lockstep_waits"]}')
+            f'command timeouts {c["command_timeouts"]}, lockstep waits {c["lockstep_waits"]}, '
+            f'overruns {c["overruns"]}')
         self._publish_diagnostics()
 
     def destroy_node(self):

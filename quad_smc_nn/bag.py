@@ -409,13 +409,14 @@ def _stream_records(path: str) -> Iterator[Tuple[Dict[int, Channel], Dict[int, S
                 schemas[record.id] = record
 
 
-def iter_raw(path: str, topics: Optional[Iterable[str]] = None) -> Iterator[RawMessage]:
+def iter_raw(path: str, topics: Optional[Iterable[str]] = None,
+             ordered: bool = True) -> Iterator[RawMessage]:
     """
     Yield the stored messages of a bag directory or .mcap file.
 
-    A finalized file is read through its index in log-time order; an unfinalized
-    one (a crashed recording) with the streaming reader, in file order, up to the
-    last complete chunk.
+    A finalized file is read through its index, in log-time order (or with
+    ``ordered`` False in file order, which is faster); an unfinalized one (a crashed
+    recording) with the streaming reader, in file order, up to the last complete chunk.
     """
     path = mcap_file(path)
     _check_header(path)
@@ -423,7 +424,7 @@ def iter_raw(path: str, topics: Optional[Iterable[str]] = None) -> Iterator[RawM
     if _is_finalized(path) is not None:
         with open(path, 'rb') as stream:
             for schema, channel, message in make_reader(stream).iter_messages(
-                    topics=sorted(wanted) if wanted else None):
+                    topics=sorted(wanted) if wanted else None, log_time_order=ordered):
                 yield RawMessage(channel.topic, schema.name if schema else '',
                                  message.log_time, message.publish_time, message.data)
         return

@@ -21,14 +21,16 @@ docs/evaluation.md describes the contract.
 
 import math
 import os
+import struct
 from typing import Any, Dict, Optional, Tuple
 
 import numpy as np
 
 from quad_smc_nn import conversions as cv
-from quad_smc_nn.bag import BagError, mcap_file, read_messages
+from quad_smc_nn.bag import BagError, iter_raw, mcap_file, message_class
 from quad_smc_nn.offline import Scenario
 from quad_smc_nn.params import ParameterError
+from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 SCENARIO_FILE = 'scenario.yaml'
 # Streams every sample needs (topic -> message type as recorded).
@@ -86,32 +88,68 @@ def plant_rotor_speed_max(scenario: Scenario) -> float:
     return plant.rotor_speed_max
 
 
+def _telemetry_fast(data: bytes):
+    label, values = cv.float64_array_cdr(data)
+    return label, values
+
+
+def _telemetry_slow(msg):
+    return (msg.layout.dim[0].label if msg.layout.dim else ''), tuple(msg.data)
+
+
+# topic -> (raw little-endian CDR -> (key, value), message object -> (key, value)). The key is
+# the stamp in ns, for the telemetry its label (its stamp is a field).
+_DECODERS = {
+    cv.ODOM: (cv.odometry_cdr_to_state,
+              lambda m: (cv.nanoseconds(m.header.stamp), cv.odometry_to_state(m))),
+    cv.REFERENCE: (lambda d: cv.trajectory_cdr_to_reference(d, MultiDOFJointTrajectory),
+                   lambda m: (cv.nanoseconds(m.header.stamp), cv.trajectory_to_reference(m))),
+    cv.CONTROL_INPUTS: (cv.wrench_cdr_to_inputs,
+                        lambda m: (cv.nanoseconds(m.header.stamp), cv.wrench_to_inputs(m))),
+    cv.COMMAND: (cv.joint_state_cdr_velocities,
+                 lambda m: (cv.nanoseconds(m.header.stamp), tuple(m.velocity))),
+    cv.TELEMETRY: (_telemetry_fast, _telemetry_slow),
+}
+
+
+def _decode(topic: str, type_name: str, data: bytes):
+    """Return (key, value) of a raw message: our CDR walkers, else rclpy's deserializer."""
+    fast, slow = _DECODERS[topic]
+    if data[:2] == b'\x00\x01':
+        try:
+            return fast(data)
+        except (ValueError, struct.error, TypeError):
+            pass  # another layout (e.g. several trajectory points): the general decoder
+    from rclpy.serialization import deserialize_message
+    return slow(deserialize_message(data, message_class(type_name)))
+
+
 def _read(bag_path: str):
-    """Return {topic: {stamp ns: message}} (first message per stamp) and per-topic counts."""
+    """Return {topic: {stamp ns: decoded value}} (first per stamp), counts and labels."""
     topics = {**REQUIRED, **OPTIONAL}
     by_stamp: Dict[str, Dict[int, Any]] = {t: {} for t in topics}
     counts = dict.fromkeys(topics, 0)
     labels = None
     try:
         mcap_file(bag_path)
-        for topic, type_name, _, _, msg in read_messages(bag_path, list(topics)):
-            if type_name != topics[topic]:
-                raise EvaluationError(f'{bag_path}: {topic} has type {type_name}, '
+        for raw in iter_raw(bag_path, list(topics), ordered=False):
+            topic = raw.topic
+            if raw.type_name != topics[topic]:
+                raise EvaluationError(f'{bag_path}: {topic} has type {raw.type_name}, '
                                       f'expected {topics[topic]}')
             counts[topic] += 1
+            key, value = _decode(topic, raw.type_name, raw.data)
             if topic == cv.TELEMETRY:
-                if not msg.layout.dim:
+                if not key:
                     continue
                 if labels is None:
-                    labels = msg.layout.dim[0].label.split(',')
-                values = cv.array_to_telemetry(msg)
-                if 'stamp' not in values:
+                    labels = key.split(',')
+                value = dict(zip(key.split(','), value))
+                if 'stamp' not in value:
                     continue
-                ns = int(round(values['stamp'] * 1e9))
-            else:
-                ns = cv.nanoseconds(msg.header.stamp)
+                key = int(round(value['stamp'] * 1e9))
             # Lockstep resends a state (and its cached answer) while it waits: keep one.
-            by_stamp[topic].setdefault(ns, msg)
+            by_stamp[topic].setdefault(key, value)
     except BagError as exc:
         raise EvaluationError(str(exc).splitlines()[0]) from None
     except EvaluationError:
@@ -165,18 +203,18 @@ def flight_log(bag_path: str, scenario: Optional[Scenario] = None,
     rows.update({name: [] for name, _ in sections})
     clipped = 0
     for ns in stamps:
-        rows['state'].append(cv.odometry_to_state(odom[ns]))
-        ref = cv.trajectory_to_reference(by_stamp[cv.REFERENCE][ns])
+        rows['state'].append(odom[ns])
+        ref = by_stamp[cv.REFERENCE][ns]
         rows['position_ref'].append(ref.position)
         rows['velocity_ref'].append(ref.velocity)
         rows['yaw_ref'].append(ref.yaw)
-        rows['thrust_torques'].append(cv.wrench_to_inputs(by_stamp[cv.CONTROL_INPUTS][ns]))
-        command = tuple(float(w) for w in by_stamp[cv.COMMAND][ns].velocity)
+        rows['thrust_torques'].append(by_stamp[cv.CONTROL_INPUTS][ns])
+        command = tuple(float(w) for w in by_stamp[cv.COMMAND][ns])
         speeds = tuple(min(max(w, 0.0), w_max) if math.isfinite(w) else 0.0 for w in command)
         clipped += speeds != command
         rows['rotor_speeds'].append(speeds)
         if sections:
-            values = cv.array_to_telemetry(by_stamp[cv.TELEMETRY][ns])
+            values = by_stamp[cv.TELEMETRY][ns]
             for name, names in sections:
                 rows[name].append([values[label] for label in names])
     log = {key: np.asarray(value, dtype=float) for key, value in rows.items()}

@@ -531,6 +531,70 @@ def disturbance_to_wrench_cdr(disturbance: Sequence[float], mass: float,
                        inertia[2] * fs4)
 
 
+# Generic little-endian CDR walkers of the recorded types (any frame ids or joint names):
+# the evaluation decodes a bag's 75,000 samples with these instead of rclpy (20x faster).
+# Each returns what the message-object functions above return and raises ValueError
+# (or struct.error) on a truncated message; big-endian data is left to rclpy.
+
+def _cdr_align(offset: int, size: int) -> int:
+    return offset + (-offset % size)
+
+
+def _cdr_stamp(data: bytes) -> int:
+    if data[:2] != _CDR_HEADER[:2]:
+        raise ValueError('not little-endian CDR')
+    sec, nanosec = struct.unpack_from('<iI', data, 4)
+    return sec * 1_000_000_000 + nanosec
+
+
+def _cdr_doubles(data: bytes, offset: int) -> Tuple[int, Tuple[float, ...]]:
+    """Return (offset after, values) of the sequence<double> at payload ``offset``."""
+    offset = _cdr_align(offset, 4)
+    (count,) = struct.unpack_from('<I', data, 4 + offset)
+    offset = _cdr_align(offset + 4, 8) if count else offset + 4
+    values = struct.unpack_from(f'<{count}d', data, 4 + offset)
+    return offset + 8 * count, values
+
+
+def wrench_cdr_to_inputs(data: bytes) -> Tuple[int, Tuple[float, float, float, float]]:
+    """Return (stamp in ns, :func:`wrench_to_inputs`) of a serialized WrenchStamped."""
+    ns = _cdr_stamp(data)
+    offset = _cdr_align(_cdr_skip_string(data, 8), 8)
+    _, _, fz, tx, ty, tz = struct.unpack_from('<6d', data, 4 + offset)
+    return ns, (fz, tx, ty, tz)
+
+
+def joint_state_cdr_velocities(data: bytes) -> Tuple[int, Tuple[float, ...]]:
+    """Return (stamp in ns, the velocity field, unchecked) of a serialized JointState."""
+    ns = _cdr_stamp(data)
+    offset = _cdr_align(_cdr_skip_string(data, 8), 4)
+    (names,) = struct.unpack_from('<I', data, 4 + offset)
+    offset += 4
+    for _ in range(names):
+        offset = _cdr_skip_string(data, offset)
+    offset, _ = _cdr_doubles(data, offset)  # position
+    _, velocity = _cdr_doubles(data, offset)
+    return ns, velocity
+
+
+def float64_array_cdr(data: bytes) -> Tuple[str, Tuple[float, ...]]:
+    """Return (label of the first dimension, or '', data) of a serialized Float64MultiArray."""
+    if data[:2] != _CDR_HEADER[:2]:
+        raise ValueError('not little-endian CDR')
+    (dims,) = struct.unpack_from('<I', data, 4)
+    offset, label = 4, ''
+    for i in range(dims):
+        offset = _cdr_align(offset, 4)
+        (length,) = struct.unpack_from('<I', data, 4 + offset)
+        if i == 0:
+            label = data[8 + offset:8 + offset + length - 1].decode()
+        offset += 4 + length
+        offset = _cdr_align(offset, 4) + 8  # size, stride
+    offset = _cdr_align(offset, 4) + 4  # data_offset
+    _, values = _cdr_doubles(data, offset)
+    return label, values
+
+
 class TelemetryEncoder:
     """
     Serialize :func:`telemetry_to_array` for fixed labels: ``encoder(telemetry, t)``.

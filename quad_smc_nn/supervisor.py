@@ -117,17 +117,22 @@ class Supervisor:
         """
         Stop every child: SIGINT one by one in ``order``, then SIGTERM, then SIGKILL.
 
-        Each child gets ``grace`` seconds after its SIGINT before the next is
-        signalled (so a recorder listed last still receives what the others send
-        while they stop). Returns the exit codes by name.
+        An entry of ``order`` is a name or a tuple of names stopped together. Each
+        entry gets ``grace`` seconds after its SIGINT before the next is signalled
+        (so a recorder listed last still receives what the others send while they
+        stop). Returns the exit codes by name.
         """
-        names = list(order or []) + [n for n in self.children if n not in (order or [])]
-        for name in names:
-            child = self.children.get(name)
-            if child is None or child.returncode() is not None:
-                continue
-            child.signal(signal.SIGINT)
-            child.wait(grace)
+        steps = [(entry,) if isinstance(entry, str) else tuple(entry) for entry in order or []]
+        listed = {name for step in steps for name in step}
+        steps += [(n,) for n in self.children if n not in listed]
+        for step in steps:
+            children = [self.children[n] for n in step if n in self.children
+                        and self.children[n].returncode() is None]
+            for child in children:
+                child.signal(signal.SIGINT)
+            deadline = time.monotonic() + grace
+            for child in children:
+                child.wait(max(0.0, deadline - time.monotonic()))
         for sig, wait in ((signal.SIGTERM, term_grace), (signal.SIGKILL, 2.0)):
             alive = [c for c in self.children.values() if c.returncode() is None]
             for child in alive:

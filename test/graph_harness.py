@@ -18,11 +18,13 @@ import threading
 import time
 
 import numpy as np
+from quad_smc_nn import dds
 
 ROOT = Path(__file__).resolve().parents[1]
 VENV = Path(sys.prefix)
 NODES = ('trajectory_node', 'smc_nn_controller_node', 'quad_sim_node')
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'  # this process's observer too
+dds.use_profile(os.environ)
 _domains = itertools.count()
 
 
@@ -40,11 +42,8 @@ def next_domain() -> int:
 
 
 def node_env(domain: int) -> dict:
-    """Return the environment of a node process in ``domain``."""
-    env = dict(os.environ)
-    env.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               AMENT_PREFIX_PATH=str(VENV), PYTHONUNBUFFERED='1')
-    return env
+    """Return the environment of a node process in ``domain`` (loopback, our DDS profile)."""
+    return dds.graph_env(domain)
 
 
 def ros_args(params: dict) -> list:

@@ -1,14 +1,14 @@
-"""Two graphs on two domain IDs at once do not see each other, and both fly."""
+"""Three graphs on three domain IDs at once do not see each other, and all three fly."""
 
 import graph_harness as gh
 
 from quad_smc_nn import conversions as cv
 
 
-def test_two_domains_do_not_interfere():
+def test_three_domains_do_not_interfere():
     duration, graphs = 12.0, []
     try:
-        for kind in ('circle', 'spiral'):
+        for kind in ('circle', 'spiral', 'lemniscate'):
             domain = gh.next_domain()
             observer = gh.Observer(domain, [cv.ODOM, cv.REFERENCE])
             graph = gh.Graph(domain, {'sim.duration': duration, 'trajectory.kind': kind,

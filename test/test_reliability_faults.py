@@ -6,7 +6,7 @@ state up to the fault (finalized unless the recorder itself was killed; then rea
 unfinalized, missing at most its open chunk). test_bringup.py has the controller kill's
 exit code; these add the other nodes and the bag's content against an observer's.
 Without the orchestrator (graph_harness.Graph): a new controller in the same domain
-takes control again (lockstep).
+takes control again, in lockstep and in realtime.
 """
 
 import os
@@ -22,6 +22,8 @@ from quad_smc_nn import conversions as cv
 
 NODES = ('smc_nn_controller_node', 'trajectory_node', 'quad_sim_node', 'mcap_recorder_node')
 PERIOD_NS = 4_000_000  # 250 Hz
+# s wall: ten heartbeats of the profile's reliable writers (a lost sample's repair).
+REPAIR_WINDOW = 0.5
 
 
 def _pid_of(out, node):
@@ -69,17 +71,22 @@ def test_kill_9_mid_flight_names_the_culprit_and_keeps_the_bag(tmp_path, node):
         observer.close()
     assert proc.returncode == 1, stderr
     assert node in stderr and 'SIGKILL' in stderr, stderr
-    seen = sorted({cv.nanoseconds(m.header.stamp) for m in
-                   [m for w, m in zip([w for w, _ in observer.records[cv.ODOM]],
-                                      observer.messages(cv.ODOM)) if w < killed_at]})
+    received = [(w, cv.nanoseconds(m.header.stamp)) for w, m in
+                zip([w for w, _ in observer.records[cv.ODOM]], observer.messages(cv.ODOM))]
+    seen = sorted({s for w, s in received if w < killed_at})
     assert seen and seen[-1] > 6e9
+    # What the killed sim had sent but the recorder had not yet received (or was waiting
+    # to have repaired: one 50 ms heartbeat, quad_smc_nn/fastdds_profile.xml) dies with
+    # the sim's writer; what the observer had REPAIR_WINDOW before the kill must be kept.
+    kept = sorted({s for w, s in received if w < killed_at - (
+        REPAIR_WINDOW if node == 'quad_sim_node' else 0.0)})
     info = bag.summary(str(out / 'bag'))
     stamps = sorted(set(_bag_odom_stamps(str(out / 'bag'))))
     # Every state in the bag, from t = 0 without a gap.
     assert stamps[0] == 0 and all(b - a == PERIOD_NS for a, b in zip(stamps, stamps[1:]))
     if node != 'mcap_recorder_node':
         assert info['finalized'], info
-        assert set(seen) <= set(stamps)  # nothing the observer had before the kill is lost
+        assert set(kept) <= set(stamps)  # nothing the observer had before the kill is lost
         commands = {cv.nanoseconds(m.header.stamp) for *_, m in
                     bag.read_messages(str(out / 'bag'), [cv.COMMAND])}
         # Every state was answered, but the killed node's unacknowledged tail may be lost.
@@ -148,7 +155,6 @@ def _restart(mode):
         assert 'Traceback' not in text, text
 
 
-# realtime is left out: the new controller tracks per its /diagnostics but the vehicle
-# stayed on the ground in 2 of 4 runs (open finding, docs/reliability.md).
-def test_a_restarted_controller_takes_control_again_in_lockstep():
-    _restart('lockstep')
+@pytest.mark.parametrize('mode', ['lockstep', 'realtime'])
+def test_a_restarted_controller_takes_control_again(mode):
+    _restart(mode)

@@ -6,6 +6,7 @@ padding bytes uninitialised, ours are zero.
 """
 
 import math
+import struct
 
 from geometry_msgs.msg import WrenchStamped
 import numpy as np
@@ -16,7 +17,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from smc_nn_controller_node.controllers import make_controller
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from trajectory_node.trajectories import Reference
 
@@ -136,3 +137,61 @@ def test_foreign_layouts_fall_back_to_full_deserialization():
                      velocity=[1.0] * 5)
     with pytest.raises(ValueError):
         cv.joint_state_cdr_to_rotor_speeds(serialize_message(msg), 1000.0, JointState)
+
+
+# The evaluation's generic walkers: any frame id, joint names and sequence lengths, against
+# rclpy's own serialization of the message.
+
+def _random_text(rng, longest=12):
+    return ''.join(rng.choice(list('abcxyz_/0123456789'), size=rng.integers(0, longest + 1)))
+
+
+@pytest.mark.parametrize('seed', SEEDS)
+def test_wrench_walker_reads_any_frame(seed):
+    rng = np.random.default_rng(seed)
+    msg = WrenchStamped()
+    msg.header.stamp = cv.stamp(random_time(rng))
+    msg.header.frame_id = _random_text(rng)
+    values = rng.normal(size=6)
+    (msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z, msg.wrench.torque.x,
+     msg.wrench.torque.y, msg.wrench.torque.z) = (float(v) for v in values)
+    ns, inputs = cv.wrench_cdr_to_inputs(serialize_message(msg))
+    assert ns == cv.nanoseconds(msg.header.stamp)
+    assert inputs == cv.wrench_to_inputs(msg)
+
+
+@pytest.mark.parametrize('seed', SEEDS)
+def test_joint_state_walker_reads_any_names_and_lengths(seed):
+    rng = np.random.default_rng(seed)
+    msg = JointState()
+    msg.header.stamp = cv.stamp(random_time(rng))
+    msg.header.frame_id = _random_text(rng)
+    msg.name = [_random_text(rng) for _ in range(rng.integers(0, 6))]
+    msg.position = [float(v) for v in rng.normal(size=rng.integers(0, 4))]
+    msg.velocity = [float(v) for v in rng.normal(size=rng.integers(0, 6)) * 500]
+    msg.effort = [float(v) for v in rng.normal(size=rng.integers(0, 3))]
+    ns, velocity = cv.joint_state_cdr_velocities(serialize_message(msg))
+    assert ns == cv.nanoseconds(msg.header.stamp)
+    assert list(velocity) == list(msg.velocity)
+
+
+@pytest.mark.parametrize('seed', SEEDS)
+def test_float64_array_walker_reads_any_layout(seed):
+    rng = np.random.default_rng(seed)
+    msg = Float64MultiArray()
+    labels = [_random_text(rng, 40) for _ in range(rng.integers(0, 3))]
+    msg.layout.dim = [MultiArrayDimension(label=label, size=int(rng.integers(0, 9)),
+                                          stride=int(rng.integers(0, 9))) for label in labels]
+    msg.layout.data_offset = int(rng.integers(0, 5))
+    msg.data = [float(v) for v in rng.normal(size=rng.integers(0, 30))]
+    label, values = cv.float64_array_cdr(serialize_message(msg))
+    assert label == (labels[0] if labels else '')
+    assert list(values) == list(msg.data)
+
+
+def test_walkers_refuse_truncated_and_big_endian_data():
+    data = cv.inputs_to_wrench_cdr((1.0, 2.0, 3.0, 4.0), 1.5)
+    with pytest.raises(struct.error):
+        cv.wrench_cdr_to_inputs(data[:-8])
+    with pytest.raises(ValueError):
+        cv.wrench_cdr_to_inputs(b'\x00\x00' + data[2:])

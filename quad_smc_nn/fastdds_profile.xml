@@ -1,0 +1,37 @@
+<?xml version="1.0" encoding="UTF-8"?>
+<!--
+  Fast DDS profile of the quad_smc_nn graph (loaded through FASTRTPS_DEFAULT_PROFILES_FILE;
+  quad_smc_nn.dds.graph_env sets it for every process the project starts).
+
+  Only two timings change; every ROS QoS (reliability, history, depth) still comes from the
+  nodes. The defaults make a fresh graph wait for the next 3 s announcement before a new
+  participant is matched, and a reliable writer waits for its 3 s heartbeat before a reader
+  acknowledges (or repairs a lost sample). Measured with quad_bringup run -duration 5:
+  9.0 s wall with the defaults, 3.2 s with this profile (README, Performance).
+-->
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <participant profile_name="quad_smc_nn_participant" is_default_profile="true">
+    <rtps>
+      <builtin>
+        <discovery_config>
+          <!-- A new participant announces itself 10 times, 50 ms apart... -->
+          <initialAnnouncements>
+            <count>10</count>
+            <period><sec>0</sec><nanosec>50000000</nanosec></period>
+          </initialAnnouncements>
+          <!-- ...and every participant re-announces every 0.1 s (default 3 s), so one
+               that was up before a newcomer is found by it within 0.1 s. -->
+          <leaseAnnouncement><sec>0</sec><nanosec>100000000</nanosec></leaseAnnouncement>
+        </discovery_config>
+      </builtin>
+    </rtps>
+  </participant>
+  <data_writer profile_name="quad_smc_nn_writer" is_default_profile="true">
+    <times>
+      <!-- A reliable writer asks for acknowledgements every 50 ms (default 3 s): a lost
+           sample is repaired within about 50 ms, and a clean stop's wait for the readers'
+           acknowledgements ends within about 50 ms. -->
+      <heartbeatPeriod><sec>0</sec><nanosec>50000000</nanosec></heartbeatPeriod>
+    </times>
+  </data_writer>
+</profiles>
