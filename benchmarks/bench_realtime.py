@@ -24,11 +24,18 @@ this machine). One entry per rate:
   the observer's record (odom, commands, /clock; /clock is best effort by ROS
   convention).
 
+With ``--no-observer`` nothing in this process subscribes (the observer's own Python
+callbacks take about half a core at 1 kHz, on the same 2 cores): the entry then has the
+sim's final line and ``latency_us.sim_whole_flight``, the sim's histogram of every
+state-to-command latency of the flight (10 us bins: p50, p99, max, n).
+
 Every process runs with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and its own
-ROS_DOMAIN_ID from ``--domain`` upwards (default 80, one per rate).
+ROS_DOMAIN_ID from ``--domain`` upwards (default 80, one per flight). ``--priorities``
+flies each rate once per ``graph.realtime_priority`` (SCHED_FIFO for every thread of
+the three nodes when > 0), one after the other in the same run.
 
 Usage: ``.venv/bin/python benchmarks/bench_realtime.py [--seconds 20] [--rates 250 1000]
-[--domain 80] [--no-observer]``
+[--domain 80] [--no-observer] [--priorities 0 50]``
 """
 
 import argparse
@@ -36,6 +43,7 @@ import json
 import os
 from pathlib import Path
 import platform
+import re
 import struct
 import subprocess
 import sys
@@ -50,6 +58,7 @@ ROOT = Path(__file__).resolve().parents[1]
 VENV = Path(sys.prefix)
 NODES = ('trajectory_node', 'smc_nn_controller_node', 'quad_sim_node')
 TOPICS = ('/quad/odom', '/quad/rotor_command', '/clock', '/diagnostics')
+FINAL_LATENCY = re.compile(r'latency p50 (\d+) us, p99 (\d+) us, max (\d+) us over (\d+) states')
 
 
 def log(text: str):
@@ -200,10 +209,12 @@ def analyse(obs: Observer, diag: dict, rate: float, physics: float, seconds: flo
     }
 
 
-def flight(domain: int, rate: float, seconds: float, observe: bool, timeout: float) -> dict:
+def flight(domain: int, rate: float, seconds: float, observe: bool, timeout: float,
+           priority: int = 0) -> dict:
     """Fly the graph in realtime at one control rate; return its entry."""
     physics = max(1000.0, rate)
-    params = {**PAPER, 'graph.time_mode': 'realtime', 'sim.control_rate': f'{rate:.1f}',
+    params = {**PAPER, 'graph.time_mode': 'realtime', 'graph.realtime_priority': priority,
+              'sim.control_rate': f'{rate:.1f}',
               'sim.physics_rate': f'{physics:.1f}', 'sim.duration': f'{seconds:.1f}',
               'sim_node.on_finish': 'exit',
               'sim_node.wait_for_subscribers': 2 if observe else 1}
@@ -227,11 +238,17 @@ def flight(domain: int, rate: float, seconds: float, observe: bool, timeout: flo
     finally:
         stop(others)
     entry = {'control_hz': rate, 'physics_hz': physics, 'sim_s': seconds,
-             'sim_exit_code': sim.returncode}
+             'realtime_priority': priority, 'sim_exit_code': sim.returncode}
     final = [line for line in sim_out.splitlines() if 'flight finished' in line]
     entry['sim_final_line'] = final[-1].split('] ', 2)[-1] if final else None
     if obs is None:
-        entry['note'] = "no observer: the sim's final line only (its /diagnostics unseen)"
+        found = FINAL_LATENCY.search(entry['sim_final_line'] or '')
+        if found:
+            entry['latency_us'] = {'sim_whole_flight': {
+                'n': int(found.group(4)), 'p50': float(found.group(1)),
+                'p99': float(found.group(2)), 'max': float(found.group(3))}}
+        entry['note'] = ("no observer: the sim's final line only (its whole-flight latency "
+                         'histogram, 10 us bins)')
         return entry
     diag = obs.final_diagnostics()
     thread_cpu = obs.close()
@@ -250,13 +267,18 @@ def main():
     parser.add_argument('--domain', type=int, default=80, help='first ROS_DOMAIN_ID')
     parser.add_argument('--no-observer', action='store_true',
                         help="no observer node (the sim's final line only)")
+    parser.add_argument('--priorities', type=int, nargs='+', default=[0],
+                        help='graph.realtime_priority values flown at each rate, side by side '
+                        '(0: the default scheduler; e.g. 0 50)')
     args = parser.parse_args()
 
     entries = []
-    for i, rate in enumerate(args.rates):
-        log(f'{rate:g} Hz control, {args.seconds:g} s sim (domain {args.domain + i})')
+    cases = [(rate, priority) for rate in args.rates for priority in args.priorities]
+    for i, (rate, priority) in enumerate(cases):
+        log(f'{rate:g} Hz control, realtime_priority {priority}, {args.seconds:g} s sim '
+            f'(domain {args.domain + i})')
         entries.append(flight(args.domain + i, rate, args.seconds, not args.no_observer,
-                              timeout=3.0 * args.seconds + 60.0))
+                              timeout=3.0 * args.seconds + 60.0, priority=priority))
     print(json.dumps({
         'machine': {'cpus': os.cpu_count(), 'python': platform.python_version(),
                     'processor': platform.machine(),

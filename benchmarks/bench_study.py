@@ -1,19 +1,24 @@
 """
 Benchmark of the paper's study through the graph (SPEC 11); prints one JSON document.
 
-- ``graph``: wall time of ``quad_bringup study --paper --no-plots`` (lockstep, the
-  three nodes and the recorder per run, evaluation included) into a temporary
-  folder: total, the number of runs, and each run's wall time as the orchestrator
-  prints it (``[i/n] name: X s wall``), with its exit code;
-- ``offline``: wall time of ``quad_study --offline --no-plots`` (the offline core's
-  study, ``--jobs`` parallel flights) in the same run, and ``ratio`` = graph / offline.
+- ``graph``: wall time of ``quad_bringup study --paper --cases ...`` (lockstep, the
+  three nodes and the recorder per run, evaluation and figures included) into a
+  temporary folder: total, the number of runs, and each run's wall time as the
+  orchestrator prints it (``[i/n] name: X s wall``), with its exit code;
+- ``offline``: wall time of ``quad_study --offline`` with the same cases (the offline
+  core's study, ``--jobs`` parallel flights) in the same run, and ``ratio`` = graph /
+  offline.
 
-``--duration`` shortens each flight for a quick check (default 60 s: the real
-study); ``--trajectories`` is passed to both. Every process runs with
-ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and ROS_DOMAIN_ID ``--domain`` (default 86).
+``--cases`` defaults to SPEC 11's nine runs (SMC at A..D = 0.8, SMC-NN at 0 and 0.8 on
+the three trajectories); ``--cases smc:0.8 smc_nn:0 smc_nn:0.8 smc:0`` is the README's
+twelve. ``--duration`` shortens each flight for a quick check (default 60 s: the real
+study); ``--trajectories``, ``--cases`` and ``--no-plots`` are passed to both. Every
+process runs with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and ROS_DOMAIN_ID
+``--domain`` (default 86).
 
 Usage: ``.venv/bin/python benchmarks/bench_study.py [--duration 60]
-[--trajectories circle spiral lemniscate] [--jobs 2] [--domain 86]``
+[--cases smc:0.8 smc_nn:0 smc_nn:0.8] [--trajectories circle spiral lemniscate]
+[--no-plots] [--jobs 2] [--domain 86]``
 """
 
 import argparse
@@ -33,6 +38,7 @@ ROOT = Path(__file__).resolve().parents[1]
 VENV = Path(sys.prefix)
 RUN = re.compile(r'\[(\d+)/(\d+)\] (\S+): ([0-9.]+) s wall')
 PLAN = re.compile(r'study: (\d+) runs')
+SPEC_CASES = ('smc:0.8', 'smc_nn:0', 'smc_nn:0.8')
 
 
 def log(text: str):
@@ -67,21 +73,27 @@ def main():
     parser.add_argument('--trajectories', nargs='+',
                         choices=('circle', 'spiral', 'lemniscate'),
                         help="trajectories to fly (default: the study's, all three)")
+    parser.add_argument('--cases', nargs='+', default=list(SPEC_CASES),
+                        metavar='CONTROLLER:GAIN', help='cases of the matrix (default: '
+                        "SPEC 11's nine runs: %(default)s)")
+    parser.add_argument('--no-plots', action='store_true', help='skip the figures')
     parser.add_argument('--jobs', type=int, default=2, help='quad_study --offline --jobs')
     parser.add_argument('--domain', type=int, default=86, help='ROS_DOMAIN_ID of the graph')
     parser.add_argument('--skip-offline', action='store_true')
     args = parser.parse_args()
-    extra = ['--duration', f'{args.duration:g}']
+    extra = ['--duration', f'{args.duration:g}', '--cases', *args.cases]
     if args.trajectories:
         extra += ['--trajectories', *args.trajectories]
-    runs = 4 * len(args.trajectories or 'abc')
+    if args.no_plots:
+        extra.append('--no-plots')
+    runs = len(args.cases) * len(args.trajectories or 'abc')
     timeout = runs * (4.0 * args.duration + 60.0) + 120.0
 
     with tempfile.TemporaryDirectory(prefix='bench_study_') as folder:
         log(f'graph study (lockstep), {args.duration:g} s flights, domain {args.domain}')
-        graph_command = [str(VENV / 'bin' / 'quad_bringup'), 'study', '--paper', '--no-plots',
-                         '--quiet', '--out', os.path.join(folder, 'graph'),
-                         '--domain-id', str(args.domain), *extra]
+        graph_command = [str(VENV / 'bin' / 'quad_bringup'), 'study', '--paper', '--quiet',
+                         '--out', os.path.join(folder, 'graph'), '--domain-id', str(args.domain),
+                         *extra]
         wall, code, output = timed_run(graph_command, args.domain, timeout)
         per_run = [{'run': m.group(3), 'wall_s': float(m.group(4))}
                    for m in RUN.finditer(output)]
@@ -95,8 +107,8 @@ def main():
         if not args.skip_offline:
             log(f'offline study, --jobs {args.jobs}')
             wall, code, output = timed_run(
-                [str(VENV / 'bin' / 'quad_study'), '--offline', '--no-plots',
-                 '--out', os.path.join(folder, 'offline'), '--jobs', str(args.jobs), *extra],
+                [str(VENV / 'bin' / 'quad_study'), '--offline', '--out',
+                 os.path.join(folder, 'offline'), '--jobs', str(args.jobs), *extra],
                 args.domain, timeout)
             offline = {'wall_s': round(wall, 3), 'exit_code': code, 'jobs': args.jobs,
                        'problems': problems(output) if code != 0 else []}
@@ -107,6 +119,7 @@ def main():
                     'load_avg': [round(x, 2) for x in os.getloadavg()]},
         'target': "SPEC 11: the paper's 9-run study through the graph in under 2 minutes",
         'duration_s': args.duration, 'trajectories': args.trajectories or 'all',
+        'cases': args.cases, 'figures': not args.no_plots,
         'graph': graph, 'offline': offline,
         'ratio_graph_over_offline': (round(graph['wall_s'] / offline['wall_s'], 2)
                                      if offline and offline['wall_s'] > 0 else None),

@@ -9,18 +9,18 @@ numbers, and the figures) into one folder.
 """
 
 import argparse
-import math
 import os
 import sys
 import time
-from typing import Dict, List, Sequence, Tuple
+from typing import Dict, List, Sequence
 
 from bringup_scripts import evaluate as evaluation
 from bringup_scripts.orchestrator import domain_id, Run, RunError, Stopped
 from quad_smc_nn.bag_log import EvaluationError
 from quad_smc_nn.offline import Scenario
 from quad_smc_nn.params import ParameterError
-from quad_smc_nn.study import PAPER_CASES, paper_matrix, PAPER_TRAJECTORIES, run_name
+from quad_smc_nn.study import (PAPER_CASES, paper_matrix, PAPER_TRAJECTORIES, parse_case,
+                               run_name)
 from quad_smc_nn.supervisor import LaunchError
 import yaml
 
@@ -108,7 +108,7 @@ def fly(scenario: Scenario, out_dir: str, args) -> Dict:
     say(f'{scenario.name}: {args.time_mode}, {scenario.sim.duration:g} s sim, '
         f'domain {args.domain}, output {out_dir}')
     result = Run(scenario, out_dir, time_mode=args.time_mode, domain=args.domain,
-                 progress=not args.quiet).execute()
+                 progress=not args.quiet, realtime_priority=args.realtime_priority).execute()
     counts = result['bag_check']['counts']
     say(f'{scenario.name}: flew in {result["wall_time"]:.1f} s wall (real-time factor '
         f'{scenario.sim.duration / result["wall_time"]:.2f} including start and stop); bag '
@@ -126,6 +126,10 @@ def add_flight_options(parser):
                         'offline core) or realtime (paced by the wall clock)')
     parser.add_argument('--duration', type=float, default=None,
                         help="sim seconds per flight (default: the scenario's, 60)")
+    parser.add_argument('--realtime-priority', type=int, default=0, metavar='P',
+                        help='graph.realtime_priority of the three nodes: SCHED_FIFO priority '
+                        '1-98 of their threads (needs CAP_SYS_NICE or root; default 0: the '
+                        'default scheduler)')
     parser.add_argument('--physics-rate', type=float, default=None, help='physics rate, Hz')
     parser.add_argument('--control-rate', type=float, default=None, help='control rate, Hz')
     parser.add_argument('--scenario', default=None, help='YAML scenario (sections vehicle, '
@@ -177,24 +181,11 @@ def parse_args(argv):
                                 else os.environ.get('ROS_DOMAIN_ID'))
     except LaunchError as err:
         parser.error(str(err))
+    if not 0 <= args.realtime_priority <= 98:
+        parser.error(f'--realtime-priority must be 0-98, got {args.realtime_priority}')
     if args.duration is not None and not args.duration > 0:
         parser.error(f'--duration must be positive, got {args.duration}')
     return args
-
-
-def parse_case(text: str) -> Tuple[str, float]:
-    """Parse ``CONTROLLER:GAIN`` (a case of the study) for argparse."""
-    controller, _, gain = text.partition(':')
-    if controller not in ('smc', 'smc_nn', 'pid'):
-        raise argparse.ArgumentTypeError(f'{text!r}: the controller is smc, smc_nn or pid')
-    try:
-        value = float(gain)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'{text!r}: the gain after ":" is a number, '
-                                         'e.g. smc_nn:0.8') from None
-    if not (math.isfinite(value) and value >= 0.0):
-        raise argparse.ArgumentTypeError(f'{text!r}: the gain is finite and >= 0')
-    return controller, value
 
 
 def study_scenarios(args) -> List[Scenario]:
@@ -236,7 +227,8 @@ def run_study(args) -> int:
             say(f'[{i}/{len(scenarios)}] {scenario.name}')
             result = Run(scenario, os.path.join(args.out, 'runs', scenario.name),
                          time_mode=args.time_mode, domain=args.domain,
-                         progress=not args.quiet).execute()
+                         progress=not args.quiet,
+                         realtime_priority=args.realtime_priority).execute()
             say(f'[{i}/{len(scenarios)}] {scenario.name}: {result["wall_time"]:.1f} s wall, '
                 f'{result["bag_check"]["counts"].get("/quad/odom", 0)} states recorded')
             if pipeline is not None:

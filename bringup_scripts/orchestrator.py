@@ -82,9 +82,10 @@ def graph_env(domain: int) -> Dict[str, str]:
     return dds.graph_env(domain, force_localhost=False)
 
 
-def node_parameters(scenario: Scenario, time_mode: str) -> Dict[str, Dict]:
+def node_parameters(scenario: Scenario, time_mode: str,
+                    realtime_priority: int = 0) -> Dict[str, Dict]:
     """Return each node's ``ros__parameters`` for a scenario (nested by group)."""
-    graph = {'time_mode': time_mode}
+    graph = {'time_mode': time_mode, 'realtime_priority': realtime_priority}
     sim = scenario.sim.as_dict()
     return {
         SIM: {'graph': graph, 'sim': sim, 'vehicle': scenario.vehicle.as_dict(),
@@ -92,7 +93,7 @@ def node_parameters(scenario: Scenario, time_mode: str) -> Dict[str, Dict]:
               'sim_node': {'on_finish': 'exit', 'wait_for_subscribers': 2,
                            'wait_for_recorder': True}},
         TRAJECTORY: {'use_sim_time': True, 'trajectory': scenario.trajectory.as_dict(),
-                     'sim': sim},
+                     'sim': sim, 'graph': {'realtime_priority': realtime_priority}},
         CONTROLLER: {'use_sim_time': True, 'graph': graph, 'sim': sim,
                      'vehicle': scenario.vehicle.as_dict(),
                      'controller': scenario.controller.as_dict()},
@@ -152,8 +153,9 @@ class Run:
 
     def __init__(self, scenario: Scenario, out_dir: str, time_mode: str = 'lockstep',
                  domain: Optional[int] = None, progress: bool = True,
-                 connect_timeout: float = 60.0):
+                 connect_timeout: float = 60.0, realtime_priority: int = 0):
         self.scenario, self.out_dir, self.time_mode = scenario, out_dir, time_mode
+        self.realtime_priority = realtime_priority
         self.domain = domain_id(os.environ.get('ROS_DOMAIN_ID')) if domain is None else domain
         self.progress, self.connect_timeout = progress, connect_timeout
         self.bag_dir = os.path.join(out_dir, 'bag')
@@ -171,7 +173,8 @@ class Run:
         params_dir = os.path.join(self.out_dir, 'params')
         os.makedirs(params_dir, exist_ok=True)
         paths = {}
-        for node, values in node_parameters(self.scenario, self.time_mode).items():
+        values_by_node = node_parameters(self.scenario, self.time_mode, self.realtime_priority)
+        for node, values in values_by_node.items():
             paths[node] = os.path.join(params_dir, f'{node}.yaml')
             with open(paths[node], 'w') as f:
                 yaml.safe_dump({node: {'ros__parameters': values}}, f, sort_keys=False)

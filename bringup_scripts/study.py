@@ -15,8 +15,8 @@ import time
 from quad_smc_nn import plots, robustness
 from quad_smc_nn.offline import fly, Scenario
 from quad_smc_nn.params import ParameterError
-from quad_smc_nn.study import (evaluate_run, paper_matrix, PAPER_TRAJECTORIES, run_name,
-                               text_table, write_report)
+from quad_smc_nn.study import (evaluate_run, PAPER_CASES, paper_matrix, PAPER_TRAJECTORIES,
+                               parse_case, run_name, text_table, write_report)
 
 
 PLOT_KEYS = ('t', 'position', 'position_ref', 'thrust_torques', 'rotor_speeds', 'gains')
@@ -71,6 +71,10 @@ def parse_args(argv):
                         '(default: %(default)s, giving 1,200 flights)')
     parser.add_argument('--trajectories', nargs='+', default=list(PAPER_TRAJECTORIES),
                         choices=PAPER_TRAJECTORIES, help='trajectories to fly (default: all)')
+    parser.add_argument('--cases', nargs='+', type=parse_case, default=None,
+                        metavar='CONTROLLER:GAIN',
+                        help="offline: fly only these cases of the paper's matrix, e.g. "
+                        'smc:0.8 smc_nn:0 smc_nn:0.8')
     parser.add_argument('--scenario', default=None,
                         help='YAML scenario whose sections override the defaults of every run')
     parser.add_argument('--replay', type=int, default=0, metavar='N',
@@ -104,6 +108,7 @@ def main(argv=None):
         return robustness_main(args)
     try:
         scenarios = paper_matrix(args.duration, Scenario.from_yaml(args.scenario),
+                                 cases=args.cases or PAPER_CASES,
                                  trajectories=args.trajectories)
     except ParameterError as err:
         print(f'quad_study: {err}', file=sys.stderr)

@@ -2,6 +2,7 @@
   ros__parameters:
     graph:
       time_mode: 'lockstep'  # lockstep: the sim steps once the command for the current state arrives; realtime: physics paced by the wall clock; one of lockstep, realtime
+      realtime_priority: 0  # SCHED_FIFO priority (1-98) of every thread of the node, as real-time control loops run; 0: the default scheduler. Needs CAP_SYS_NICE or root: refused, the node warns once and runs on; range [0, 98]
     sim_node:
       lockstep_timeout: 1.0  # lockstep: warn (once per stall) when the command for the current state is this late [s (wall)]; range [0.01, 3600.0]; settable at runtime
       lockstep_on_timeout: 'wait'  # lockstep, after the timeout: keep waiting, or hold the last command and step on; one of wait, hold; settable at runtime

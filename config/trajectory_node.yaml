@@ -10,3 +10,5 @@
     sim:
       physics_rate: 1000.0  # RK4 physics rate [Hz]; range [10.0, 20000.0]
       control_rate: 250.0  # control rate; must divide the physics rate [Hz]; range [1.0, 20000.0]
+    graph:
+      realtime_priority: 0  # SCHED_FIFO priority (1-98) of every thread of the node, as real-time control loops run; 0: the default scheduler. Needs CAP_SYS_NICE or root: refused, the node warns once and runs on; range [0, 98]

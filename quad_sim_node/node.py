@@ -49,12 +49,47 @@ HOLD_GRACE = 0.01  # s wall: lockstep 'hold', once timed out, waits this long pe
 MAX_LAG = 0.2  # s wall: realtime re-anchors its clock when this far behind
 
 
+class LatencyHistogram:
+    """State-to-command latencies of a whole flight in constant memory (10 us bins)."""
+
+    BIN = 1e-5  # s
+    BINS = 10_000  # up to 0.1 s; the last bin holds everything above
+
+    def __init__(self):
+        self.counts = [0] * (self.BINS + 1)
+        self.n, self.max = 0, 0.0
+
+    def add(self, latency: float) -> None:
+        """Count one latency (s)."""
+        self.counts[min(int(latency / self.BIN), self.BINS)] += 1
+        self.n += 1
+        self.max = max(self.max, latency)
+
+    def quantile(self, q: float) -> float:
+        """Return the upper edge (s) of the bin holding quantile q (0 < q <= 1)."""
+        need, seen = q * self.n, 0
+        for i, count in enumerate(self.counts):
+            seen += count
+            if seen >= need:
+                return self.max if i == self.BINS else min((i + 1) * self.BIN, self.max)
+        return self.max
+
+    def describe(self) -> str:
+        """Return 'state-to-command latency p50 X us, p99 Y us, max Z us over N states'."""
+        if not self.n:
+            return 'no state-to-command latency measured'
+        return (f'state-to-command latency p50 {self.quantile(0.5) * 1e6:.0f} us, p99 '
+                f'{self.quantile(0.99) * 1e6:.0f} us, max {self.max * 1e6:.0f} us over '
+                f'{self.n} states')
+
+
 class QuadSimNode(Node):
     """Simulate the quadrotor; publish its state, inputs, disturbance, path and /clock."""
 
     def __init__(self):
         super().__init__('quad_sim_node')
         self.params = LiveParameters(self, PARAMETERS, {'disturbance': self._retune})
+        self.realtime_priority = self.params['graph'].realtime_priority  # run_node applies it
         self.sim: SimParams = self.params['sim']
         self.vehicle: VehicleParams = self.params['vehicle']
         disturbance: DisturbanceParams = self.params['disturbance']
@@ -89,7 +124,8 @@ class QuadSimNode(Node):
         self.running = self.finished = False
         self.poses = collections.deque(maxlen=self.params['sim_node'].path_length)
         self.next_path_time, self.path_sent = 0.0, -1e9
-        self.latencies = collections.deque(maxlen=5000)
+        self.latencies = collections.deque(maxlen=5000)  # the last ones, for /diagnostics
+        self.latency_histogram = LatencyHistogram()  # the whole flight, for the final line
         self.sent_at = {}  # stamp ns -> wall time of the odom publish (latency measurement)
         self.wall_start = None
         # lockstep wait state
@@ -153,7 +189,7 @@ class QuadSimNode(Node):
             f'(real-time factor {self.plant.time / max(wall, 1e-9):.2f}); commands '
             f'{c["received"]}, rejected {c["rejected"]}, ignored {c["ignored"]}, '
             f'command timeouts {c["command_timeouts"]}, lockstep waits {c["lockstep_waits"]}, '
-            f'overruns {c["overruns"]}')
+            f'overruns {c["overruns"]}; {self.latency_histogram.describe()}')
         self._publish_diagnostics()
 
     def destroy_node(self):
@@ -177,7 +213,9 @@ class QuadSimNode(Node):
             return
         sent = self.sent_at.pop(ns, None)
         if sent is not None:
-            self.latencies.append(time.monotonic() - sent)
+            latency = time.monotonic() - sent
+            self.latencies.append(latency)
+            self.latency_histogram.add(latency)
         if not self.lockstep:
             self.counters['received'] += 1
             with self.lock:

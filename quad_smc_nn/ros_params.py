@@ -13,6 +13,7 @@ The node-level groups below (time mode, timeouts) are declared the same way.
 
 from dataclasses import dataclass, fields
 import math
+import os
 import signal
 import sys
 from typing import Any, Callable, Dict, Iterable, NamedTuple, Optional, Sequence, Tuple
@@ -31,6 +32,10 @@ class GraphParams(ParamGroup):
     time_mode: str = spec('lockstep', '', 'lockstep: the sim steps once the command for the '
                           'current state arrives; realtime: physics paced by the wall clock',
                           choices=TIME_MODES)
+    realtime_priority: int = spec(0, '', 'SCHED_FIFO priority (1-98) of every thread of the '
+                                  'node, as real-time control loops run; 0: the default '
+                                  'scheduler. Needs CAP_SYS_NICE or root: refused, the node '
+                                  'warns once and runs on', 0, 98)
 
 
 @dataclass(frozen=True)
@@ -274,6 +279,21 @@ def make_executor(context=None):
         return SingleThreadedExecutor(context=context)
 
 
+def set_fifo_priority(priority: int) -> Optional[str]:
+    """
+    Run every thread of this process under SCHED_FIFO at ``priority``; return the error, if any.
+
+    Threads started later (the sim's physics thread) inherit it from their creator.
+    """
+    param = os.sched_param(priority)
+    try:
+        for tid in sorted(os.listdir('/proc/self/task')):
+            os.sched_setscheduler(int(tid), os.SCHED_FIFO, param)
+    except (OSError, AttributeError, ValueError) as error:
+        return str(error)
+    return None
+
+
 def run_node(factory: Callable[[], Any], name: str, args=None, **defaults) -> int:
     """
     Run a node in the canonical main() style: init, build, spin, clean up; return the exit code.
@@ -300,6 +320,14 @@ def run_node(factory: Callable[[], Any], name: str, args=None, **defaults) -> in
         node = factory()
         executor = make_executor()
         executor.add_node(node)
+        priority = getattr(node, 'realtime_priority', 0)
+        if priority:
+            error = set_fifo_priority(priority)
+            if error:
+                node.get_logger().warning(f'graph.realtime_priority {priority}: SCHED_FIFO '
+                                          f'refused ({error}); the default scheduler runs on')
+            else:
+                node.get_logger().info(f'SCHED_FIFO priority {priority} for every thread')
         done = getattr(node, 'done', None)
         # spin_once in a loop: EventsExecutor.spin() of rclpy 7.1.6 stalls timers here.
         while rclpy.ok() and not stop and not (done is not None and done.done()):

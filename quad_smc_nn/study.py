@@ -5,7 +5,9 @@ Used by ``quad_study --offline`` (the core alone) and by the graph study, so bot
 fly the same scenarios and print the same table beside the paper's numbers.
 """
 
+import argparse
 import json
+import math
 import os
 from typing import Any, Dict, List, Sequence, Tuple
 
@@ -16,6 +18,21 @@ PAPER_TRAJECTORIES = ('circle', 'spiral', 'lemniscate')
 # (controller, A = B = C = D): the paper's three cases plus SMC without disturbance.
 PAPER_CASES = (('smc', 0.8), ('smc_nn', 0.0), ('smc_nn', 0.8), ('smc', 0.0))
 CONTROLLER_LABELS = {'smc': 'SMC', 'smc_nn': 'SMC-NN', 'pid': 'PID'}
+
+
+def parse_case(text: str) -> Tuple[str, float]:
+    """Parse ``CONTROLLER:GAIN`` (a case of the study; argparse type)."""
+    controller, _, gain = text.partition(':')
+    if controller not in ('smc', 'smc_nn', 'pid'):
+        raise argparse.ArgumentTypeError(f'{text!r}: the controller is smc, smc_nn or pid')
+    try:
+        value = float(gain)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r}: the gain after ":" is a number, '
+                                         'e.g. smc_nn:0.8') from None
+    if not (math.isfinite(value) and value >= 0.0):
+        raise argparse.ArgumentTypeError(f'{text!r}: the gain is finite and >= 0')
+    return controller, value
 
 
 def run_name(controller: str, trajectory: str, gain: float) -> str:

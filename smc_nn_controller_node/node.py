@@ -51,6 +51,7 @@ class ControllerNode(Node):
     def __init__(self):
         super().__init__('smc_nn_controller_node')
         self.params = LiveParameters(self, PARAMETERS, {'controller': self._retune})
+        self.realtime_priority = self.params['graph'].realtime_priority  # run_node applies it
         self.lockstep = self.params['graph'].time_mode == 'lockstep'
         sim: SimParams = self.params['sim']
         self.period, self.rate = sim.control_period, sim.control_rate

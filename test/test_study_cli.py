@@ -45,11 +45,24 @@ def test_scenario_file_overrides_every_run(tmp_path):
     assert len(report['runs']) == 4
 
 
+def test_cases_choose_the_runs(tmp_path):
+    out = tmp_path / 'study'
+    proc = run('--offline', '--duration', '2', '--trajectories', 'circle', '--out', str(out),
+               '--cases', 'smc_nn:0.8', 'pid:0', '--no-plots')
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads((out / 'study.json').read_text())
+    assert [r['scenario']['name'] for r in report['runs']] == ['smc_nn-circle-d0.8',
+                                                               'pid-circle-d0']
+
+
 @pytest.mark.parametrize('args, needle', [
     ((), '--offline'),
     (('--offline', '--duration', '-1'), '--duration'),
     (('--offline', '--trajectories', 'square'), 'square'),
     (('--offline', '--scenario', '/nonexistent.yaml'), 'nonexistent'),
+    (('--offline', '--cases', 'lqr:0.8'), 'lqr'),
+    (('--offline', '--cases', 'smc:much'), 'smc:much'),
+    (('--offline', '--cases', 'smc:nan'), 'finite'),
 ])
 def test_bad_arguments_are_refused(tmp_path, args, needle):
     proc = run(*args, '--out', str(tmp_path / 'x'))

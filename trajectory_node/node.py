@@ -3,8 +3,10 @@ trajectory_node: the reference (:mod:`trajectory_node.trajectories`) as a ROS 2 
 
 It follows /clock: at every /clock message it publishes, once each, the reference
 samples up to one control period ahead of that time, stamped with their own sample
-time. In lockstep the reference for t_k is therefore on its way while the plant
-still steps towards t_k, and the critical path of a control cycle is the state and
+time, and those that /clock messages it missed (best effort, keep last 1: dropped
+while the node was busy) would have published, at most ``MAX_BACKLOG`` s of them. In
+lockstep the reference for t_k is therefore on its way while the plant still
+steps towards t_k, and the critical path of a control cycle is the state and
 the command only. A repeated /clock time (the sim republishes while it waits) makes
 it publish the current and next samples again, so a lost reference cannot stall the
 graph.
@@ -14,7 +16,7 @@ import math
 
 from quad_smc_nn import conversions as cv
 from quad_smc_nn.params import SimParams, TrajectoryParams
-from quad_smc_nn.ros_params import GroupSpec, LiveParameters, run_node
+from quad_smc_nn.ros_params import GraphParams, GroupSpec, LiveParameters, run_node
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMessage
 from trajectory_msgs.msg import MultiDOFJointTrajectory
@@ -25,8 +27,12 @@ PARAMETERS = (
     GroupSpec(TrajectoryParams, runtime=('kind', 'hover_x', 'hover_y', 'hover_z', 'hover_yaw',
                                          'time_offset')),
     GroupSpec(SimParams, names=('physics_rate', 'control_rate')),
+    GroupSpec(GraphParams, names=('realtime_priority',)),
 )
 LEAD = 1  # control periods published ahead of /clock
+# s of samples published after a /clock gap (ticks missed while busy); a longer jump is a
+# new start. A 10-minute soak at 1 kHz met one 0.115 s stall (benchmarks/soak_realtime.py).
+MAX_BACKLOG = 0.5
 
 
 class TrajectoryNode(Node):
@@ -35,6 +41,7 @@ class TrajectoryNode(Node):
     def __init__(self):
         super().__init__('trajectory_node')
         self.params = LiveParameters(self, PARAMETERS, {'trajectory': self._rebuild})
+        self.realtime_priority = self.params['graph'].realtime_priority  # run_node applies it
         sim: SimParams = self.params['sim']
         self.period, self.rate = sim.control_period, sim.control_rate
         self.trajectory = make_trajectory(self.params['trajectory'])
@@ -51,7 +58,10 @@ class TrajectoryNode(Node):
         current = int(math.floor(ns * 1e-9 * self.rate + 1e-6))
         if self.last_clock is not None and ns < self.last_clock:
             self.published = -1  # the sim restarted
-        first = max(self.published + 1, current)
+        if self.published < 0:
+            first = current
+        else:
+            first = max(self.published + 1, current - int(MAX_BACKLOG * self.rate))
         if ns == self.last_clock:
             first = current  # a resend: the controller may have missed these
         self.last_clock = ns
