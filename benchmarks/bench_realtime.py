@@ -30,7 +30,7 @@ sim's final line and ``latency_us.sim_whole_flight``, the sim's histogram of eve
 state-to-command latency of the flight (10 us bins: p50, p99, max, n).
 
 Every process runs with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and its own
-ROS_DOMAIN_ID from ``--domain`` upwards (default 80, one per flight). ``--priorities``
+ROS_DOMAIN_ID ``--domain`` or the next (default 80, alternating per flight). ``--priorities``
 flies each rate once per ``graph.realtime_priority`` (SCHED_FIFO for every thread of
 the three nodes when > 0), one after the other in the same run.
 
@@ -275,9 +275,10 @@ def main():
     entries = []
     cases = [(rate, priority) for rate in args.rates for priority in args.priorities]
     for i, (rate, priority) in enumerate(cases):
+        domain = args.domain + i % 2  # two, alternating: each flight's nodes are gone first
         log(f'{rate:g} Hz control, realtime_priority {priority}, {args.seconds:g} s sim '
-            f'(domain {args.domain + i})')
-        entries.append(flight(args.domain + i, rate, args.seconds, not args.no_observer,
+            f'(domain {domain})')
+        entries.append(flight(domain, rate, args.seconds, not args.no_observer,
                               timeout=3.0 * args.seconds + 60.0, priority=priority))
     print(json.dumps({
         'machine': {'cpus': os.cpu_count(), 'python': platform.python_version(),
