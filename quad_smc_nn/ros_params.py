@@ -285,10 +285,13 @@ def set_fifo_priority(priority: int) -> Optional[str]:
 
     Threads started later (the sim's physics thread) inherit it from their creator.
     """
-    param = os.sched_param(priority)
     try:
+        param = os.sched_param(priority)
         for tid in sorted(os.listdir('/proc/self/task')):
-            os.sched_setscheduler(int(tid), os.SCHED_FIFO, param)
+            try:
+                os.sched_setscheduler(int(tid), os.SCHED_FIFO, param)
+            except ProcessLookupError:
+                continue  # the thread ended meanwhile
     except (OSError, AttributeError, ValueError) as error:
         return str(error)
     return None
