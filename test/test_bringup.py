@@ -139,3 +139,39 @@ def test_a_missing_executable_is_a_launch_error():
     with pytest.raises(LaunchError, match="executable 'no_such_node' not found"):
         executable('no_such_node')
     assert executable('quad_sim_node').endswith('quad_sim_node')
+
+
+def in_group(pgid):
+    """Return the live pids of process group ``pgid``."""
+    pids = []
+    for entry in os.listdir('/proc'):
+        if entry.isdigit():
+            try:
+                with open(f'/proc/{entry}/stat') as f:
+                    fields = f.read().rsplit(')', 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[2]) == pgid and fields[0] != 'Z':
+                pids.append(int(entry))
+    return pids
+
+
+def test_ctrl_c_in_a_study_stops_the_flight_and_the_evaluation_workers(tmp_path):
+    out = tmp_path / 'study'
+    # Its own process group, as a terminal's Ctrl-C reaches the orchestrator and its workers.
+    proc = bringup('study', '--paper', '--duration', '4', '--trajectories', 'circle',
+                   '--out', str(out), '--quiet', start_new_session=True)
+    try:
+        # The first bag is being (or was) evaluated by a worker while the second run flies.
+        wait_for(lambda: flying(out / 'runs' / 'smc_nn-circle-d0'), 120, 'the second flight')
+        assert in_group(proc.pid) and len(in_group(proc.pid)) > 1  # the workers exist
+        os.killpg(proc.pid, signal.SIGINT)
+        _, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == 130, stderr
+    assert 'Traceback' not in stderr, stderr
+    wait_for(lambda: not in_group(proc.pid), 10, 'the evaluation workers to exit')
+    assert not children_of(out)
