@@ -41,6 +41,7 @@ import time
 from common import env  # noqa: I100 (beside this script)
 
 from quad_smc_nn import bag  # noqa: I100
+from quad_smc_nn import procs
 
 NODES = ('quad_sim_node', 'smc_nn_controller_node', 'trajectory_node', 'mcap_recorder_node')
 VENV = Path(sys.prefix)
@@ -59,19 +60,12 @@ def log(text: str):
 def node_pids(out: str) -> dict:
     """Return {node: pid} of the run's node processes (their command line names ``out``)."""
     found = {}
-    for entry in os.listdir('/proc'):
-        if not entry.isdigit():
-            continue
-        try:
-            with open(f'/proc/{entry}/cmdline', 'rb') as f:
-                argv = f.read().decode(errors='replace').split('\0')
-        except OSError:
-            continue
-        if out not in ' '.join(argv) or 'quad_bringup' in ' '.join(argv):
-            continue
-        for node in NODES:
-            if any(os.path.basename(arg) == node for arg in argv):
-                found[node] = int(entry)  # the re-executed process replaces the first
+    for process in procs.processes():
+        text = ' '.join(process.argv)
+        if out in text and 'quad_bringup' not in text:
+            for node in NODES:
+                if process.runs(node):
+                    found[node] = process.pid
     return found
 
 

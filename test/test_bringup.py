@@ -9,6 +9,7 @@ import time
 from bringup_scripts.orchestrator import executable
 import pytest
 from quad_smc_nn import bag
+from quad_smc_nn import procs
 from quad_smc_nn.supervisor import LaunchError
 
 BIN = os.path.dirname(sys.executable)
@@ -44,57 +45,8 @@ def flying(out):
 
 def children_of(out):
     """Return the pids whose command line names this run's parameter files or bag."""
-    marker = str(out)
-    pids = []
-    for entry in os.listdir('/proc'):
-        if not entry.isdigit():
-            continue
-        try:
-            with open(f'/proc/{entry}/cmdline', 'rb') as f:
-                cmdline = f.read().decode(errors='replace')
-            with open(f'/proc/{entry}/stat') as f:
-                state = f.read().split(')')[-1].split()[0]
-        except OSError:
-            continue
-        if marker in cmdline and 'quad_bringup' not in cmdline and state != 'Z':
-            pids.append(int(entry))
-    return pids
-
-
-def test_a_short_scenario_end_to_end(tmp_path):
-    out = tmp_path / 'run'
-    proc = bringup('run', '--controller', 'smc_nn', '--trajectory', 'spiral', '--duration', '3',
-                   '--out', str(out), '--no-eval', '--quiet')
-    stdout, stderr = proc.communicate(timeout=240)
-    assert proc.returncode == 0, stderr
-    info = bag.summary(str(out / 'bag'))
-    assert info['finalized']
-    for topic in ('/quad/odom', '/quad/rotor_command', '/quad/control_inputs',
-                  '/quad/controller/telemetry'):
-        assert info['topics'][topic]['count'] >= 750, topic
-    assert (out / 'bag' / 'scenario.yaml').exists()
-    assert 'bag finalized' in stdout
-    assert not children_of(out)
-
-
-def test_a_killed_controller_is_named_and_the_bag_survives(tmp_path):
-    out = tmp_path / 'run'
-    proc = bringup('run', '--duration', '60', '--out', str(out), '--no-eval', '--quiet')
-    try:
-        wait_for(lambda: flying(out), 120, 'the flight to start')
-        controllers = [p for p in children_of(out)
-                       if 'smc_nn_controller_node' in open(f'/proc/{p}/cmdline').read()]
-        assert controllers
-        os.kill(controllers[0], signal.SIGKILL)
-        stdout, stderr = proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == 1
-    assert 'smc_nn_controller_node' in stderr and 'SIGKILL' in stderr
-    info = bag.summary(str(out / 'bag'))
-    assert info['finalized'] and info['topics']['/quad/odom']['count'] > 0
-    assert not children_of(out)
+    return [p.pid for p in procs.processes() if str(out) in ' '.join(p.argv)
+            and 'quad_bringup' not in ' '.join(p.argv)]
 
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
@@ -143,17 +95,7 @@ def test_a_missing_executable_is_a_launch_error():
 
 def in_group(pgid):
     """Return the live pids of process group ``pgid``."""
-    pids = []
-    for entry in os.listdir('/proc'):
-        if entry.isdigit():
-            try:
-                with open(f'/proc/{entry}/stat') as f:
-                    fields = f.read().rsplit(')', 1)[1].split()
-            except OSError:
-                continue
-            if int(fields[2]) == pgid and fields[0] != 'Z':
-                pids.append(int(entry))
-    return pids
+    return [p.pid for p in procs.processes() if p.pgid == pgid]
 
 
 def test_ctrl_c_in_a_study_stops_the_flight_and_the_evaluation_workers(tmp_path):

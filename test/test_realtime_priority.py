@@ -11,6 +11,8 @@ import os
 import graph_harness as gh
 import pytest
 
+from quad_smc_nn import procs
+
 SCHED_FIFO = 1  # /proc/<pid>/task/<tid>/stat field 41 (policy)
 
 
@@ -39,8 +41,8 @@ def thread_policies(pid: int) -> dict:
 
 def node_threads(node: str, domain: int) -> dict:
     """Return {pid: thread_policies} of the processes running ``node`` in ``domain``."""
-    return {int(p): thread_policies(int(p)) for p in os.listdir('/proc')
-            if p.isdigit() and _is_node(int(p), node, domain)}
+    return {p.pid: thread_policies(p.pid) for p in procs.processes()
+            if p.runs(node) and f'ROS_DOMAIN_ID={domain}' in p.environ()}
 
 
 @pytest.mark.parametrize('node', gh.NODES)
@@ -74,16 +76,3 @@ def test_without_the_parameter_the_default_scheduler_stays():
     finally:
         graph.stop()
     assert 'SCHED_FIFO' not in graph.output(node)
-
-
-def _is_node(pid: int, node: str, domain: int) -> bool:
-    """Whether ``pid`` runs ``node`` in ``domain`` (its command line and environment)."""
-    try:
-        with open(f'/proc/{pid}/cmdline', 'rb') as f:
-            argv = f.read().decode(errors='replace').split('\0')
-        with open(f'/proc/{pid}/environ', 'rb') as f:
-            environ = f.read().decode(errors='replace').split('\0')
-    except OSError:
-        return False
-    return (any(os.path.basename(a) == node for a in argv)
-            and f'ROS_DOMAIN_ID={domain}' in environ)

@@ -19,6 +19,7 @@ import pytest
 
 from quad_smc_nn import bag
 from quad_smc_nn import conversions as cv
+from quad_smc_nn import procs
 
 NODES = ('smc_nn_controller_node', 'trajectory_node', 'quad_sim_node', 'mcap_recorder_node')
 PERIOD_NS = 4_000_000  # 250 Hz
@@ -28,19 +29,11 @@ REPAIR_WINDOW = 0.5
 
 def _pid_of(out, node):
     """Return the pid of a run's child whose command line names the node and the run."""
-    for entry in os.listdir('/proc'):
-        if not entry.isdigit():
-            continue
-        try:
-            with open(f'/proc/{entry}/cmdline', 'rb') as f:
-                cmdline = f.read().decode(errors='replace').split('\0')
-        except OSError:
-            continue
-        text = ' '.join(cmdline)
+    for p in procs.processes():
+        text = ' '.join(p.argv)
         if (str(out) in text and 'quad_bringup' not in text
-                and any(os.path.basename(arg) == node or arg.endswith(f'{node}.node')
-                        or arg == f'{node}.node' for arg in cmdline)):
-            return int(entry)
+                and (p.runs(node) or any(arg.endswith(f'{node}.node') for arg in p.argv))):
+            return p.pid
     return None
 
 
