@@ -49,6 +49,42 @@ def children_of(out):
             and 'quad_bringup' not in ' '.join(p.argv)]
 
 
+def test_a_short_scenario_end_to_end(tmp_path):
+    out = tmp_path / 'run'
+    proc = bringup('run', '--controller', 'smc_nn', '--trajectory', 'spiral', '--duration', '3',
+                   '--out', str(out), '--no-eval', '--quiet')
+    stdout, stderr = proc.communicate(timeout=240)
+    assert proc.returncode == 0, stderr
+    info = bag.summary(str(out / 'bag'))
+    assert info['finalized']
+    for topic in ('/quad/odom', '/quad/rotor_command', '/quad/control_inputs',
+                  '/quad/controller/telemetry'):
+        assert info['topics'][topic]['count'] >= 750, topic
+    assert (out / 'bag' / 'scenario.yaml').exists()
+    assert 'bag finalized' in stdout
+    assert not children_of(out)
+
+
+def test_a_killed_controller_is_named_and_the_bag_survives(tmp_path):
+    out = tmp_path / 'run'
+    proc = bringup('run', '--duration', '60', '--out', str(out), '--no-eval', '--quiet')
+    try:
+        wait_for(lambda: flying(out), 120, 'the flight to start')
+        controllers = [p for p in children_of(out)
+                       if 'smc_nn_controller_node' in open(f'/proc/{p}/cmdline').read()]
+        assert controllers
+        os.kill(controllers[0], signal.SIGKILL)
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 1
+    assert 'smc_nn_controller_node' in stderr and 'SIGKILL' in stderr
+    info = bag.summary(str(out / 'bag'))
+    assert info['finalized'] and info['topics']['/quad/odom']['count'] > 0
+    assert not children_of(out)
+
+
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
 def test_a_signal_to_the_orchestrator_leaves_no_child_and_a_valid_bag(tmp_path, sig):
     out = tmp_path / 'run'
