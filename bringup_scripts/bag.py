@@ -12,13 +12,13 @@ one CSV per topic (``quad__odom.csv``), or one NPZ with a key ``<topic>/<column>
 (``quad/odom/pose.pose.position.x``).
 """
 
-import argparse
 import csv
 import datetime
 import json
 import os
 import sys
 
+from bringup_scripts import cli
 import numpy as np
 from quad_smc_nn.bag import BagError, flatten_message, read_messages, summary
 
@@ -119,9 +119,9 @@ def export(path: str, fmt: str, out: str, topics=None) -> list:
     return written
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser() -> cli.Parser:
     """Return the command line parser."""
-    parser = argparse.ArgumentParser(prog='quad_bag', description=__doc__.split('\n\n')[0])
+    parser = cli.Parser(prog='quad_bag', description=__doc__.split('\n\n')[0])
     commands = parser.add_subparsers(dest='command', required=True)
     info = commands.add_parser('info', help='topics, counts, rates, duration, finalized or not')
     info.add_argument('path', help='bag directory or .mcap file')

@@ -8,32 +8,22 @@ paper's matrix and writes the comparison report (Table 4 beside the paper's
 numbers, and the figures) into one folder.
 """
 
-import argparse
 import os
 import sys
 import time
 from typing import Dict, List, Sequence
 
+from bringup_scripts import cli
 from bringup_scripts import evaluate as evaluation
 from bringup_scripts.orchestrator import domain_id, Run, RunError, Stopped
+from bringup_scripts.scenario_args import add_scenario_options, scenario_from_args
+from quad_smc_nn import conversions as cv
 from quad_smc_nn.bag_log import EvaluationError
 from quad_smc_nn.offline import Scenario
 from quad_smc_nn.params import ParameterError
 from quad_smc_nn.study import (PAPER_CASES, paper_matrix, PAPER_TRAJECTORIES, parse_case,
                                run_name)
 from quad_smc_nn.supervisor import LaunchError
-import yaml
-
-# --with KIND=VALUE: the stronger disturbances (SPEC 7), each off by default.
-KINDS = {
-    'wind': lambda v: {'wind_x': v},
-    'gust': lambda v: {'gust_std': v},
-    'payload': lambda v: {'payload_mass': v},
-    'mass_mismatch': lambda v: {'mass_mismatch': v},
-    'inertia_mismatch': lambda v: {'inertia_mismatch': v},
-    'noise': lambda v: {'noise_position': 0.01 * v, 'noise_velocity': 0.02 * v,
-                        'noise_angle': 0.005 * v, 'noise_rate': 0.02 * v},
-}
 
 
 def say(text: str):
@@ -41,58 +31,12 @@ def say(text: str):
     print(f'quad_bringup: {text}', flush=True)
 
 
-def parse_kind(text: str):
-    """Return (kind, value) of ``KIND=VALUE``."""
-    kind, _, value = text.partition('=')
-    if kind not in KINDS:
-        raise ParameterError(f'--with {text}: unknown kind (known: {", ".join(KINDS)})')
-    try:
-        return kind, float(value)
-    except ValueError:
-        raise ParameterError(f'--with {text}: {value!r} is not a number') from None
-
-
-def parse_set(text: str):
-    """Return (section, field, value) of ``section.field=value`` (value parsed as YAML)."""
-    name, sep, value = text.partition('=')
-    section, dot, field = name.partition('.')
-    if not (sep and dot):
-        raise ParameterError(f'--set {text}: expected section.field=value')
-    return section, field, yaml.safe_load(value)
-
-
-def scenario_from_args(args) -> Scenario:
-    """Build the scenario: defaults, then --scenario YAML, then the flags."""
-    scenario = Scenario.from_yaml(args.scenario)
-    sections: Dict[str, Dict] = {'sim': {}, 'controller': {}, 'trajectory': {},
-                                 'disturbance': {}}
-    if args.duration is not None:
-        sections['sim']['duration'] = args.duration
-    if args.physics_rate is not None:
-        sections['sim']['physics_rate'] = args.physics_rate
-    if args.control_rate is not None:
-        sections['sim']['control_rate'] = args.control_rate
-    if args.controller:
-        sections['controller']['kind'] = args.controller
-    if args.trajectory:
-        sections['trajectory']['kind'] = args.trajectory
-    if args.gains is not None:
-        sections['disturbance'].update(gain_a=args.gains, gain_b=args.gains,
-                                       gain_c=args.gains, gain_d=args.gains)
-    for text in args.with_ or []:
-        kind, value = parse_kind(text)
-        sections['disturbance'].update(KINDS[kind](value))
-    for text in args.set or []:
-        section, field, value = parse_set(text)
-        sections.setdefault(section, {})[field] = value
-    unknown = sorted(set(sections) - {'sim', 'controller', 'trajectory', 'disturbance',
-                                      'vehicle'})
-    if unknown:
-        raise ParameterError(f'--set: unknown section {unknown[0]!r}')
-    updated = scenario.with_(**{k: v for k, v in sections.items() if v})
-    d = updated.disturbance
-    name = args.name or run_name(updated.controller.kind, updated.trajectory.kind, d.gain_a)
-    return updated.with_(name=name)
+def run_scenario(args) -> Scenario:
+    """Return the scenario of ``quad_bringup run`` (defaults < --scenario < flags)."""
+    scenario = scenario_from_args(args)
+    d = scenario.disturbance
+    name = args.name or run_name(scenario.controller.kind, scenario.trajectory.kind, d.gain_a)
+    return scenario.with_(name=name)
 
 
 def evaluate(bag_dir: str, out_dir: str, name: str, plots: bool):
@@ -109,10 +53,10 @@ def fly(scenario: Scenario, out_dir: str, args) -> Dict:
         f'domain {args.domain}, output {out_dir}')
     result = Run(scenario, out_dir, time_mode=args.time_mode, domain=args.domain,
                  progress=not args.quiet, realtime_priority=args.realtime_priority).execute()
-    counts = result['bag_check']['counts']
+    check = result['bag_check']
     say(f'{scenario.name}: flew in {result["wall_time"]:.1f} s wall (real-time factor '
         f'{scenario.sim.duration / result["wall_time"]:.2f} including start and stop); bag '
-        f'finalized, {counts.get("/quad/odom", 0)} states, {sum(counts.values())} messages')
+        f'finalized, {check["samples"][cv.ODOM]} states, {sum(check["counts"].values())} messages')
     if not args.no_eval:
         result['metrics'] = evaluate(result['bag'], os.path.join(out_dir, 'eval'),
                                      scenario.name, not args.no_plots)
@@ -124,20 +68,11 @@ def add_flight_options(parser):
     parser.add_argument('--time-mode', choices=('lockstep', 'realtime'), default='lockstep',
                         help='lockstep (default: as fast as DDS allows, reproduces the '
                         'offline core) or realtime (paced by the wall clock)')
-    parser.add_argument('--duration', type=float, default=None,
-                        help="sim seconds per flight (default: the scenario's, 60)")
+    add_scenario_options(parser, '60')
     parser.add_argument('--realtime-priority', type=int, default=0, metavar='P',
                         help='graph.realtime_priority of the three nodes: SCHED_FIFO priority '
                         '1-98 of their threads (needs CAP_SYS_NICE or root; default 0: the '
                         'default scheduler)')
-    parser.add_argument('--physics-rate', type=float, default=None, help='physics rate, Hz')
-    parser.add_argument('--control-rate', type=float, default=None, help='control rate, Hz')
-    parser.add_argument('--scenario', default=None, help='YAML scenario (sections vehicle, '
-                        'sim, disturbance, controller, trajectory)')
-    parser.add_argument('--set', action='append', metavar='SECTION.FIELD=VALUE',
-                        help='set any scenario parameter, e.g. controller.eps_z=2 (repeatable)')
-    parser.add_argument('--with', dest='with_', action='append', metavar='KIND=VALUE',
-                        help=f'add a stronger disturbance: {", ".join(KINDS)} (repeatable)')
     parser.add_argument('--domain-id', default=None,
                         help='ROS_DOMAIN_ID for the graph (default: $ROS_DOMAIN_ID, else '
                         'derived from the process id)')
@@ -148,7 +83,7 @@ def add_flight_options(parser):
 
 def parse_args(argv):
     """Parse the command line."""
-    parser = argparse.ArgumentParser(prog='quad_bringup', description=__doc__.splitlines()[1])
+    parser = cli.Parser(prog='quad_bringup', description=__doc__.splitlines()[1])
     sub = parser.add_subparsers(dest='command', required=True)
     run = sub.add_parser('run', help='fly one scenario through the graph')
     add_flight_options(run)
@@ -189,26 +124,16 @@ def parse_args(argv):
 
 
 def study_scenarios(args) -> List[Scenario]:
-    """Return the study's scenarios."""
-    base = Scenario.from_yaml(args.scenario)
-    extra: Dict = {}
-    for text in args.with_ or []:
-        kind, value = parse_kind(text)
-        extra.update(KINDS[kind](value))
-    for text in args.set or []:
-        section, field, value = parse_set(text)
-        base = base.with_(**{section: {field: value}})
-    if extra:
-        base = base.with_(disturbance=extra)
+    """
+    Return the study's scenarios: defaults < --scenario < flags, then the matrix's axes.
+
+    Each run sets its own controller.kind, trajectory.kind and gains A..D (the matrix).
+    """
+    base = scenario_from_args(args)
     cases: Sequence = args.cases or PAPER_CASES
     if args.sweep_gains:
         cases = [(c, g) for g in args.sweep_gains for c in ('smc', 'smc_nn')]
-    duration = args.duration if args.duration is not None else base.sim.duration
-    sim = {k: v for k, v in (('physics_rate', args.physics_rate),
-                             ('control_rate', args.control_rate)) if v is not None}
-    if sim:
-        base = base.with_(sim=sim)
-    return paper_matrix(duration, base, cases=cases, trajectories=args.trajectories)
+    return paper_matrix(base, cases=cases, trajectories=args.trajectories)
 
 
 def run_study(args) -> int:
@@ -230,7 +155,7 @@ def run_study(args) -> int:
                          progress=not args.quiet,
                          realtime_priority=args.realtime_priority).execute()
             say(f'[{i}/{len(scenarios)}] {scenario.name}: {result["wall_time"]:.1f} s wall, '
-                f'{result["bag_check"]["counts"].get("/quad/odom", 0)} states recorded')
+                f'{result["bag_check"]["samples"][cv.ODOM]} states recorded')
             if pipeline is not None:
                 pipeline.report_ready()
                 pipeline.add(result['bag'], scenario.name)
@@ -260,7 +185,7 @@ def main(argv=None) -> int:
     try:
         if args.command == 'study':
             return run_study(args)
-        scenario = scenario_from_args(args)
+        scenario = run_scenario(args)
         out_dir = args.out or os.path.join('results', 'runs', scenario.name)
         result = fly(scenario, out_dir, args)
         if 'metrics' in result:

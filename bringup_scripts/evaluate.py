@@ -14,7 +14,6 @@ scenario of a bag comes from ``--scenario``, else its ``scenario.yaml``, else th
 defaults. Exit 0 when every bag was evaluated, 2 otherwise (one line per problem).
 """
 
-import argparse
 from concurrent.futures import as_completed, ProcessPoolExecutor
 import json
 import multiprocessing
@@ -22,6 +21,7 @@ import os
 import sys
 import time
 
+from bringup_scripts import cli
 from quad_smc_nn import plots
 from quad_smc_nn.bag_log import bag_scenario, EvaluationError, flight_log
 from quad_smc_nn.params import ParameterError
@@ -37,7 +37,7 @@ def _progress(text: str) -> None:
 
 def parse_args(argv):
     """Parse the command line."""
-    parser = argparse.ArgumentParser(
+    parser = cli.Parser(
         prog='quad_eval', description='Evaluate recorded flights (SPEC 8 metrics, figures).')
     parser.add_argument('bags', nargs='+', metavar='BAG',
                         help='bag directory (metadata.yaml + .mcap) or .mcap file')
@@ -145,7 +145,6 @@ def evaluate_bag(bag, name, args):
     except ValueError as exc:
         raise EvaluationError(f'{bag}: {exc}'.splitlines()[0]) from None
     result['bag'] = info
-    result['scenario_parameters'] = scenario.as_dict()
     out_dir = os.path.join(args.out, name)
     os.makedirs(out_dir, exist_ok=True)
     result['files'] = {'json': os.path.join(out_dir, 'metrics.json'),

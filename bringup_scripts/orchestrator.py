@@ -17,6 +17,7 @@ import sys
 import time
 from typing import Dict, List, Optional
 
+from bringup_scripts.bag_check import check_samples, MissingSamples
 from quad_smc_nn import bag
 from quad_smc_nn import conversions as cv
 from quad_smc_nn import dds
@@ -29,13 +30,7 @@ PACKAGE = 'quad_smc_nn'
 RECORDER, TRAJECTORY, CONTROLLER, SIM = ('mcap_recorder_node', 'trajectory_node',
                                          'smc_nn_controller_node', 'quad_sim_node')
 # Topics the recorder must have subscribed before the sim may start flying.
-EARLY_TOPICS = ('/quad/reference', '/quad/rotor_command', '/quad/controller/telemetry')
-# Topics whose per-sample count the bag check verifies (one message per control sample).
-# In realtime the trajectory node follows a best-effort /clock and the controller answers
-# the states it gets, as on a robot: there only the sim's own streams must be complete.
-SAMPLED_TOPICS = ('/quad/odom', '/quad/reference', '/quad/rotor_command',
-                  '/quad/control_inputs', '/quad/controller/telemetry')
-REALTIME_SAMPLED_TOPICS = ('/quad/odom', '/quad/control_inputs')
+EARLY_TOPICS = (cv.REFERENCE, cv.COMMAND, cv.TELEMETRY)
 # Publishers first (the controller and the trajectory node together), the recorder last.
 STOP_ORDER = (SIM, (CONTROLLER, TRAJECTORY), RECORDER)
 
@@ -285,10 +280,13 @@ class Run:
             raise RunError(f'{self.bag_dir} was not finalized (a crashed recorder); its '
                            f'{info["message_count"]} complete messages are readable')
         counts = {t: v['count'] for t, v in info['topics'].items()}
-        expected = int(round(self.scenario.sim.duration * self.scenario.sim.control_rate))
-        strict = REALTIME_SAMPLED_TOPICS if self.time_mode == 'realtime' else SAMPLED_TOPICS
-        missing = {t: counts.get(t, 0) for t in strict if counts.get(t, 0) < expected}
-        if complete and missing:
-            raise RunError(f'the bag lacks samples: expected at least {expected} of each, got '
-                           + ', '.join(f'{t} {n}' for t, n in missing.items()))
-        return {'finalized': True, 'counts': counts, 'expected_samples': expected}
+        result = {'finalized': True, 'counts': counts,
+                  'expected_samples': int(round(self.scenario.sim.duration
+                                                * self.scenario.sim.control_rate)) + 1}
+        if complete:
+            try:
+                result['samples'] = check_samples(self.bag_dir, self.scenario.sim,
+                                                  self.time_mode)
+            except MissingSamples as error:
+                raise RunError(str(error)) from None
+        return result

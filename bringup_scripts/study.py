@@ -6,19 +6,21 @@ with 0.8, and SMC with 0, on the circle, spiral and lemniscate (60 s each), and
 writes the table beside the paper's numbers as JSON and Markdown.
 """
 
-import argparse
 from concurrent.futures import as_completed, ProcessPoolExecutor
 import os
 import sys
 import time
 
+from bringup_scripts import cli
+from bringup_scripts.scenario_args import add_scenario_options, scenario_from_args
 from quad_smc_nn import plots, robustness
-from quad_smc_nn.offline import fly, Scenario
+from quad_smc_nn.offline import FlightDiverged, fly, Scenario
 from quad_smc_nn.params import ParameterError
 from quad_smc_nn.study import (evaluate_run, PAPER_CASES, paper_matrix, PAPER_TRAJECTORIES,
                                parse_case, run_name, text_table, write_report)
 
 
+ROBUSTNESS_DURATION = 40.0  # s: the robustness study's flights unless the scenario or a flag says
 PLOT_KEYS = ('t', 'position', 'position_ref', 'thrust_torques', 'rotor_speeds', 'gains')
 
 
@@ -54,7 +56,7 @@ def write_figures(scenarios, results, logs, figure_dir):
 
 def parse_args(argv):
     """Parse the command line."""
-    parser = argparse.ArgumentParser(
+    parser = cli.Parser(
         prog='quad_study', description="Fly the paper's study and print Table 4 beside it.")
     mode = parser.add_mutually_exclusive_group()
     mode.add_argument('--offline', action='store_true',
@@ -64,8 +66,7 @@ def parse_args(argv):
     parser.add_argument('--out', default=None,
                         help='output folder (default: results/offline_study or '
                         'results/robustness)')
-    parser.add_argument('--duration', type=float, default=None,
-                        help='sim seconds per flight (default: 60, robustness: 40)')
+    add_scenario_options(parser, '60, robustness: 40')
     parser.add_argument('--seeds', type=int, default=4,
                         help='robustness: seeds per controller, trajectory and condition '
                         '(default: %(default)s, giving 1,200 flights)')
@@ -75,8 +76,6 @@ def parse_args(argv):
                         metavar='CONTROLLER:GAIN',
                         help="offline: fly only these cases of the paper's matrix, e.g. "
                         'smc:0.8 smc_nn:0 smc_nn:0.8')
-    parser.add_argument('--scenario', default=None,
-                        help='YAML scenario whose sections override the defaults of every run')
     parser.add_argument('--replay', type=int, default=0, metavar='N',
                         help='robustness: replay N chosen flights (SMC-NN on the circle, the '
                         'largest magnitude of each kind) through the real graph in lockstep '
@@ -88,13 +87,11 @@ def parse_args(argv):
     if not (args.offline or args.robustness):
         parser.error('choose --offline or --robustness (the study through the ROS graph is '
                      '`quad_bringup study --paper`)')
-    if args.duration is None:
-        args.duration = 60.0 if args.offline else 40.0
     if args.out is None:
         args.out = 'results/offline_study' if args.offline else 'results/robustness'
     if args.seeds < 1:
         parser.error(f'--seeds must be at least 1, got {args.seeds}')
-    if not args.duration > 0:
+    if args.duration is not None and not args.duration > 0:
         parser.error(f'--duration must be positive, got {args.duration}')
     if args.jobs < 1:
         parser.error(f'--jobs must be at least 1, got {args.jobs}')
@@ -107,13 +104,13 @@ def main(argv=None):
     if args.robustness:
         return robustness_main(args)
     try:
-        scenarios = paper_matrix(args.duration, Scenario.from_yaml(args.scenario),
-                                 cases=args.cases or PAPER_CASES,
+        scenarios = paper_matrix(scenario_from_args(args), cases=args.cases or PAPER_CASES,
                                  trajectories=args.trajectories)
     except ParameterError as err:
         print(f'quad_study: {err}', file=sys.stderr)
         return 2
-    print(f'quad_study: flying {len(scenarios)} runs of {args.duration:g} s offline '
+    duration = scenarios[0].sim.duration
+    print(f'quad_study: flying {len(scenarios)} runs of {duration:g} s offline '
           f'on {args.jobs} process(es)', flush=True)
     start = time.perf_counter()
     figure_dir = None if args.no_plots else os.path.join(args.out, 'figures')
@@ -125,7 +122,11 @@ def main(argv=None):
                    for i, s in enumerate(scenarios)}
         for done, future in enumerate(as_completed(futures), start=1):
             i = futures[future]
-            results[i], logs[i] = future.result()
+            try:
+                results[i], logs[i] = future.result()
+            except FlightDiverged as err:
+                print(f'quad_study: {err}', file=sys.stderr)
+                return 1
             r = results[i]
             after = r['tracking']['after_transient'] or {}
             rmse = after.get('rmse_3d')
@@ -138,7 +139,7 @@ def main(argv=None):
         write_figures(scenarios, results, logs, figure_dir)
     wall = time.perf_counter() - start
     paths = write_report(results, args.out, "Offline study: the paper's Table 4 beside ours",
-                         {'duration': args.duration, 'wall_time': wall, 'mode': 'offline'})
+                         {'duration': duration, 'wall_time': wall, 'mode': 'offline'})
     print()
     print(text_table(results))
     print(f'\nquad_study: {len(results)} runs in {wall:.1f} s; wrote {paths["markdown"]} and '
@@ -148,8 +149,17 @@ def main(argv=None):
 
 def robustness_main(args):
     """Run the Monte Carlo robustness study; return the exit code."""
-    flights = robustness.matrix(seeds=args.seeds, duration=args.duration,
-                                trajectories=args.trajectories)
+    try:
+        base = scenario_from_args(args, builtin={'sim': {'duration': ROBUSTNESS_DURATION}})
+    except ParameterError as err:
+        print(f'quad_study: {err}', file=sys.stderr)
+        return 2
+    if not base.sim.duration > robustness.TRANSIENT:
+        print(f'quad_study: --duration must exceed the {robustness.TRANSIENT:g} s transient '
+              f'the robustness metrics leave out, got {base.sim.duration:g}', file=sys.stderr)
+        return 2
+    args.duration = base.sim.duration
+    flights = robustness.matrix(seeds=args.seeds, base=base, trajectories=args.trajectories)
     print(f'quad_study: {len(flights)} robustness flights of {args.duration:g} s on the '
           f'batched core, {args.jobs} process(es)', flush=True)
     start = time.perf_counter()

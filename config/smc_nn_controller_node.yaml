@@ -25,7 +25,7 @@
       kfty: 0.0005567  # translational drag along y [N s/m]; range [0.0, 10.0]
       kftz: 0.0006354  # translational drag along z [N s/m]; range [0.0, 10.0]
       rotor_inertia: 0.00085  # rotor inertia Jr [kg m^2]; range [0.0, 1.0]
-      gravity: 9.81  # gravitational acceleration g [m/s^2]; range [0.0, 30.0]
+      gravity: 9.81  # gravitational acceleration g [m/s^2]; range [1.0, 30.0]
       thrust_to_weight: 2.0  # maximum thrust over weight; sets w_max; range [1.05, 10.0]
     controller:
       kind: 'smc_nn'  # controller: smc (sign, frozen gains), smc_nn or pid; one of smc, smc_nn, pid

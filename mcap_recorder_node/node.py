@@ -3,8 +3,8 @@ Record topics to an MCAP bag in rosbag2's layout (the graph's ``ros2 bag record`
 
 Subscribes every selected topic with ``raw=True`` (the CDR bytes are written as they
 arrive), with a QoS adapted to the publishers' offers as rosbag2 does, and keeps
-discovering new topics. SIGINT and SIGTERM finalize the bag; a kill -9 loses at
-most the open chunk.
+discovering new topics. SIGINT and SIGTERM finalize the bag; a kill -9 loses the
+open chunk and what was still in flight to the recorder.
 
     mcap_recorder_node --ros-args -p output:=/tmp/run1 -p compression:=zstd
 """
@@ -84,7 +84,7 @@ class McapRecorder(Node):
             'chunk compression: none (rosbag2 default), zstd or lz4')
         chunk_size = self._declare(
             'chunk_size', DEFAULT_CHUNK_SIZE, ParameterType.PARAMETER_INTEGER,
-            'MCAP chunk size in bytes (a kill -9 loses at most one chunk)',
+            'MCAP chunk size in bytes (a kill -9 loses the open chunk and what is in flight)',
             integer_range=[IntegerRange(from_value=256, to_value=1 << 30, step=1)])
         period = self._declare(
             'discovery_period', 0.5, ParameterType.PARAMETER_DOUBLE,

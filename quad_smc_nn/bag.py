@@ -196,9 +196,9 @@ class BagWriter:
     Write a rosbag2-layout bag directory: ``<name>_0.mcap`` plus ``metadata.yaml``.
 
     The mcap Writer keeps the open chunk in memory and writes each finished chunk
-    straight to the OS, so a killed recorder loses at most the open chunk. ``close``
-    (idempotent) writes the ``rosbag2`` metadata record, the summary and footer, then
-    ``metadata.yaml``.
+    straight to the OS, so a killed recorder loses the open chunk (and what had not yet
+    reached it) only. ``close`` (idempotent) writes the ``rosbag2`` metadata record, the
+    summary and footer, then ``metadata.yaml``.
     """
 
     def __init__(self, path: str, compression: str = 'none',

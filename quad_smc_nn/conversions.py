@@ -540,7 +540,8 @@ def _cdr_align(offset: int, size: int) -> int:
     return offset + (-offset % size)
 
 
-def _cdr_stamp(data: bytes) -> int:
+def header_stamp_ns(data: bytes) -> int:
+    """Return the stamp (ns) of a serialized message that starts with a header or a Time."""
     if data[:2] != _CDR_HEADER[:2]:
         raise ValueError('not little-endian CDR')
     sec, nanosec = struct.unpack_from('<iI', data, 4)
@@ -558,7 +559,7 @@ def _cdr_doubles(data: bytes, offset: int) -> Tuple[int, Tuple[float, ...]]:
 
 def wrench_cdr_to_inputs(data: bytes) -> Tuple[int, Tuple[float, float, float, float]]:
     """Return (stamp in ns, :func:`wrench_to_inputs`) of a serialized WrenchStamped."""
-    ns = _cdr_stamp(data)
+    ns = header_stamp_ns(data)
     offset = _cdr_align(_cdr_skip_string(data, 8), 8)
     _, _, fz, tx, ty, tz = struct.unpack_from('<6d', data, 4 + offset)
     return ns, (fz, tx, ty, tz)
@@ -566,7 +567,7 @@ def wrench_cdr_to_inputs(data: bytes) -> Tuple[int, Tuple[float, float, float, f
 
 def joint_state_cdr_velocities(data: bytes) -> Tuple[int, Tuple[float, ...]]:
     """Return (stamp in ns, the velocity field, unchecked) of a serialized JointState."""
-    ns = _cdr_stamp(data)
+    ns = header_stamp_ns(data)
     offset = _cdr_align(_cdr_skip_string(data, 8), 4)
     (names,) = struct.unpack_from('<I', data, 4 + offset)
     offset += 4

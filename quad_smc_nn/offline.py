@@ -7,13 +7,14 @@ flying them one by one. Both compose the very objects the ROS nodes wrap.
 """
 
 from dataclasses import dataclass, field, replace
+import math
 from typing import Any, Dict, List, Mapping, Optional, Sequence
 
 import numpy as np
 
 from quad_sim_node.plant import Quadrotor
-from quad_smc_nn.params import (ControllerParams, DisturbanceParams, ParameterError, SimParams,
-                                TrajectoryParams, VehicleParams)
+from quad_smc_nn.params import (ControllerParams, DisturbanceParams, ParameterError, short,
+                                SimParams, TrajectoryParams, VehicleParams)
 from smc_nn_controller_node.controllers import make_controller
 from trajectory_node.trajectories import make_trajectory
 
@@ -37,15 +38,18 @@ class Scenario:
     controller: ControllerParams = field(default_factory=ControllerParams)
     trajectory: TrajectoryParams = field(default_factory=TrajectoryParams)
 
+    def __post_init__(self):
+        d = self.disturbance
+        try:
+            self.vehicle.scaled(1.0 + d.mass_mismatch, 1.0 + d.inertia_mismatch)
+        except ParameterError as err:
+            raise ParameterError(f'disturbance.mass_mismatch/inertia_mismatch: the plant they '
+                                 f'make is out of range ({err})') from None
+
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any]) -> 'Scenario':
         """Build from a mapping with optional sections named as in :data:`SECTIONS`."""
-        unknown = sorted(set(values) - set(SECTIONS) - {'name'})
-        if unknown:
-            raise ParameterError(f'scenario: unknown section {unknown[0]!r} (known: '
-                                 f'{", ".join(["name", *SECTIONS])})')
-        groups = {k: SECTIONS[k].from_mapping(values.get(k)) for k in SECTIONS}
-        return cls(name=str(values.get('name', 'flight')), **groups)
+        return cls().with_(**_checked_sections(values))
 
     @classmethod
     def from_yaml(cls, path: Optional[str]) -> 'Scenario':
@@ -66,11 +70,11 @@ class Scenario:
             raise ParameterError(f'{path}: {err}') from None
 
     def with_(self, **sections) -> 'Scenario':
-        """Return a copy with some sections updated from keyword mappings."""
-        changes = {}
-        for key, update in sections.items():
+        """Return a copy with some sections updated from mappings; ParameterError if bad."""
+        changes: Dict[str, Any] = {}
+        for key, update in _checked_sections(sections).items():
             if key == 'name':
-                changes['name'] = update
+                changes['name'] = str(update)
             else:
                 changes[key] = getattr(self, key).updated(**update)
         return replace(self, **changes)
@@ -80,6 +84,38 @@ class Scenario:
         out: Dict[str, Any] = {'name': self.name}
         out.update({k: getattr(self, k).as_dict() for k in SECTIONS})
         return out
+
+
+class FlightDiverged(ArithmeticError):
+    """A one-world flight whose state stopped being finite (one line for the user)."""
+
+    @classmethod
+    def at(cls, scenario: 'Scenario', t: float) -> 'FlightDiverged':
+        """Return the error of ``scenario`` diverging after sim time t."""
+        return cls(f'{scenario.name}: the flight diverged (its state is no longer finite) '
+                   f'after t = {t:.3f} s')
+
+
+def _checked_sections(values: Any) -> Dict[str, Any]:
+    """Return ``values`` if it is a mapping of known sections to mappings, else raise."""
+    if not isinstance(values, Mapping):
+        raise ParameterError(f'scenario: expected a mapping of sections, got {short(values)}')
+    unknown = sorted(set(values) - set(SECTIONS) - {'name'}, key=str)
+    if unknown:
+        raise ParameterError(f'scenario: unknown section {unknown[0]!r} (known: '
+                             f'{", ".join(["name", *SECTIONS])})')
+    out: Dict[str, Any] = {}
+    for key, update in values.items():
+        if key != 'name' and update is not None and not isinstance(update, Mapping):
+            raise ParameterError(f'scenario: section {key!r} must be a mapping of '
+                                 f'parameters, got {short(update)}')
+        if key == 'name' and not isinstance(update, (str, int, float)):
+            raise ParameterError(f'scenario: name must be a string, got {short(update)}')
+        names = [k for k in (update or {}) if not isinstance(k, str)] if key != 'name' else []
+        if names:
+            raise ParameterError(f'{key}: unknown parameter {short(names[0])}')
+        out[key] = dict(update or {}) if key != 'name' else update
+    return out
 
 
 def _check_batch(scenarios: Sequence[Scenario]) -> SimParams:
@@ -166,6 +202,9 @@ def _fly(scenarios: Sequence[Scenario], batched: bool,
     trajectories = [make_trajectory(p) for p in distinct]
     kinds = np.array([distinct.index(s.trajectory) for s in scenarios])
     samples = int(round(sim.duration * sim.control_rate))
+    if samples < 1:
+        raise ParameterError(f'sim.duration: {sim.duration:g} s holds no control sample: an '
+                             'offline flight needs at least one control period')
     worlds = len(scenarios) if batched else None
     steps, period = sim.steps_per_control, sim.control_period
     keys = LOG_KEYS if keys is None else tuple(keys)
@@ -175,9 +214,20 @@ def _fly(scenarios: Sequence[Scenario], batched: bool,
     for k in range(samples):
         t = k * period
         ref, ref_row = _reference_columns(trajectories, kinds, t, worlds)
-        plant.command(controller.compute(plant.measure(), ref))
+        # Floats: math.sin(inf) raises where numpy gives nan (a batch flies on).
+        try:
+            plant.command(controller.compute(plant.measure(), ref))
+        except (ValueError, OverflowError):
+            if batched or all(math.isfinite(v) for v in plant.state):
+                raise
+            raise FlightDiverged.at(scenarios[0], t) from None
         log.add(t, plant.state, ref_row, plant, controller)
-        plant.step(steps)
+        try:
+            plant.step(steps)
+        except (ValueError, OverflowError):  # only a non-finite state makes RK4's math raise
+            if batched:
+                raise
+            raise FlightDiverged.at(scenarios[0], t) from None
     arrays = log.arrays(samples)
     arrays['final_state'] = np.asarray(plant.state, dtype=float)
     return arrays

@@ -22,32 +22,41 @@ class ParameterError(ValueError):
     """A parameter value outside its declared type or range."""
 
 
+def short(value: Any, limit: int = 60) -> str:
+    """Return repr(value) on one line, cut to ``limit`` characters (for error messages)."""
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit - 3] + '...'
+
+
 def check_value(group: str, name: str, meta: Mapping[str, Any], default: Any, value: Any):
     """Return ``value`` coerced to the type of ``default``, or raise ParameterError."""
     where = f'{group}.{name}'
     if isinstance(default, bool):
         if not isinstance(value, bool):
-            raise ParameterError(f'{where}: expected true or false, got {value!r}')
+            raise ParameterError(f'{where}: expected true or false, got {short(value)}')
         return value
     if isinstance(default, str):
         if not isinstance(value, str):
-            raise ParameterError(f'{where}: expected a string, got {value!r}')
+            raise ParameterError(f'{where}: expected a string, got {short(value)}')
         if meta['choices'] and value not in meta['choices']:
             raise ParameterError(
-                f'{where}: {value!r} is not one of {", ".join(meta["choices"])}')
+                f'{where}: {short(value)} is not one of {", ".join(meta["choices"])}')
         return value
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ParameterError(f'{where}: expected a number, got {value!r}')
-    if isinstance(default, int) and not float(value).is_integer():
-        raise ParameterError(f'{where}: expected an integer, got {value!r}')
-    number = type(default)(value)
+        raise ParameterError(f'{where}: expected a number, got {short(value)}')
+    try:
+        if isinstance(default, int) and not float(value).is_integer():
+            raise ParameterError(f'{where}: expected an integer, got {short(value)}')
+        number = type(default)(value)
+    except OverflowError:
+        raise ParameterError(f'{where}: {short(value)} is out of range') from None
     if not math.isfinite(number):
-        raise ParameterError(f'{where}: must be finite, got {value!r}')
+        raise ParameterError(f'{where}: must be finite, got {short(value)}')
     unit = f' {meta["unit"]}' if meta['unit'] else ''
     if meta['min'] is not None and number < meta['min']:
-        raise ParameterError(f'{where}: {value!r} is below the minimum {meta["min"]}{unit}')
+        raise ParameterError(f'{where}: {short(value)} is below the minimum {meta["min"]}{unit}')
     if meta['max'] is not None and number > meta['max']:
-        raise ParameterError(f'{where}: {value!r} is above the maximum {meta["max"]}{unit}')
+        raise ParameterError(f'{where}: {short(value)} is above the maximum {meta["max"]}{unit}')
     return number
 
 
@@ -70,12 +79,19 @@ class ParamGroup:
         known = {f.name for f in fields(self)}
         unknown = sorted(set(changes) - known)
         if unknown:
-            raise ParameterError(f'{self.GROUP}: unknown parameter {unknown[0]!r}')
+            raise ParameterError(f'{self.GROUP}: unknown parameter {short(unknown[0])} '
+                                 f'(known: {", ".join(sorted(known))})')
         return replace(self, **changes)
 
     @classmethod
     def from_mapping(cls, values: Optional[Mapping[str, Any]] = None):
         """Build from a mapping of overrides (for example a YAML section)."""
+        if values is not None and not isinstance(values, Mapping):
+            raise ParameterError(f'{cls.GROUP}: expected a mapping of parameters, got '
+                                 f'{short(values)}')
+        names = [k for k in (values or {}) if not isinstance(k, str)]
+        if names:
+            raise ParameterError(f'{cls.GROUP}: unknown parameter {short(names[0])}')
         return cls().updated(**dict(values or {}))
 
     def as_dict(self) -> Dict[str, Any]:
@@ -109,7 +125,7 @@ class VehicleParams(ParamGroup):
     kfty: float = spec(5.567e-4, 'N s/m', 'translational drag along y', 0.0, 10.0)
     kftz: float = spec(6.354e-4, 'N s/m', 'translational drag along z', 0.0, 10.0)
     rotor_inertia: float = spec(8.5e-4, 'kg m^2', 'rotor inertia Jr', 0.0, 1.0)
-    gravity: float = spec(9.81, 'm/s^2', 'gravitational acceleration g', 0.0, 30.0)
+    gravity: float = spec(9.81, 'm/s^2', 'gravitational acceleration g', 1.0, 30.0)
     thrust_to_weight: float = spec(2.0, '', 'maximum thrust over weight; sets w_max', 1.05, 10.0)
 
     @property

@@ -10,12 +10,12 @@ trajectories, then summarised per controller and condition.
 
 from concurrent.futures import as_completed, ProcessPoolExecutor
 import math
-from typing import Any, Dict, List, NamedTuple, Sequence, Tuple
+from typing import Any, Dict, List, NamedTuple, Optional, Sequence, Tuple
 
 import numpy as np
 
 from quad_smc_nn import metrics
-from quad_smc_nn.offline import fly, fly_batch, Scenario
+from quad_smc_nn.offline import FlightDiverged, fly, fly_batch, Scenario
 from quad_smc_nn.progress import Progress
 
 # label -> controller section overrides
@@ -95,18 +95,27 @@ class Flight(NamedTuple):
     scenario: Scenario
 
 
-def matrix(seeds: int = 4, duration: float = 40.0,
+def matrix(seeds: int = 4, duration: Optional[float] = None, base: Optional[Scenario] = None,
            controllers: Sequence[str] = tuple(CONTROLLERS),
            trajectories: Sequence[str] = TRAJECTORIES) -> List[Flight]:
-    """Return every flight: controllers x trajectories x conditions x seeds."""
+    """
+    Return every flight: controllers x trajectories x conditions x seeds.
+
+    Each flight is ``base`` (default: the defaults with 40 s flights; ``duration``
+    overrides its sim.duration) with the controller, the trajectory and the condition set.
+    """
+    base = base or Scenario().with_(sim={'duration': 40.0})
+    if duration is not None:
+        base = base.with_(sim={'duration': duration})
+    duration = base.sim.duration
     flights = []
     for controller in controllers:
         for trajectory in trajectories:
-            base = Scenario().with_(controller=CONTROLLERS[controller],
-                                    trajectory={'kind': trajectory})
+            cell = base.with_(controller=CONTROLLERS[controller],
+                              trajectory={'kind': trajectory})
             for condition in conditions():
                 for seed in range(seeds):
-                    scenario = apply_condition(base, condition, seed, duration)
+                    scenario = apply_condition(cell, condition, seed, duration)
                     label = f'{condition.kind}={condition.magnitude:g}'
                     scenario = scenario.with_(
                         name=f'{controller}, {trajectory}, {label}, seed {seed}')
@@ -114,13 +123,17 @@ def matrix(seeds: int = 4, duration: float = 40.0,
     return flights
 
 
+# The metrics of a flight whose state stopped being finite.
+DIVERGED = {'success': False, 'finite': False, 'rmse_3d': math.inf, 'max_3d': math.inf,
+            'osc_u1': math.nan, 'osc_z': math.nan, 'tv_u1': math.nan,
+            'gain_change': {'eps': None, 'w': None}}
+
+
 def flight_metrics(log, scenario: Scenario) -> Dict[str, Any]:
     """Return the few numbers per flight the study summarises."""
     finite = all(np.all(np.isfinite(log[k])) for k in ('position', 'thrust_torques'))
     if not finite:
-        return {'success': False, 'finite': False, 'rmse_3d': math.inf, 'max_3d': math.inf,
-                'osc_u1': math.nan, 'osc_z': math.nan, 'tv_u1': math.nan,
-                'gain_change': {'eps': None, 'w': None}}
+        return dict(DIVERGED)
     tracking = metrics.tracking_errors(log['t'], log['position'], log['position_ref'],
                                        log['yaw'], log['yaw_ref'], transient=TRANSIENT)
     after = tracking['after_transient']
@@ -143,11 +156,17 @@ def flight_metrics(log, scenario: Scenario) -> Dict[str, Any]:
 BATCH_MIN = 8  # below this many worlds, one-by-one floats beat numpy's per-call overhead
 
 
+def _fly_one(scenario: Scenario) -> Dict[str, Any]:
+    try:
+        return flight_metrics(fly(scenario, keys=KEYS), scenario)
+    except FlightDiverged:
+        return DIVERGED
+
+
 def _fly_chunk(scenarios: Sequence[Scenario]) -> List[Dict[str, Any]]:
     if len(scenarios) < BATCH_MIN:
-        logs = [fly(s, keys=KEYS) for s in scenarios]
-    else:
-        logs = fly_batch(scenarios, keys=KEYS)
+        return [_fly_one(s) for s in scenarios]
+    logs = fly_batch(scenarios, keys=KEYS)
     return [flight_metrics(log, s) for log, s in zip(logs, scenarios)]
 
 

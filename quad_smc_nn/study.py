@@ -40,16 +40,20 @@ def run_name(controller: str, trajectory: str, gain: float) -> str:
     return f'{controller}-{trajectory}-d{gain:g}'
 
 
-def paper_matrix(duration: float = 60.0, base: Scenario = Scenario(),
+def paper_matrix(base: Scenario = Scenario(),
                  cases: Sequence[Tuple[str, float]] = PAPER_CASES,
                  trajectories: Sequence[str] = PAPER_TRAJECTORIES) -> List[Scenario]:
-    """Return the study's scenarios: every case on every trajectory."""
+    """
+    Return the study's scenarios: every case on every trajectory.
+
+    Each run is ``base`` (its duration, vehicle, rates, other disturbances) with the
+    matrix's own axes set: controller.kind, trajectory.kind and the gains A..D.
+    """
     out = []
     for trajectory in trajectories:
         for controller, gain in cases:
             out.append(base.with_(
-                name=run_name(controller, trajectory, gain),
-                sim={'duration': duration}, controller={'kind': controller},
+                name=run_name(controller, trajectory, gain), controller={'kind': controller},
                 trajectory={'kind': trajectory},
                 disturbance={'gain_a': gain, 'gain_b': gain, 'gain_c': gain, 'gain_d': gain}))
     return out
@@ -64,6 +68,7 @@ def evaluate_run(scenario: Scenario, log, transient: float = 10.0) -> Dict[str, 
     result['scenario'] = {'name': scenario.name, 'controller': scenario.controller.kind,
                           'trajectory': scenario.trajectory.kind,
                           'gains': [d.gain_a, d.gain_b, d.gain_c, d.gain_d]}
+    result['scenario_parameters'] = scenario.as_dict()
     return result
 
 

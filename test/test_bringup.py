@@ -112,14 +112,20 @@ def test_a_signal_to_the_orchestrator_leaves_no_child_and_a_valid_bag(tmp_path, 
     (('run',), 'abc', 'not an integer'),
     (('run', '--set', 'controller.kind=lqr'), '5', 'controller.kind'),
     (('run', '--with', 'storm=3'), '5', 'unknown kind'),
+    (('study', '--paper', '--set', 'controler.eps_z=3'), '5', "unknown section 'controler'"),
+    (('run', '--scenario', 'NOT_A_MAPPING'), '5', "'controller' must be a mapping"),
+    (('study', '--paper', '--scenario', 'NOT_A_MAPPING'), '5', "'controller' must be a mapping"),
+    (('run', '--set', 'sim.duration=0'), '5', 'shorter than one control period'),
 ])
 def test_bad_input_is_a_one_line_error(tmp_path, args, domain, needle):
+    not_a_mapping = tmp_path / 'bad.yaml'
+    not_a_mapping.write_text('controller: 5\n')
+    args = [str(not_a_mapping) if a == 'NOT_A_MAPPING' else a for a in args]
     proc = bringup(*args, '--out', str(tmp_path / 'x'), env=env(domain))
     stdout, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 2
-    assert needle in stderr
-    reasons = [line for line in stderr.splitlines() if needle in line]
-    assert len(reasons) == 1 and reasons[0].startswith('quad_bringup')
+    assert needle in stderr and 'Traceback' not in stderr, stderr
+    assert len(stderr.strip().splitlines()) == 1 and stderr.startswith('quad_bringup'), stderr
     assert not (tmp_path / 'x').exists()
 
 

@@ -3,8 +3,10 @@ Reliability: kill -9 each node mid-flight, and a controller restarted mid-flight
 
 Through quad_bringup: a non-zero exit naming the culprit, and a bag that holds every
 state up to the fault (finalized unless the recorder itself was killed; then readable
-unfinalized, missing at most its open chunk). test_bringup.py has the controller kill's
-exit code; these add the other nodes and the bag's content against an observer's.
+unfinalized, missing at most its open chunk and what was in flight to it: what an
+observer received in the last REPAIR_WINDOW before the kill). test_bringup.py has the
+controller kill's exit code; these add the other nodes and the bag's content against an
+observer's.
 Without the orchestrator (graph_harness.Graph): a new controller in the same domain
 takes control again, in lockstep and in realtime.
 """
@@ -42,10 +44,15 @@ def _bag_odom_stamps(path):
             bag.read_messages(path, [cv.ODOM])]
 
 
+def _stamps_before(records, deadline):
+    """Return the distinct header stamps (ns) of raw messages received before ``deadline``."""
+    return {cv.header_stamp_ns(data) for w, data in records if w < deadline}
+
+
 @pytest.mark.parametrize('node', NODES)
 def test_kill_9_mid_flight_names_the_culprit_and_keeps_the_bag(tmp_path, node):
     out, domain = tmp_path / 'run', gh.next_domain()
-    observer = gh.Observer(domain, [cv.ODOM])
+    observer = gh.Observer(domain, [cv.ODOM, cv.COMMAND])
     env = gh.node_env(domain)
     proc = subprocess.Popen([str(gh.VENV / 'bin' / 'quad_bringup'), 'run', '--duration', '120',
                              '--out', str(out), '--no-eval', '--quiet'], env=env,
@@ -64,40 +71,40 @@ def test_kill_9_mid_flight_names_the_culprit_and_keeps_the_bag(tmp_path, node):
         observer.close()
     assert proc.returncode == 1, stderr
     assert node in stderr and 'SIGKILL' in stderr, stderr
-    received = [(w, cv.nanoseconds(m.header.stamp)) for w, m in
-                zip([w for w, _ in observer.records[cv.ODOM]], observer.messages(cv.ODOM))]
-    seen = sorted({s for w, s in received if w < killed_at})
+    seen = sorted(_stamps_before(observer.records[cv.ODOM], killed_at))
     assert seen and seen[-1] > 6e9
-    # What the killed sim had sent but the recorder had not yet received (or was waiting
-    # to have repaired: one 50 ms heartbeat, quad_smc_nn/fastdds_profile.xml) dies with
-    # the sim's writer; what the observer had REPAIR_WINDOW before the kill must be kept.
-    kept = sorted({s for w, s in received if w < killed_at - (
-        REPAIR_WINDOW if node == 'quad_sim_node' else 0.0)})
+    # What a killed writer had sent but the recorder had not yet received (or was waiting to
+    # have repaired: one 50 ms heartbeat, quad_smc_nn/fastdds_profile.xml) dies with it:
+    # of the killed node's streams, what the observer had REPAIR_WINDOW (ten heartbeats)
+    # before the kill must be in the bag; of the other nodes' streams, everything it had.
+
+    def kept(topic, writer):
+        return _stamps_before(observer.records[topic],
+                              killed_at - (REPAIR_WINDOW if node == writer else 0.0))
+
     info = bag.summary(str(out / 'bag'))
     stamps = sorted(set(_bag_odom_stamps(str(out / 'bag'))))
     # Every state in the bag, from t = 0 without a gap.
     assert stamps[0] == 0 and all(b - a == PERIOD_NS for a, b in zip(stamps, stamps[1:]))
     if node != 'mcap_recorder_node':
         assert info['finalized'], info
-        assert set(kept) <= set(stamps)  # nothing the observer had before the kill is lost
-        commands = {cv.nanoseconds(m.header.stamp) for *_, m in
-                    bag.read_messages(str(out / 'bag'), [cv.COMMAND])}
-        # Every state was answered, but the killed node's unacknowledged tail may be lost.
-        commands = sorted(commands)
+        assert kept(cv.ODOM, 'quad_sim_node') <= set(stamps)
+        commands = sorted({cv.nanoseconds(m.header.stamp) for *_, m in
+                           bag.read_messages(str(out / 'bag'), [cv.COMMAND])})
         assert commands[0] == 0 and all(b - a == PERIOD_NS for a, b in
                                         zip(commands, commands[1:]))
-        # With the trajectory node killed the controller holds position and answers on;
-        # the last state or two may be sent as the orchestrator stops the controller.
-        assert commands[-1] >= (stamps[-1] - 2 * PERIOD_NS if node == 'trajectory_node'
-                                else 0.5 * seen[-1])
+        assert kept(cv.COMMAND, 'smc_nn_controller_node') <= set(commands)
         return
     assert not info['finalized'], info
     lost = [s for s in seen if s > stamps[-1]]
     assert set(seen) - set(stamps) == set(lost)  # what is lost is the tail only
     total = sum(len(raw.data) for raw in bag.iter_raw(str(out / 'bag')))
     per_state = total / len(stamps)  # bytes recorded per control sample, every topic
-    # The open chunk and what was still queued for the recorder (measured: 1.7 chunks).
-    assert len(lost) * per_state <= 3 * bag.DEFAULT_CHUNK_SIZE, (len(lost), per_state)
+    # The open chunk, and what was in flight to the recorder: what the observer received
+    # in the last REPAIR_WINDOW before the kill.
+    in_flight = len(set(seen) - kept(cv.ODOM, node))
+    assert len(lost) <= bag.DEFAULT_CHUNK_SIZE / per_state + in_flight, (
+        len(lost), per_state, in_flight)
 
 
 def _restart(mode):

@@ -43,6 +43,16 @@ def test_scenario_file_overrides_every_run(tmp_path):
     assert proc.returncode == 0, proc.stderr
     report = json.loads((out / 'study.json').read_text())
     assert len(report['runs']) == 4
+    for r in report['runs']:  # every run flew the file's airframe for the flag's 2 s
+        assert r['scenario_parameters']['vehicle']['mass'] == 2.5
+        assert r['scenario_parameters']['sim']['duration'] == 2.0
+    # A heavier vehicle on the same command is a different flight.
+    default = run('--offline', '--duration', '2', '--trajectories', 'spiral', '--out',
+                  str(tmp_path / 'default'), '--no-plots')
+    assert default.returncode == 0, default.stderr
+    plain = json.loads((tmp_path / 'default' / 'study.json').read_text())['runs']
+    assert [r['tracking']['all']['rmse_3d'] for r in plain] != [
+        r['tracking']['all']['rmse_3d'] for r in report['runs']]
 
 
 def test_cases_choose_the_runs(tmp_path):
@@ -63,17 +73,23 @@ def test_cases_choose_the_runs(tmp_path):
     (('--offline', '--cases', 'lqr:0.8'), 'lqr'),
     (('--offline', '--cases', 'smc:much'), 'smc:much'),
     (('--offline', '--cases', 'smc:nan'), 'finite'),
+    (('--robustness', '--duration', '5'), 'transient'),
+    (('--offline', '--set', 'controler.eps_z=3'), 'controler'),
+    (('--offline', '--with', 'storm=3'), 'unknown kind'),
 ])
 def test_bad_arguments_are_refused(tmp_path, args, needle):
     proc = run(*args, '--out', str(tmp_path / 'x'))
     assert proc.returncode == 2
-    assert needle in proc.stderr
+    assert needle in proc.stderr and proc.stderr.strip().count('\n') == 0, proc.stderr
     assert not (tmp_path / 'x').exists()
 
 
-def test_bad_scenario_value_is_one_line(tmp_path):
+@pytest.mark.parametrize('text, needle', [('controller:\n  kind: lqr\n', 'controller.kind'),
+                                          ('controller: 5\n', "'controller' must be a mapping")])
+@pytest.mark.parametrize('mode', ['--offline', '--robustness'])
+def test_bad_scenario_value_is_one_line(tmp_path, text, needle, mode):
     scenario = tmp_path / 'bad.yaml'
-    scenario.write_text('controller:\n  kind: lqr\n')
-    proc = run('--offline', '--scenario', str(scenario), '--out', str(tmp_path / 'x'))
+    scenario.write_text(text)
+    proc = run(mode, '--scenario', str(scenario), '--out', str(tmp_path / 'x'))
     assert proc.returncode == 2
-    assert proc.stderr.strip().count('\n') == 0 and 'controller.kind' in proc.stderr
+    assert proc.stderr.strip().count('\n') == 0 and needle in proc.stderr, proc.stderr

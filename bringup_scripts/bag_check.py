@@ -1,0 +1,64 @@
+"""
+Check a recorded flight: every control sample of every per-sample stream is in the bag.
+
+Counted by unique sample stamps, not by messages (the sim and the trajectory node
+resend while lockstep waits, so raw counts overstate). Sample k is the instant
+k / control_rate; N = duration x control_rate is the last. In lockstep every
+per-sample topic holds samples 0..N-1, and those published before the command of
+N is due (the sim's state, clock and disturbance, the reference sent a period
+ahead) hold N too. In realtime the trajectory node follows a best-effort /clock
+and the controller answers the states it gets, as on a robot: there only the
+sim's own reliable streams must be complete, 0..N.
+"""
+
+from typing import Dict, List, Set
+
+from quad_smc_nn import bag
+from quad_smc_nn import conversions as cv
+from quad_smc_nn.params import SimParams
+
+# topic -> the last required sample, relative to N
+LOCKSTEP = {cv.ODOM: 0, cv.CLOCK: 0, cv.DISTURBANCE: 0, cv.REFERENCE: 0, cv.COMMAND: -1,
+            cv.TELEMETRY: -1, cv.CONTROL_INPUTS: -1}
+REALTIME = {cv.ODOM: 0, cv.CONTROL_INPUTS: 0, cv.DISTURBANCE: 0}
+
+
+class MissingSamples(Exception):
+    """Some stream lacks a sample (the message names the topic and the first missing stamp)."""
+
+
+def _sample_stamp(topic: str, data: bytes) -> float:
+    """Return the sim time (s) a message stands for."""
+    if topic == cv.TELEMETRY:
+        return cv.float64_array_cdr(data)[1][0]  # its first field is the stamp
+    return cv.header_stamp_ns(data) * 1e-9
+
+
+def sample_indices(bag_dir: str, topics, rate: float) -> Dict[str, Set[int]]:
+    """Return the distinct sample indices of each topic in a bag (read in file order)."""
+    found: Dict[str, Set[int]] = {t: set() for t in topics}
+    for message in bag.iter_raw(bag_dir, topics=topics, ordered=False):
+        try:
+            found[message.topic].add(int(round(_sample_stamp(message.topic, message.data)
+                                               * rate)))
+        except (ValueError, IndexError):
+            continue  # not a sample of ours (a foreign layout): it cannot stand in for one
+    return found
+
+
+def check_samples(bag_dir: str, sim: SimParams, time_mode: str) -> Dict[str, int]:
+    """Return the distinct samples per topic; raise MissingSamples naming the first gap."""
+    required = REALTIME if time_mode == 'realtime' else LOCKSTEP
+    last = int(round(sim.duration * sim.control_rate))
+    found = sample_indices(bag_dir, tuple(required), sim.control_rate)
+    gaps: List[str] = []
+    for topic, offset in required.items():
+        want = range(0, last + offset + 1)
+        missing = [k for k in want if k not in found[topic]]
+        if missing:
+            k = missing[0]
+            gaps.append(f'{topic} lacks the sample of t = {k / sim.control_rate:.3f} s '
+                        f'(k = {k}; {len(missing)} of samples 0..{want[-1]} missing)')
+    if gaps:
+        raise MissingSamples('the bag lacks samples: ' + '; '.join(gaps))
+    return {t: len(v) for t, v in found.items()}
