@@ -19,9 +19,9 @@ setup(
         # Relative paths (setuptools requires them); an empty glob installs nothing.
         ('share/' + package_name + '/config',
          sorted(os.path.relpath(p, here) for p in glob(os.path.join(here, 'config', '*.yaml')))
-         + ['quad_smc_nn/fastdds_profile.xml']),
+         + ['quad_smc_nn/ros/fastdds_profile.xml']),
     ],
-    package_data={'quad_smc_nn': ['fastdds_profile.xml']},
+    package_data={'quad_smc_nn.ros': ['fastdds_profile.xml']},
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='quad_smc_nn maintainers',

@@ -19,11 +19,11 @@ import platform
 import time
 
 import numpy as np
-
-from quad_sim_node.model import Coefficients, mix
-from quad_smc_nn.offline import fly, fly_batch, Scenario
-from smc_nn_controller_node.controllers import make_controller
-from trajectory_node.trajectories import make_trajectory
+from quad_smc_nn.core.controllers import make_controller
+from quad_smc_nn.core.model import Coefficients, mix
+from quad_smc_nn.core.offline import fly, fly_batch
+from quad_smc_nn.core.scenario import Scenario
+from quad_smc_nn.core.trajectories import make_trajectory
 
 
 def naive_flight(scenario):

@@ -6,10 +6,10 @@ Benchmark of the graph in lockstep (SPEC 11); prints one JSON document.
   the physics rate is raised to the control rate above it), ``--repeat`` runs
   each: median, min, max and every run;
 - ``ping_pong``: the DDS round trip between two processes of this machine, with
-  the graph's executor (``ros_params.make_executor``), spin_once loop and QoS, an
+  the graph's executor (``quad_smc_nn.ros.runtime.make_executor``), spin_once loop and QoS, an
   Odometry out and a JointState back, measured in the same run: the physical bound
   of one lockstep cycle (state out, command back); ``ping_pong_cdr_bytes``: the same
-  with the bytes codec the graph uses (``conversions.py``, "Wire format");
+  with the bytes codec the graph uses (``quad_smc_nn/ros/wire.py``);
 - ``budget``: per control cycle, the wall time a real-time factor of ``--target``
   allows, and what remains of it after the measured round trip (p50);
 - ``realtime`` (``--realtime S``, 0 to skip): the sim's state-to-command latency
@@ -32,7 +32,8 @@ import subprocess
 import sys
 import time
 
-from common import env, PAPER, ros_args, stop  # noqa: I100 (beside this script)
+from common import env, PAPER, stop
+from quad_smc_nn.ros.parameters import ros_args
 
 ROOT = Path(__file__).resolve().parents[1]
 VENV = Path(sys.prefix)
@@ -96,19 +97,21 @@ def role_pong(raw: bool):
     import rclpy
     from nav_msgs.msg import Odometry
     from sensor_msgs.msg import JointState
-
-    from quad_smc_nn import conversions as cv
-    from quad_smc_nn.ros_params import make_executor
+    from rclpy.serialization import deserialize_message
+    from quad_smc_nn.ros import topics, wire
+    from quad_smc_nn.ros.runtime import make_executor
     rclpy.init()
     node = rclpy.create_node('bench_pong')
-    qos = cv.qos(cv.ODOM)
+    qos = topics.qos(topics.ODOM)
     pub = node.create_publisher(JointState, '/bench/pong', qos)
-    reply = cv.rotor_speeds_to_joint_state((1.0, 2.0, 3.0, 4.0), cv.stamp(0.0))
+    # The graph's command as a message object (the object path of the comparison).
+    reply = deserialize_message(wire.rotor_speeds_to_joint_state_cdr((1.0, 2.0, 3.0, 4.0), 0),
+                                JointState)
 
     def answer(msg):
         if raw:
-            pub.publish(cv.rotor_speeds_to_joint_state_cdr(
-                (1.0, 2.0, 3.0, 4.0), cv.odometry_cdr_to_state(msg)[0]))
+            pub.publish(wire.rotor_speeds_to_joint_state_cdr(
+                (1.0, 2.0, 3.0, 4.0), wire.odometry_cdr_to_state(msg)[0]))
             return
         reply.header.stamp = msg.header.stamp
         pub.publish(reply)
@@ -128,28 +131,31 @@ def role_ping(count: int, raw: bool):
     import rclpy
     from nav_msgs.msg import Odometry
     from sensor_msgs.msg import JointState
-
-    from quad_smc_nn import conversions as cv
-    from quad_smc_nn.ros_params import make_executor
+    from rclpy.serialization import deserialize_message
+    from quad_smc_nn.ros import messages, topics, wire
+    from quad_smc_nn.ros.runtime import make_executor
     rclpy.init()
     node = rclpy.create_node('bench_ping')
-    qos = cv.qos(cv.ODOM)
+    qos = topics.qos(topics.ODOM)
     pub = node.create_publisher(Odometry, '/bench/ping', qos)
     state = [0.01 * i for i in range(12)]
     rtts, sent = [], [0.0, 0]
+    # The graph's state as a message object (the object path of the comparison).
+    odometry = deserialize_message(wire.state_to_odometry_cdr(state, 0.0)[0], Odometry)
 
     def send():
         sent[1] += 1
         if raw:
-            msg = cv.state_to_odometry_cdr(state, sent[1] * 0.004)[0]
+            msg = wire.state_to_odometry_cdr(state, sent[1] * 0.004)[0]
         else:
-            msg = cv.state_to_odometry(state, sent[1] * 0.004)
+            msg = odometry
+            msg.header.stamp = messages.stamp(sent[1] * 0.004)
         sent[0] = time.perf_counter()
         pub.publish(msg)
 
     def back(msg):
-        ns = (cv.joint_state_cdr_to_rotor_speeds(msg, 1e9, JointState)[0] if raw
-              else cv.nanoseconds(msg.header.stamp))
+        ns = (wire.joint_state_cdr_to_rotor_speeds(msg, 1e9, JointState)[0] if raw
+              else messages.nanoseconds(msg.header.stamp))
         if ns != int(round(sent[1] * 0.004 * 1e9)):
             return
         rtts.append((time.perf_counter() - sent[0]) * 1e6)
@@ -178,9 +184,8 @@ def role_diagnostics(count: int):
     """Print the latency values of the sim's last /diagnostics of a flight as JSON."""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
-
-    from quad_smc_nn import conversions as cv
-    from quad_smc_nn.ros_params import make_executor
+    from quad_smc_nn.ros import topics
+    from quad_smc_nn.ros.runtime import make_executor
     rclpy.init()
     node = rclpy.create_node('bench_diagnostics')
     found = {}
@@ -191,8 +196,8 @@ def role_diagnostics(count: int):
                 values = {kv.key: kv.value for kv in status.values}
                 if values.get('state') == 'finished':
                     found.update(values)
-    node.create_subscription(DiagnosticArray, cv.DIAGNOSTICS, on_diagnostics,
-                             cv.qos(cv.DIAGNOSTICS))
+    node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diagnostics,
+                             topics.qos(topics.DIAGNOSTICS))
     executor = make_executor()
     executor.add_node(node)
     _spin_until(rclpy, executor, lambda: bool(found), count * 3 + 60)
@@ -245,7 +250,7 @@ def main():
     result = {'cpus': os.cpu_count(), 'python_optimize': sys.flags.optimize,
               'duration_s': args.duration, 'repeat': args.repeat}
     rtts, raw_rtts = [], []
-    raw_codec = hasattr(__import__('quad_smc_nn.conversions').conversions, 'clock_cdr')
+    raw_codec = True  # the graph's per-sample messages are CDR bytes (quad_smc_nn.ros.wire)
     lockstep = {}
     for rate in args.rates:
         runs = []

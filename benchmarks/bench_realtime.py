@@ -50,9 +50,9 @@ import sys
 import threading
 import time
 
+from common import env, PAPER, stop
 import numpy as np
-
-from common import env, PAPER, ros_args, stop  # noqa: I100 (beside this script)
+from quad_smc_nn.ros.parameters import ros_args
 
 ROOT = Path(__file__).resolve().parents[1]
 VENV = Path(sys.prefix)
@@ -90,9 +90,8 @@ class Observer:
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import QoSProfile, ReliabilityPolicy
         from rclpy.signals import SignalHandlerOptions
-
-        from quad_smc_nn import conversions as cv
-        from quad_smc_nn.bag import message_class
+        from quad_smc_nn.ros import topics
+        from quad_smc_nn.bag.reader import message_class
         os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain,
@@ -114,7 +113,7 @@ class Observer:
                 message_class(types[topic]), topic,
                 lambda data, info, store=store: store.append(
                     (data, info['source_timestamp'], info['received_timestamp'])),
-                deep_best_effort if topic == cv.CLOCK else deep, raw=True)
+                deep_best_effort if topic == topics.CLOCK else deep, raw=True)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.cpu_start = None

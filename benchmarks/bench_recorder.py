@@ -3,13 +3,14 @@ Benchmark of mcap_recorder_node: loss-free message rate and CPU share; prints JS
 
 For each ``--rates`` total rate (messages per second over all topics) a fresh
 ``mcap_recorder_node`` records a publisher process that sends the graph's message
-types (``test/bag_harness.py``'s known messages: odom, rotor command, telemetry,
-control inputs, reference, /clock) with the graph's QoS (``conversions.qos``) for
-``--seconds`` wall seconds, pre-serialized so the publisher is not the bottleneck,
+types as the graph serializes them (``quad_smc_nn.ros.wire``: odom, rotor command,
+telemetry, control inputs, reference, /clock) with the graph's QoS
+(``quad_smc_nn.ros.topics.qos``) for ``--seconds`` wall seconds, pre-serialized so the
+publisher is not the bottleneck,
 and waits until the reliable ones are acknowledged. Per rate:
 
 - ``sent``/``recorded``/``lost`` per topic (the bag counted with
-  ``quad_smc_nn.bag.summary``); ``lost_reliable`` excludes /clock (best effort by ROS
+  ``quad_smc_nn.bag.reader.summary``); ``lost_reliable`` excludes /clock (best effort by ROS
   convention, so a loss there is allowed but still reported);
 - ``achieved_rate``: messages the publisher actually sent per second of its loop
   (``publisher_limited`` when under 95 % of the requested rate);
@@ -36,12 +37,31 @@ import sys
 import tempfile
 import time
 
-from quad_smc_nn.bag import summary
+from common import stop  # noqa: I100 (benchmarks/)
+from quad_smc_nn.bag.reader import summary
+from quad_smc_nn.core.trajectories import Circle
+from quad_smc_nn.procs import cpu_seconds
+from quad_smc_nn.ros import topics, wire
+from quad_smc_nn.ros.parameters import ros_args
 
 ROOT = Path(__file__).resolve().parents[1]
 VENV = Path(sys.prefix)
-sys.path.insert(0, str(ROOT / 'test'))
-import bag_harness  # noqa: E402, I100 - test/ helpers (known messages, recorder, CPU)
+# topic -> (type name, reliable, the CDR bytes of sample i); /clock is best effort (ROS's QoS).
+TELEMETRY = wire.TelemetryEncoder(('stamp', 'eps_z', 'w_z', 'u1'))
+MESSAGES = {
+    topics.ODOM: ('nav_msgs/msg/Odometry', True,
+                  lambda i: wire.state_to_odometry_cdr([0.001 * i] * 12, i * 0.004)[0]),
+    topics.COMMAND: ('sensor_msgs/msg/JointState', True,
+                     lambda i: wire.rotor_speeds_to_joint_state_cdr((800.0,) * 4, i * 4_000_000)),
+    topics.TELEMETRY: ('std_msgs/msg/Float64MultiArray', True,
+                       lambda i: TELEMETRY({'gains': (1.0, 40.0), 'demand': (19.6,)}, i * 0.004)),
+    topics.CONTROL_INPUTS: ('geometry_msgs/msg/WrenchStamped', True,
+                            lambda i: wire.inputs_to_wrench_cdr((19.6, 0.0, 0.0, 0.0), i * 0.004)),
+    topics.REFERENCE: ('trajectory_msgs/msg/MultiDOFJointTrajectory', True,
+                       lambda i: wire.reference_to_trajectory_cdr(Circle().sample(i * 0.004),
+                                                                  i * 0.004)),
+    topics.CLOCK: ('rosgraph_msgs/msg/Clock', False, lambda i: wire.clock_cdr(i * 0.004)),
+}
 
 
 def log(text: str):
@@ -63,25 +83,21 @@ def publish(rate: float, seconds: float) -> None:
     """Publish the known messages at ``rate`` in total (the child process); print JSON."""
     import rclpy
     from rclpy.duration import Duration
-    from rclpy.serialization import serialize_message
-
-    from quad_smc_nn import conversions as cv
-    from quad_smc_nn.bag import message_class
+    from quad_smc_nn.bag.reader import message_class
+    from quad_smc_nn.ros.topics import qos
     rclpy.init()
     node = rclpy.create_node('bench_recorder_publisher')
-    topics = list(bag_harness.TOPICS)
-    publishers = {t: node.create_publisher(message_class(bag_harness.TOPICS[t][0]), t,
-                                           cv.qos(t)) for t in topics}
+    publishers = {t: node.create_publisher(message_class(MESSAGES[t][0]), t, qos(t))
+                  for t in MESSAGES}
     deadline = time.monotonic() + 30.0
     while not all(p.get_subscription_count() for p in publishers.values()):
         if time.monotonic() > deadline:
             raise SystemExit('no subscriber matched every publisher within 30 s')
         rclpy.spin_once(node, timeout_sec=0.05)
     time.sleep(0.3)  # let the recorder finish subscribing (QoS adaptation, channels)
-    per_topic = rate / len(topics)
+    per_topic = rate / len(MESSAGES)
     count = max(1, int(round(per_topic * seconds)))
-    payloads = {t: [serialize_message(bag_harness.make_message(t, i)) for i in range(count)]
-                for t in topics}
+    payloads = {t: [encode(i) for i in range(count)] for t, (_, _, encode) in MESSAGES.items()}
     print('start', flush=True)
     start = time.monotonic()
     for i in range(count):
@@ -92,17 +108,20 @@ def publish(rate: float, seconds: float) -> None:
             time.sleep(delay)
     loop = time.monotonic() - start
     acked = all(publisher.wait_for_all_acked(Duration(seconds=20))
-                for topic, publisher in publishers.items() if bag_harness.TOPICS[topic][1])
+                for topic, publisher in publishers.items() if MESSAGES[topic][1])
     node.destroy_node()
     rclpy.try_shutdown()
-    print(json.dumps({'sent': {t: count for t in topics}, 'loop_s': loop,
+    print(json.dumps({'sent': {t: count for t in MESSAGES}, 'loop_s': loop,
                       'acked': acked}), flush=True)
 
 
 def measure(rate: float, seconds: float, domain: int, executor: str, folder: str) -> dict:
     """Record one rate; return its entry."""
     bag = os.path.join(folder, f'bag_{int(rate)}')
-    recorder = bag_harness.start_recorder(bag, env(domain), f'executor:={executor}')
+    recorder = subprocess.Popen(
+        [os.path.join(os.path.dirname(sys.executable), 'mcap_recorder_node'),
+         *ros_args({'output': bag, 'discovery_period': 0.1, 'executor': executor})],
+        cwd=ROOT, env=env(domain), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     child = subprocess.Popen([sys.executable, __file__, '--child-publish', str(rate),
                               str(seconds)], cwd=ROOT, env=env(domain),
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -112,9 +131,9 @@ def measure(rate: float, seconds: float, domain: int, executor: str, folder: str
         deadline = time.monotonic() + seconds + 90.0
         for line in child.stdout:
             if line.strip() == 'start':
-                cpu0, wall0 = bag_harness.cpu_seconds(recorder.pid), time.monotonic()
+                cpu0, wall0 = cpu_seconds(recorder.pid), time.monotonic()
             elif line.startswith('{'):
-                cpu1, wall1 = bag_harness.cpu_seconds(recorder.pid), time.monotonic()
+                cpu1, wall1 = cpu_seconds(recorder.pid), time.monotonic()
                 result = json.loads(line)
             if time.monotonic() > deadline:
                 break
@@ -126,7 +145,12 @@ def measure(rate: float, seconds: float, domain: int, executor: str, folder: str
         if child.poll() is None:
             child.kill()
             child.wait()
-        output = bag_harness.stop_recorder(recorder, signal.SIGINT)
+        recorder.send_signal(signal.SIGINT)
+        try:
+            output = recorder.communicate(timeout=30.0)[0]
+        except subprocess.TimeoutExpired:
+            stop([recorder])
+            output = 'the recorder did not exit within 30 s of SIGINT'
     if result is None or cpu0 is None:
         return {'rate': rate, 'error': 'publisher failed', 'publisher_stderr':
                 child.stderr.read()[-2000:], 'recorder_output': output[-2000:]}
@@ -140,7 +164,7 @@ def measure(rate: float, seconds: float, domain: int, executor: str, folder: str
         'publisher_limited': sent_total / result['loop_s'] < 0.95 * rate,
         'acked': result['acked'], 'sent': result['sent'], 'recorded': recorded,
         'lost': lost, 'lost_total': sum(lost.values()),
-        'lost_reliable': sum(v for t, v in lost.items() if bag_harness.TOPICS[t][1]),
+        'lost_reliable': sum(v for t, v in lost.items() if MESSAGES[t][1]),
         'recorder_cpu': {'cpu_s': round(cpu1 - cpu0, 3), 'wall_s': round(wall1 - wall0, 3),
                          'share': round((cpu1 - cpu0) / (wall1 - wall0), 3)},
         'bag_bytes': info['size_bytes'], 'finalized': info['finalized'],
@@ -175,7 +199,7 @@ def main():
         'machine': {'cpus': os.cpu_count(), 'python': platform.python_version(),
                     'processor': platform.machine(),
                     'load_avg': [round(x, 2) for x in os.getloadavg()]},
-        'executor': args.executor, 'topics': list(bag_harness.TOPICS),
+        'executor': args.executor, 'topics': list(MESSAGES),
         'max_lossless_rate': max(ok) if ok else None,
         'max_lossless_rate_reliable': max(ok_reliable) if ok_reliable else None,
         'rates': entries,

@@ -8,7 +8,7 @@ Benchmark of RotorPy 3.0.0 against the offline core (the SPEC 11 anchor); prints
   of the flight, and final).
   It runs in its own venv (``.venv-rotorpy``, heavy deps) as a subprocess;
   SPEC 11's anchor: 133 s wall at 1 kHz, 12 s at 100 Hz;
-- ``core``: our offline core's flight ``quad_smc_nn.offline.fly(Scenario())`` of the
+- ``core``: our offline core's flight ``quad_smc_nn.core.offline.fly(Scenario())`` of the
   same sim seconds (1 kHz physics, 250 Hz control, whatever ``--rate``), best of
   ``--repeat``, in this process, in the same run; ``speedup`` = RotorPy / core wall.
 
@@ -112,8 +112,8 @@ def run_rotorpy(venv: Path, seconds: float, rate: float, timeout: float):
 def run_core(seconds: float, repeat: int) -> dict:
     """Fly the offline core's default scenario ``repeat`` times; return the best."""
     import numpy as np
-
-    from quad_smc_nn.offline import fly, Scenario
+    from quad_smc_nn.core.offline import fly
+    from quad_smc_nn.core.scenario import Scenario
     scenario = Scenario().with_(sim={'duration': seconds})
     runs = []
     for _ in range(repeat):

@@ -32,7 +32,7 @@ import sys
 import tempfile
 import time
 
-from common import env  # noqa: I100 (beside this script)
+from common import env
 
 ROOT = Path(__file__).resolve().parents[1]
 VENV = Path(sys.prefix)

@@ -3,7 +3,7 @@
 import os
 import subprocess
 
-from quad_smc_nn import dds
+from quad_smc_nn.ros import dds
 
 dds.use_profile(os.environ)  # the benchmarks' own participants too
 PAPER = {f'disturbance.gain_{k}': '0.8' for k in 'abcd'}
@@ -12,14 +12,6 @@ PAPER = {f'disturbance.gain_{k}': '0.8' for k in 'abcd'}
 def env(domain: int) -> dict:
     """Return the environment of a benchmark process in ``domain`` (loopback only)."""
     return dds.graph_env(domain)
-
-
-def ros_args(params: dict) -> list:
-    """Return ``--ros-args -p name:=value ...``."""
-    args = ['--ros-args']
-    for name, value in params.items():
-        args += ['-p', f'{name}:={value}']
-    return args
 
 
 def stop(processes, timeout: float = 10.0):

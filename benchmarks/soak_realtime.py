@@ -38,10 +38,9 @@ import sys
 import tempfile
 import time
 
-from common import env  # noqa: I100 (beside this script)
-
-from quad_smc_nn import bag  # noqa: I100
+from common import env
 from quad_smc_nn import procs
+from quad_smc_nn.bag import reader, schema
 
 NODES = ('quad_sim_node', 'smc_nn_controller_node', 'trajectory_node', 'mcap_recorder_node')
 VENV = Path(sys.prefix)
@@ -151,7 +150,7 @@ def main():
         'exit_code': proc.returncode, 'memory_mib': memory}
     samples_expected = int(round(duration * args.rate))
     try:
-        info = bag.summary(os.path.join(out, 'bag'))
+        info = reader.summary(os.path.join(out, 'bag'))
         counts = {t: v['count'] for t, v in info['topics'].items()}
         result['bag'] = {'finalized': info.get('finalized'),
                          'bytes': sum(f.stat().st_size for f in Path(out, 'bag').iterdir())}
@@ -160,7 +159,7 @@ def main():
                                       'missing': max(0, samples_expected + 1
                                                      - counts.get(topic, 0))}
                               for topic in SAMPLED}
-    except (bag.BagError, OSError) as error:
+    except (schema.BagError, OSError) as error:
         result['bag'] = {'error': str(error).splitlines()[0]}
     sim_log = Path(out, 'logs', 'quad_sim_node.log')
     found = FINISHED.search(sim_log.read_text()) if sim_log.exists() else None

@@ -20,7 +20,9 @@ import sys
 
 from bringup_scripts import cli
 import numpy as np
-from quad_smc_nn.bag import BagError, flatten_message, read_messages, summary
+from quad_smc_nn.bag.export import flatten_message
+from quad_smc_nn.bag.reader import read_messages, summary
+from quad_smc_nn.bag.schema import BagError
 
 
 def _when(ns) -> str:

@@ -13,34 +13,34 @@ sim's own reliable streams must be complete, 0..N.
 
 from typing import Dict, List, Set
 
-from quad_smc_nn import bag
-from quad_smc_nn import conversions as cv
-from quad_smc_nn.params import SimParams
+from quad_smc_nn.bag import reader
+from quad_smc_nn.core.params import SimParams
+from quad_smc_nn.ros import topics, wire
 
 # topic -> the last required sample, relative to N
-LOCKSTEP = {cv.ODOM: 0, cv.CLOCK: 0, cv.DISTURBANCE: 0, cv.REFERENCE: 0, cv.COMMAND: -1,
-            cv.TELEMETRY: -1, cv.CONTROL_INPUTS: -1}
-REALTIME = {cv.ODOM: 0, cv.CONTROL_INPUTS: 0, cv.DISTURBANCE: 0}
+LOCKSTEP = {topics.ODOM: 0, topics.CLOCK: 0, topics.DISTURBANCE: 0, topics.REFERENCE: 0,
+            topics.COMMAND: -1, topics.TELEMETRY: -1, topics.CONTROL_INPUTS: -1}
+REALTIME = {topics.ODOM: 0, topics.CONTROL_INPUTS: 0, topics.DISTURBANCE: 0}
 
 
 class MissingSamples(Exception):
     """Some stream lacks a sample (the message names the topic and the first missing stamp)."""
 
 
-def _sample_stamp(topic: str, data: bytes) -> float:
-    """Return the sim time (s) a message stands for."""
-    if topic == cv.TELEMETRY:
-        return cv.float64_array_cdr(data)[1][0]  # its first field is the stamp
-    return cv.header_stamp_ns(data) * 1e-9
+def _sample_ns(topic: str, data: bytes) -> int:
+    """Return the sim time (ns) a message stands for."""
+    if topic == topics.TELEMETRY:  # its first field is the stamp, in s
+        return int(round(wire.float64_array_cdr(data)[1][0] * 1e9))
+    return wire.header_stamp_ns(data)
 
 
-def sample_indices(bag_dir: str, topics, rate: float) -> Dict[str, Set[int]]:
+def sample_indices(bag_dir: str, names, rate: float) -> Dict[str, Set[int]]:
     """Return the distinct sample indices of each topic in a bag (read in file order)."""
-    found: Dict[str, Set[int]] = {t: set() for t in topics}
-    for message in bag.iter_raw(bag_dir, topics=topics, ordered=False):
+    found: Dict[str, Set[int]] = {t: set() for t in names}
+    for message in reader.iter_raw(bag_dir, topics=names, ordered=False):
         try:
-            found[message.topic].add(int(round(_sample_stamp(message.topic, message.data)
-                                               * rate)))
+            found[message.topic].add(topics.sample_index(
+                _sample_ns(message.topic, message.data), rate))
         except (ValueError, IndexError):
             continue  # not a sample of ours (a foreign layout): it cannot stand in for one
     return found

@@ -17,12 +17,14 @@ from bringup_scripts import cli
 from bringup_scripts import evaluate as evaluation
 from bringup_scripts.orchestrator import domain_id, Run, RunError, Stopped
 from bringup_scripts.scenario_args import add_scenario_options, scenario_from_args
-from quad_smc_nn import conversions as cv
-from quad_smc_nn.bag_log import EvaluationError
-from quad_smc_nn.offline import Scenario
-from quad_smc_nn.params import ParameterError
-from quad_smc_nn.study import (PAPER_CASES, paper_matrix, PAPER_TRAJECTORIES, parse_case,
-                               run_name)
+from quad_smc_nn.analysis.study import (PAPER_CASES, paper_matrix, PAPER_TRAJECTORIES, parse_case,
+                                        run_name)
+from quad_smc_nn.bag.flight_log import EvaluationError
+from quad_smc_nn.core.controllers import CONTROLLERS
+from quad_smc_nn.core.params import ParameterError
+from quad_smc_nn.core.scenario import Scenario
+from quad_smc_nn.core.trajectories import TRAJECTORIES
+from quad_smc_nn.ros import topics
 from quad_smc_nn.supervisor import LaunchError
 
 
@@ -56,7 +58,8 @@ def fly(scenario: Scenario, out_dir: str, args) -> Dict:
     check = result['bag_check']
     say(f'{scenario.name}: flew in {result["wall_time"]:.1f} s wall (real-time factor '
         f'{scenario.sim.duration / result["wall_time"]:.2f} including start and stop); bag '
-        f'finalized, {check["samples"][cv.ODOM]} states, {sum(check["counts"].values())} messages')
+        f'finalized, {check["samples"][topics.ODOM]} states, '
+        f'{sum(check["counts"].values())} messages')
     if not args.no_eval:
         result['metrics'] = evaluate(result['bag'], os.path.join(out_dir, 'eval'),
                                      scenario.name, not args.no_plots)
@@ -87,8 +90,8 @@ def parse_args(argv):
     sub = parser.add_subparsers(dest='command', required=True)
     run = sub.add_parser('run', help='fly one scenario through the graph')
     add_flight_options(run)
-    run.add_argument('--controller', choices=('smc', 'smc_nn', 'pid'), default=None)
-    run.add_argument('--trajectory', choices=('circle', 'spiral', 'lemniscate', 'hover'),
+    run.add_argument('--controller', choices=tuple(CONTROLLERS), default=None)
+    run.add_argument('--trajectory', choices=tuple(TRAJECTORIES),
                      default=None)
     run.add_argument('--gains', type=float, default=None,
                      help="the paper's disturbance gains A = B = C = D")
@@ -155,7 +158,7 @@ def run_study(args) -> int:
                          progress=not args.quiet,
                          realtime_priority=args.realtime_priority).execute()
             say(f'[{i}/{len(scenarios)}] {scenario.name}: {result["wall_time"]:.1f} s wall, '
-                f'{result["bag_check"]["samples"][cv.ODOM]} states recorded')
+                f'{result["bag_check"]["samples"][topics.ODOM]} states recorded')
             if pipeline is not None:
                 pipeline.report_ready()
                 pipeline.add(result['bag'], scenario.name)
@@ -171,7 +174,7 @@ def run_study(args) -> int:
             pipeline.pool.shutdown(cancel_futures=True)
     if failed:
         raise RunError(f'evaluation failed: {failed[0]}')
-    from quad_smc_nn.study import text_table
+    from quad_smc_nn.analysis.study import text_table
     print()
     print(text_table(results))
     say(f'study: {len(scenarios)} runs in {time.monotonic() - start:.1f} s wall '
@@ -189,7 +192,7 @@ def main(argv=None) -> int:
         out_dir = args.out or os.path.join('results', 'runs', scenario.name)
         result = fly(scenario, out_dir, args)
         if 'metrics' in result:
-            from quad_smc_nn.study import text_table
+            from quad_smc_nn.analysis.study import text_table
             print()
             print(text_table([result['metrics']]))
         say(f'done: {out_dir}')

@@ -4,8 +4,8 @@
     quad_eval BAG [BAG ...] [--out DIR] [--transient 10] [--scenario YAML] [--no-plots]
 
 Each BAG (a bag directory or an .mcap file) is turned into a flight log aligned in
-sim time (``quad_smc_nn.bag_log``), evaluated like an offline run
-(``quad_smc_nn.study.evaluate_run``) and written to ``DIR/<bag name>/``:
+sim time (``quad_smc_nn.bag.flight_log``), evaluated like an offline run
+(``quad_smc_nn.analysis.study.evaluate_run``) and written to ``DIR/<bag name>/``:
 ``metrics.json``, ``metrics.md`` and ``flight.png``. With several bags, the
 side-by-side table goes to ``DIR/study.json`` and ``DIR/study.md`` (and stdout),
 with ``altitude-<trajectory>.png`` per trajectory flown by several bags and
@@ -22,11 +22,11 @@ import sys
 import time
 
 from bringup_scripts import cli
-from quad_smc_nn import plots
-from quad_smc_nn.bag_log import bag_scenario, EvaluationError, flight_log
-from quad_smc_nn.params import ParameterError
-from quad_smc_nn.study import (CONTROLLER_LABELS, evaluate_run, markdown_table, NOTES,
-                               text_table, write_report)
+from quad_smc_nn.analysis import plots
+from quad_smc_nn.analysis.study import (CONTROLLER_LABELS, evaluate_run, markdown_table, NOTES,
+                                        text_table, write_report)
+from quad_smc_nn.bag.flight_log import bag_scenario, EvaluationError, flight_log
+from quad_smc_nn.core.params import ParameterError
 
 ERROR_EXIT = 2
 

@@ -18,11 +18,10 @@ import time
 from typing import Dict, List, Optional
 
 from bringup_scripts.bag_check import check_samples, MissingSamples
-from quad_smc_nn import bag
-from quad_smc_nn import conversions as cv
-from quad_smc_nn import dds
-from quad_smc_nn.offline import Scenario
+from quad_smc_nn.bag import reader, schema
+from quad_smc_nn.core.scenario import Scenario
 from quad_smc_nn.progress import Progress
+from quad_smc_nn.ros import dds, topics, wire
 from quad_smc_nn.supervisor import LaunchError, Supervisor
 import yaml
 
@@ -30,7 +29,7 @@ PACKAGE = 'quad_smc_nn'
 RECORDER, TRAJECTORY, CONTROLLER, SIM = ('mcap_recorder_node', 'trajectory_node',
                                          'smc_nn_controller_node', 'quad_sim_node')
 # Topics the recorder must have subscribed before the sim may start flying.
-EARLY_TOPICS = (cv.REFERENCE, cv.COMMAND, cv.TELEMETRY)
+EARLY_TOPICS = (topics.REFERENCE, topics.COMMAND, topics.TELEMETRY)
 # Publishers first (the controller and the trajectory node together), the recorder last.
 STOP_ORDER = (SIM, (CONTROLLER, TRAJECTORY), RECORDER)
 
@@ -126,7 +125,7 @@ class Observer:
         with self._clock.handle:
             taken = self._clock.handle.take_message(self._clock_type, True)
         if taken is not None:
-            self._sim_time = cv.clock_cdr_nanoseconds(taken[0]) * 1e-9
+            self._sim_time = wire.clock_cdr_nanoseconds(taken[0]) * 1e-9
         return self._sim_time
 
     def subscribers(self, topic: str) -> List[str]:
@@ -237,7 +236,7 @@ class Run:
         try:
             self.check_bag(complete=False)
             state = f'the bag in {self.bag_dir} is finalized'
-        except (RunError, bag.BagError, OSError) as error:
+        except (RunError, schema.BagError, OSError) as error:
             state = f'bag: {error}'
         if isinstance(failure, Stopped):
             raise Stopped(f'stopped by {signal.Signals(self.signal_received).name}; '
@@ -275,7 +274,7 @@ class Run:
             raise RunError(f'no bag was written in {self.bag_dir}')
         with open(os.path.join(self.bag_dir, 'scenario.yaml'), 'w') as f:
             yaml.safe_dump(self.scenario.as_dict(), f, sort_keys=False)
-        info = bag.summary(self.bag_dir)
+        info = reader.summary(self.bag_dir)
         if not info.get('finalized'):
             raise RunError(f'{self.bag_dir} was not finalized (a crashed recorder); its '
                            f'{info["message_count"]} complete messages are readable')

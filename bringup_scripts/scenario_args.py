@@ -11,8 +11,9 @@ scenario here; a bad value anywhere is a :class:`ParameterError` with one line.
 import argparse
 from typing import Any, Dict, Mapping, Optional
 
-from quad_smc_nn.offline import Scenario, SECTIONS
-from quad_smc_nn.params import ParameterError, short
+from quad_smc_nn import scenario_file
+from quad_smc_nn.core.params import ParameterError, short
+from quad_smc_nn.core.scenario import Scenario, SECTIONS
 import yaml
 
 # --with KIND=VALUE: the stronger disturbances (SPEC 7), each off by default.
@@ -54,28 +55,6 @@ def parse_set(text: str):
         raise ParameterError(f'--set {short(text)}: the value is not YAML ('
                              f'{str(err).splitlines()[0]})') from None
     return section, field, parsed
-
-
-def file_sections(path: str) -> Dict[str, Any]:
-    """Return the sections a scenario file sets (validated; errors name the file)."""
-    try:
-        with open(path, encoding='utf-8') as stream:
-            values = yaml.safe_load(stream)
-    except (OSError, UnicodeDecodeError, yaml.YAMLError) as err:
-        raise ParameterError(f'{path}: cannot read the scenario ({err})'.splitlines()[0])
-    if values is None:
-        return {}
-    try:
-        Scenario().with_(**_mapping(values))
-    except ParameterError as err:
-        raise ParameterError(f'{path}: {err}') from None
-    return dict(values)
-
-
-def _mapping(values: Any) -> Mapping:
-    if not isinstance(values, Mapping) or not all(isinstance(k, str) for k in values):
-        raise ParameterError(f'a scenario file is a mapping of sections, got {short(values)}')
-    return values
 
 
 def add_scenario_options(parser: argparse.ArgumentParser, duration_default: str):
@@ -126,7 +105,7 @@ def scenario_from_args(args, builtin: Optional[Mapping[str, Mapping]] = None) ->
     """Return defaults < ``builtin`` (the command's own) < --scenario file < explicit flags."""
     scenario = Scenario().with_(**dict(builtin or {}))
     if getattr(args, 'scenario', None):
-        scenario = scenario.with_(**file_sections(args.scenario))
+        scenario = scenario.with_(**scenario_file.read_sections(args.scenario))
     scenario = scenario.with_(**flag_sections(args))
     sim = scenario.sim
     if sim.duration < sim.control_period:

@@ -13,11 +13,13 @@ import time
 
 from bringup_scripts import cli
 from bringup_scripts.scenario_args import add_scenario_options, scenario_from_args
-from quad_smc_nn import plots, robustness
-from quad_smc_nn.offline import FlightDiverged, fly, Scenario
-from quad_smc_nn.params import ParameterError
-from quad_smc_nn.study import (evaluate_run, PAPER_CASES, paper_matrix, PAPER_TRAJECTORIES,
-                               parse_case, run_name, text_table, write_report)
+from quad_smc_nn.analysis import plots, robustness
+from quad_smc_nn.analysis.study import (evaluate_run, PAPER_CASES, paper_matrix,
+                                        PAPER_TRAJECTORIES, parse_case, run_name, text_table,
+                                        write_report)
+from quad_smc_nn.core.offline import FlightDiverged, fly
+from quad_smc_nn.core.params import ParameterError
+from quad_smc_nn.core.scenario import Scenario
 
 
 ROBUSTNESS_DURATION = 40.0  # s: the robustness study's flights unless the scenario or a flag says
@@ -178,7 +180,7 @@ def robustness_main(args):
 def replay_through_graph(flights, results, args):
     """Fly a chosen subset again through the ROS graph (lockstep); compare with the core."""
     from bringup_scripts.orchestrator import Run
-    from quad_smc_nn.bag_log import flight_log
+    from quad_smc_nn.bag.flight_log import flight_log
     chosen = robustness.replay_subset(flights, args.replay)
     rows = []
     for n, i in enumerate(chosen, start=1):

@@ -28,7 +28,7 @@
       gravity: 9.81  # gravitational acceleration g [m/s^2]; range [1.0, 30.0]
       thrust_to_weight: 2.0  # maximum thrust over weight; sets w_max; range [1.05, 10.0]
     controller:
-      kind: 'smc_nn'  # controller: smc (sign, frozen gains), smc_nn or pid; one of smc, smc_nn, pid
+      kind: 'smc_nn'  # controller: smc (sign, frozen gains), smc_nn (tanh, adaptive gains), pid (cascaded PID baseline); one of smc, smc_nn, pid
       adaptation: 'per_sample'  # SMC-NN law: per control sample or continuous; one of per_sample, continuous
       eps_z: 1.0  # initial switching gain eps1 (altitude); range [0.0, 1000.0]; settable at runtime
       eps_phi: 2.0  # initial switching gain eps2 (roll); range [0.0, 1000.0]; settable at runtime

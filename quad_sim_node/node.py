@@ -1,5 +1,5 @@
 """
-quad_sim_node: the plant (:class:`quad_sim_node.plant.Quadrotor`) as a ROS 2 node.
+quad_sim_node: the plant (:class:`quad_smc_nn.core.plant.Quadrotor`) as a ROS 2 node.
 
 It owns sim time. Topics, QoS, time modes and the lockstep protocol are described
 in docs/graph.md; in short:
@@ -23,26 +23,18 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry, Path
-from quad_sim_node.plant import Quadrotor
-from quad_smc_nn import conversions as cv
-from quad_smc_nn.params import DisturbanceParams, SimParams, VehicleParams
-from quad_smc_nn.ros_params import (GraphParams, GroupSpec, LiveParameters, run_node,
-                                    SimNodeParams)
+from quad_smc_nn.core.params import DisturbanceParams, SimParams, VehicleParams
+from quad_smc_nn.core.plant import Quadrotor
+from quad_smc_nn.ros import messages, topics, wire
+from quad_smc_nn.ros.parameters import LiveParameters, NODE_PARAMETERS
+from quad_smc_nn.ros.runtime import run_node
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMessage
 from sensor_msgs.msg import JointState
 
-PARAMETERS = (
-    GroupSpec(GraphParams),
-    GroupSpec(SimNodeParams, runtime=('lockstep_timeout', 'lockstep_on_timeout',
-                                      'command_timeout')),
-    GroupSpec(SimParams),
-    GroupSpec(VehicleParams),
-    GroupSpec(DisturbanceParams, runtime=('gain_a', 'gain_b', 'gain_c', 'gain_d',
-                                          'wind_x', 'wind_y', 'wind_z')),
-)
+PARAMETERS = NODE_PARAMETERS['quad_sim_node']
 RECORDER = 'mcap_recorder_node'  # sim_node.wait_for_recorder waits for this node by name
 RESEND_PERIOD = 0.1  # s wall: lockstep republishes the awaited state this often
 HOLD_GRACE = 0.01  # s wall: lockstep 'hold', once timed out, waits this long per sample
@@ -105,16 +97,16 @@ class QuadSimNode(Node):
         self.done = Future()
         self.exit_code = 0
 
-        pub = lambda kind, topic: self.create_publisher(kind, topic, cv.qos(topic))  # noqa
-        self.clock_pub = pub(ClockMessage, cv.CLOCK)
-        self.odom_pub = pub(Odometry, cv.ODOM)
-        self.inputs_pub = pub(WrenchStamped, cv.CONTROL_INPUTS)
-        self.disturbance_pub = pub(WrenchStamped, cv.DISTURBANCE)
-        self.path_pub = pub(Path, cv.PATH)
-        self.diagnostics_pub = pub(DiagnosticArray, cv.DIAGNOSTICS)
-        # Hot-path messages travel as bytes (cv.*_cdr): see conversions.py, "Wire format".
-        self.command_sub = self.create_subscription(JointState, cv.COMMAND, self._on_command,
-                                                    cv.qos(cv.COMMAND), raw=True)
+        pub = lambda kind, topic: self.create_publisher(kind, topic, topics.qos(topic))  # noqa
+        self.clock_pub = pub(ClockMessage, topics.CLOCK)
+        self.odom_pub = pub(Odometry, topics.ODOM)
+        self.inputs_pub = pub(WrenchStamped, topics.CONTROL_INPUTS)
+        self.disturbance_pub = pub(WrenchStamped, topics.DISTURBANCE)
+        self.path_pub = pub(Path, topics.PATH)
+        self.diagnostics_pub = pub(DiagnosticArray, topics.DIAGNOSTICS)
+        # The per-sample messages travel as CDR bytes: quad_smc_nn/ros/wire.py.
+        self.command_sub = self.create_subscription(JointState, topics.COMMAND, self._on_command,
+                                                    topics.qos(topics.COMMAND), raw=True)
 
         self.counters = collections.Counter()
         self.last_rejection = ''
@@ -155,7 +147,7 @@ class QuadSimNode(Node):
     def _try_start(self):
         if self.running:
             return
-        self.clock_pub.publish(cv.clock_cdr(self.plant.time))
+        self.clock_pub.publish(wire.clock_cdr(self.plant.time))
         options = self.params['sim_node']
         # With a recorder, its readers of the sim's other streams must be matched too.
         recorders = 1 if options.wait_for_recorder else 0
@@ -164,11 +156,11 @@ class QuadSimNode(Node):
                  and self.disturbance_pub.get_subscription_count() >= recorders
                  and self.command_sub.get_publisher_count() > 0
                  and (not options.wait_for_reference
-                      or self.count_publishers(cv.REFERENCE) > 0))
+                      or self.count_publishers(topics.REFERENCE) > 0))
         if ready and options.wait_for_recorder:
             # By name too: another odom subscriber (a viewer) must not stand in for it.
             ready = all(RECORDER in {i.node_name for i in self.get_subscriptions_info_by_topic(t)}
-                        for t in (cv.ODOM, cv.CONTROL_INPUTS, cv.DISTURBANCE))
+                        for t in (topics.ODOM, topics.CONTROL_INPUTS, topics.DISTURBANCE))
         if not ready:
             return
         self.running = True
@@ -203,7 +195,7 @@ class QuadSimNode(Node):
 
     def _on_command(self, data: bytes):
         try:
-            ns, speeds = cv.joint_state_cdr_to_rotor_speeds(data, self.speed_max, JointState)
+            ns, speeds = wire.joint_state_cdr_to_rotor_speeds(data, self.speed_max, JointState)
         except ValueError as error:
             self.counters['rejected'] += 1
             self.last_rejection = str(error)
@@ -262,14 +254,14 @@ class QuadSimNode(Node):
     def _publish_sample(self, inputs=None, inputs_time=0.0):
         """Publish the state and /clock of sample k first (the critical path), then the rest."""
         t = self.plant.time
-        clock = cv.clock_cdr(t)
-        odom, ns = cv.state_to_odometry_cdr(self.plant.measure(), t)
+        clock = wire.clock_cdr(t)
+        odom, ns = wire.state_to_odometry_cdr(self.plant.measure(), t)
         self.odom_pub.publish(odom)  # first: the controller answers it at once
         self.clock_pub.publish(clock)
         now = time.monotonic()
         self.sent_at = {ns: now}
         if inputs is not None:
-            self.inputs_pub.publish(cv.inputs_to_wrench_cdr(inputs, inputs_time))
+            self.inputs_pub.publish(wire.inputs_to_wrench_cdr(inputs, inputs_time))
         self._publish_extras(t)
         if self.samples and self.sample >= self.samples:
             self._finish()
@@ -279,17 +271,17 @@ class QuadSimNode(Node):
         self.timed_out = False
 
     def _publish_extras(self, t):
-        self.disturbance_pub.publish(cv.disturbance_to_wrench_cdr(
+        self.disturbance_pub.publish(wire.disturbance_to_wrench_cdr(
             self.plant.disturbance(), self.plant.mass_at(t), self.inertia, t))
         if t >= self.next_path_time - 1e-9:
             period = 1.0 / self.params['sim_node'].path_rate
             self.next_path_time += period
-            self.poses.append(cv.pose_stamped(self.plant.state, t))
+            self.poses.append(messages.pose_stamped(self.plant.state, t))
             now = time.monotonic()
             # Also at most path_rate in wall time: a long Path costs ms to publish.
             if now - self.path_sent >= period or self.samples and self.sample >= self.samples:
                 self.path_sent = now
-                self.path_pub.publish(cv.path(self.poses, t))
+                self.path_pub.publish(messages.path(self.poses, t))
 
     def _watchdog(self):
         if self.finished:
@@ -353,16 +345,16 @@ class QuadSimNode(Node):
 
     def _publish_realtime(self, control_instant):
         t = self.plant.time
-        self.clock_pub.publish(cv.clock_cdr(t))
+        self.clock_pub.publish(wire.clock_cdr(t))
         if not control_instant:
             return
-        odom, ns = cv.state_to_odometry_cdr(self.plant.measure(), t)
+        odom, ns = wire.state_to_odometry_cdr(self.plant.measure(), t)
         self.odom_pub.publish(odom)
         sent = self.sent_at
         sent[ns] = time.monotonic()
         if len(sent) > 100:
             sent.pop(next(iter(sent)))
-        self.inputs_pub.publish(cv.inputs_to_wrench_cdr(self.plant.inputs, t))
+        self.inputs_pub.publish(wire.inputs_to_wrench_cdr(self.plant.inputs, t))
         self._publish_extras(t)
 
     # Parameters, diagnostics -------------------------------------------------------------------
@@ -400,7 +392,7 @@ class QuadSimNode(Node):
             message=values['state'] + (', motors idle' if self.idle else ''),
             values=[KeyValue(key=k, value=v) for k, v in values.items()])
         msg = DiagnosticArray(status=[status])
-        msg.header.stamp = cv.stamp(self.plant.time)
+        msg.header.stamp = messages.stamp(self.plant.time)
         self.diagnostics_pub.publish(msg)
 
 

@@ -1,30 +1,31 @@
 """
-Keep the README's parameter tables equal to the parameter specs.
+Generated documentation: the parameter tables and the nodes' default parameter files.
 
-``python -m quad_smc_nn.docs README.md`` rewrites every block between
-``<!-- params:GROUP -->`` and ``<!-- /params -->`` from :mod:`quad_smc_nn.params`
-and :mod:`quad_smc_nn.ros_params`, and every ``<!-- node:NODE -->`` block from the
-groups that node declares; a test checks that the committed README needs no rewrite.
+``python -m quad_smc_nn.docs`` rewrites every block between ``<!-- params:GROUP -->``
+and ``<!-- /params -->`` of docs/parameters.md from the parameter specs, every
+``<!-- node:NODE -->`` block from the groups that node declares, and config/NODE.yaml
+(the ``--params-file`` of each node at its defaults). Tests fail if any of them drift.
 """
 
-import importlib
+import os
 import re
 import sys
 
-from quad_smc_nn.params import GROUPS, markdown_table
-from quad_smc_nn.ros_params import ControllerNodeParams, GraphParams, SimNodeParams
+from quad_smc_nn.core.node_params import NODE_GROUPS
+from quad_smc_nn.core.params import GROUPS, markdown_table
+from quad_smc_nn.ros.parameters import default_yaml, NODE_PARAMETERS
 
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+PARAMETERS_DOC = os.path.join('docs', 'parameters.md')
 BLOCK = re.compile(r'(<!-- (params|node):(\w+) -->\n)(.*?)(<!-- /\2 -->)', re.S)
-TABLES = {g.GROUP: g for g in (*GROUPS, GraphParams, SimNodeParams, ControllerNodeParams)}
-NODES = {'quad_sim_node': 'quad_sim_node.node', 'trajectory_node': 'trajectory_node.node',
-         'smc_nn_controller_node': 'smc_nn_controller_node.node'}
+TABLES = {g.GROUP or 'recorder': g for g in (*GROUPS, *NODE_GROUPS)}
+CONFIG_NODES = ('quad_sim_node', 'trajectory_node', 'smc_nn_controller_node')
 
 
 def node_summary(node: str) -> str:
     """Return which parameter groups a node declares and which may change at runtime."""
-    specs = importlib.import_module(NODES[node]).PARAMETERS
     lines = ['| group | declared | settable at runtime |', '|---|---|---|']
-    for s in specs:
+    for s in NODE_PARAMETERS[node]:
         declared = 'all' if s.names is None else ', '.join(f'`{n}`' for n in s.names)
         runtime = ', '.join(f'`{n}`' for n in s.runtime) or '-'
         lines.append(f'| `{s.group}.*` | {declared} | {runtime} |')
@@ -40,13 +41,23 @@ def render(text: str) -> str:
     return BLOCK.sub(table, text)
 
 
+def config_files():
+    """Return {path relative to the repository: text} of the nodes' default parameter files."""
+    return {os.path.join('config', f'{node}.yaml'): default_yaml(NODE_PARAMETERS[node])
+            for node in CONFIG_NODES}
+
+
 def main(argv=None):
-    """Rewrite the given Markdown files in place."""
-    for path in (sys.argv[1:] if argv is None else argv):
+    """Rewrite docs/parameters.md and config/*.yaml in place (or the given Markdown files)."""
+    paths = (sys.argv[1:] if argv is None else argv) or [os.path.join(ROOT, PARAMETERS_DOC)]
+    for path in paths:
         with open(path) as f:
             text = f.read()
         with open(path, 'w') as f:
             f.write(render(text))
+    for relative, text in config_files().items():
+        with open(os.path.join(ROOT, relative), 'w') as f:
+            f.write(text)
 
 
 if __name__ == '__main__':

@@ -29,6 +29,13 @@ class Process(NamedTuple):
         return any(os.path.basename(arg) == executable for arg in self.argv)
 
 
+def cpu_seconds(pid: int) -> float:
+    """Return a process's user + system CPU time (s) from /proc/<pid>/stat."""
+    with open(f'/proc/{pid}/stat') as stream:
+        fields = stream.read().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
 def processes() -> Iterator[Process]:
     """Yield every live process (zombies and processes that vanish meanwhile are left out)."""
     for entry in os.listdir('/proc'):

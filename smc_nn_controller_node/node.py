@@ -1,5 +1,5 @@
 """
-smc_nn_controller_node: the controllers (:mod:`.controllers`) as a ROS 2 node.
+smc_nn_controller_node: the controllers (:mod:`quad_smc_nn.core.controllers`) as a ROS 2 node.
 
 On each /quad/odom it computes the rotor speeds with the reference of the same
 sample and publishes /quad/rotor_command (stamped with the state's stamp) and the
@@ -18,29 +18,20 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
-from quad_smc_nn import conversions as cv
-from quad_smc_nn.params import ControllerParams, SimParams, VehicleParams
-from quad_smc_nn.ros_params import (ControllerNodeParams, GraphParams, GroupSpec,
-                                    LiveParameters, run_node)
+from quad_smc_nn.core.controllers import make_controller, telemetry_labels
+from quad_smc_nn.core.params import ControllerParams, SimParams, VehicleParams
+from quad_smc_nn.core.state import PSI, X, Y, Z
+from quad_smc_nn.core.trajectories import Hover
+from quad_smc_nn.ros import messages, topics, wire
+from quad_smc_nn.ros.parameters import LiveParameters, NODE_PARAMETERS
+from quad_smc_nn.ros.runtime import run_node
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from smc_nn_controller_node.controllers import make_controller
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from trajectory_node.trajectories import Hover
-
-FIXED = ('kind', 'adaptation', 'filter_omega', 'filter_zeta')
-PARAMETERS = (
-    GroupSpec(GraphParams),
-    GroupSpec(ControllerNodeParams, runtime=('reference_timeout', 'reference_wait',
-                                             'state_timeout')),
-    GroupSpec(SimParams, names=('physics_rate', 'control_rate')),
-    GroupSpec(VehicleParams),
-    GroupSpec(ControllerParams, runtime=tuple(
-        name for name in ControllerParams.__dataclass_fields__ if name not in FIXED)),
-)
+PARAMETERS = NODE_PARAMETERS['smc_nn_controller_node']
 CARRIED = ('roll_filter', 'pitch_filter', 'omega_bar', 'integral')  # controller state kept
 KEPT_REFERENCES = 64
 
@@ -57,17 +48,19 @@ class ControllerNode(Node):
         self.period, self.rate = sim.control_period, sim.control_rate
         self.vehicle: VehicleParams = self.params['vehicle']
         self.controller = make_controller(self.vehicle, self.params['controller'], self.period)
-        self.labels = cv.telemetry_labels(self.controller.telemetry())
-        self.encode_telemetry = cv.TelemetryEncoder(self.labels)
-        self.command_pub = self.create_publisher(JointState, cv.COMMAND, cv.qos(cv.COMMAND))
-        self.telemetry_pub = self.create_publisher(Float64MultiArray, cv.TELEMETRY,
-                                                   cv.qos(cv.TELEMETRY))
-        self.diagnostics_pub = self.create_publisher(DiagnosticArray, cv.DIAGNOSTICS,
-                                                     cv.qos(cv.DIAGNOSTICS))
-        # Hot-path messages travel as bytes (cv.*_cdr): see conversions.py, "Wire format".
-        self.create_subscription(MultiDOFJointTrajectory, cv.REFERENCE, self._on_reference,
-                                 cv.qos(cv.REFERENCE), raw=True)
-        self.create_subscription(Odometry, cv.ODOM, self._on_state, cv.qos(cv.ODOM), raw=True)
+        self.labels = telemetry_labels(self.controller.telemetry())
+        self.encode_telemetry = wire.TelemetryEncoder(self.labels)
+        self.command_pub = self.create_publisher(JointState, topics.COMMAND,
+                                                 topics.qos(topics.COMMAND))
+        self.telemetry_pub = self.create_publisher(Float64MultiArray, topics.TELEMETRY,
+                                                   topics.qos(topics.TELEMETRY))
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
+                                                     topics.qos(topics.DIAGNOSTICS))
+        # The per-sample messages travel as CDR bytes: quad_smc_nn/ros/wire.py.
+        self.create_subscription(MultiDOFJointTrajectory, topics.REFERENCE, self._on_reference,
+                                 topics.qos(topics.REFERENCE), raw=True)
+        self.create_subscription(Odometry, topics.ODOM, self._on_state, topics.qos(topics.ODOM),
+                                 raw=True)
         self.references = collections.OrderedDict()  # sample index -> Reference
         self.pending = None  # lockstep: (index, (stamp ns, state), wall time) awaiting its ref.
         self.answered, self.command = -1, None
@@ -84,14 +77,14 @@ class ControllerNode(Node):
 
     def _on_reference(self, data: bytes):
         try:
-            ns, reference = cv.trajectory_cdr_to_reference(data, MultiDOFJointTrajectory)
-            cv.check_reference(reference)
+            ns, reference = wire.trajectory_cdr_to_reference(data, MultiDOFJointTrajectory)
+            messages.check_reference(reference)
         except ValueError as error:  # kept out: it must not replace a valid one
             self.counters['references_rejected'] += 1
             self.get_logger().warning(f'reference rejected ({self.counters["references_rejected"]}'
                                       f' so far): {error}', throttle_duration_sec=1.0)
             return
-        index = int(round(ns * 1e-9 * self.rate))  # cv.sample_index
+        index = topics.sample_index(ns, self.rate)
         self.references[index] = reference
         while len(self.references) > KEPT_REFERENCES:
             self.references.popitem(last=False)
@@ -101,8 +94,8 @@ class ControllerNode(Node):
             self._answer(index, odom, self.references[index])
 
     def _on_state(self, data: bytes):
-        odom = cv.odometry_cdr_to_state(data)  # (stamp ns, state)
-        index = int(round(odom[0] * 1e-9 * self.rate))  # cv.sample_index
+        odom = wire.odometry_cdr_to_state(data)  # (stamp ns, state)
+        index = topics.sample_index(odom[0], self.rate)
         if index == self.answered and self.command is not None:
             self.counters['repeated_states'] += 1
             self.command_pub.publish(self.command)
@@ -110,7 +103,7 @@ class ControllerNode(Node):
         if index < self.answered:
             self.counters['old_states'] += 1
             return
-        stamp = odom[0] * 1e-9  # cv.seconds
+        stamp = odom[0] * 1e-9
         age = self.get_clock().now().nanoseconds * 1e-9 - stamp
         limit = self.params['controller_node'].state_timeout
         if age < -(limit + 2.0 * self.period):
@@ -145,17 +138,17 @@ class ControllerNode(Node):
         t = ns * 1e-9
         if reference is None:
             if self.hold is None:
-                self.hold = Hover(state[6], state[8], state[10], state[4]).sample(0.0)
+                self.hold = Hover(state[X], state[Y], state[Z], state[PSI]).sample(0.0)
                 self.counters['holds'] += 1
                 self.get_logger().warning(
                     f'no usable reference for t = {t:.3f} s: holding position '
-                    f'({state[6]:.2f}, {state[8]:.2f}, {state[10]:.2f}) m')
+                    f'({state[X]:.2f}, {state[Y]:.2f}, {state[Z]:.2f}) m')
             reference = self.hold
         elif self.hold is not None:
             self.hold = None
             self.get_logger().info(f'reference back at t = {t:.3f} s: tracking again')
         speeds = self.controller.compute(state, reference)
-        self.command = cv.rotor_speeds_to_joint_state_cdr(speeds, ns)
+        self.command = wire.rotor_speeds_to_joint_state_cdr(speeds, ns)
         self.command_pub.publish(self.command)  # the critical path; then the telemetry
         self.answered = index
         self.counters['commands'] += 1

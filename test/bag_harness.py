@@ -185,18 +185,11 @@ def stop_recorder(proc, signum=signal.SIGINT, timeout: float = 30.0) -> str:
     return output
 
 
-def cpu_seconds(pid: int) -> float:
-    """Return a process's user + system CPU time from /proc/<pid>/stat."""
-    with open(f'/proc/{pid}/stat') as stream:
-        fields = stream.read().rsplit(')', 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
-
-
 def _publish(count: int, rate: float, topics) -> dict:
     import rclpy
     from rclpy.duration import Duration
     from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from quad_smc_nn.bag import message_class
+    from quad_smc_nn.bag.reader import message_class
     rclpy.init()
     node = rclpy.create_node('bag_test_publisher')
     publishers = {}

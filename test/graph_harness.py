@@ -18,7 +18,8 @@ import threading
 import time
 
 import numpy as np
-from quad_smc_nn import dds
+from quad_smc_nn.ros import dds
+from quad_smc_nn.ros.parameters import ros_args
 
 ROOT = Path(__file__).resolve().parents[1]
 VENV = Path(sys.prefix)
@@ -44,20 +45,6 @@ def next_domain() -> int:
 def node_env(domain: int) -> dict:
     """Return the environment of a node process in ``domain`` (loopback, our DDS profile)."""
     return dds.graph_env(domain)
-
-
-def ros_args(params: dict) -> list:
-    """Return ``--ros-args -p name:=value ...`` for a dict of parameters."""
-    args = ['--ros-args']
-    for name, value in params.items():
-        if isinstance(value, bool):
-            text = 'true' if value else 'false'
-        elif isinstance(value, float):
-            text = repr(value) if '.' in repr(value) or 'e' in repr(value) else f'{value}.0'
-        else:
-            text = str(value)
-        args += ['-p', f'{name}:={text}']
-    return args
 
 
 def run_once(node: str, params: dict, domain: int, timeout: float = 60.0):
@@ -128,13 +115,12 @@ def wait_for(condition, timeout: float, what: str, poll: float = 0.05):
 class Observer:
     """An rclpy node in this process (own context, own domain) that records topics raw."""
 
-    def __init__(self, domain: int, topics=None):
+    def __init__(self, domain: int, names=None):
         import rclpy
         from rclpy.qos import QoSProfile, ReliabilityPolicy
         from rclpy.signals import SignalHandlerOptions
-
-        from quad_smc_nn import conversions as cv
-        from quad_smc_nn.ros_params import make_executor
+        from quad_smc_nn.ros import topics
+        from quad_smc_nn.ros.runtime import make_executor
         self.types = self._types()
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain,
@@ -142,8 +128,8 @@ class Observer:
         self.node = rclpy.create_node('graph_observer', context=self.context)
         self.records = {}
         self.lock = threading.Lock()
-        for topic in topics or self.types:
-            qos = (cv.qos(topic) if topic in (cv.CLOCK, cv.PATH)
+        for topic in names or self.types:
+            qos = (topics.qos(topic) if topic in (topics.CLOCK, topics.PATH)
                    else QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE))
             self.records[topic] = []
             self.node.create_subscription(self.types[topic], topic, self._recorder(topic), qos,
@@ -162,12 +148,11 @@ class Observer:
         from sensor_msgs.msg import JointState
         from std_msgs.msg import Float64MultiArray
         from trajectory_msgs.msg import MultiDOFJointTrajectory
-
-        from quad_smc_nn import conversions as cv
-        return {cv.ODOM: Odometry, cv.REFERENCE: MultiDOFJointTrajectory,
-                cv.COMMAND: JointState, cv.CONTROL_INPUTS: WrenchStamped,
-                cv.DISTURBANCE: WrenchStamped, cv.TELEMETRY: Float64MultiArray,
-                cv.PATH: Path, cv.DIAGNOSTICS: DiagnosticArray, cv.CLOCK: Clock}
+        from quad_smc_nn.ros import topics
+        return {topics.ODOM: Odometry, topics.REFERENCE: MultiDOFJointTrajectory,
+                topics.COMMAND: JointState, topics.CONTROL_INPUTS: WrenchStamped,
+                topics.DISTURBANCE: WrenchStamped, topics.TELEMETRY: Float64MultiArray,
+                topics.PATH: Path, topics.DIAGNOSTICS: DiagnosticArray, topics.CLOCK: Clock}
 
     def _recorder(self, topic):
         store = self.records[topic]
@@ -222,8 +207,8 @@ class Observer:
 
     def publisher(self, kind, topic: str):
         """Create a publisher on the observer node with the graph's QoS of that topic."""
-        from quad_smc_nn import conversions as cv
-        return self.node.create_publisher(kind, topic, cv.qos(topic))
+        from quad_smc_nn.ros import topics
+        return self.node.create_publisher(kind, topic, topics.qos(topic))
 
     def set_parameters(self, node: str, values: dict, timeout: float = 10.0):
         """Set parameters of a node through its service; return the SetParametersResults."""
@@ -264,13 +249,13 @@ def rate_in_sim_time(msgs, start: float, end: float) -> float:
 
 def tracking_error(odoms, references, after: float) -> float:
     """Return the max 3D position error (m) of odometry against the reference, t > after."""
-    from quad_smc_nn import conversions as cv
-    refs = {(m.header.stamp.sec, m.header.stamp.nanosec): cv.trajectory_to_reference(m)
+    from quad_smc_nn.ros import messages
+    refs = {(m.header.stamp.sec, m.header.stamp.nanosec): messages.trajectory_to_reference(m)
             for m in references}
     worst = 0.0
     for m in odoms:
         key = (m.header.stamp.sec, m.header.stamp.nanosec)
-        if key in refs and cv.seconds(m.header.stamp) > after:
+        if key in refs and messages.seconds(m.header.stamp) > after:
             p = m.pose.pose.position
             worst = max(worst, math.dist((p.x, p.y, p.z), refs[key].position))
     return worst

@@ -2,26 +2,27 @@
 
 from bringup_scripts.bag_check import check_samples, LOCKSTEP, MissingSamples, REALTIME
 import pytest
-from quad_smc_nn import conversions as cv
-from quad_smc_nn.bag import BagWriter
-from quad_smc_nn.params import SimParams
-from trajectory_node.trajectories import Hover
+from quad_smc_nn.bag.writer import BagWriter
+from quad_smc_nn.core.params import SimParams
+from quad_smc_nn.core.trajectories import Hover
+from quad_smc_nn.ros import topics, wire
 
 SIM = SimParams(duration=0.2, control_rate=250.0)  # N = 50
-TYPES = {cv.ODOM: 'nav_msgs/msg/Odometry', cv.CLOCK: 'rosgraph_msgs/msg/Clock',
-         cv.DISTURBANCE: 'geometry_msgs/msg/WrenchStamped',
-         cv.CONTROL_INPUTS: 'geometry_msgs/msg/WrenchStamped',
-         cv.REFERENCE: 'trajectory_msgs/msg/MultiDOFJointTrajectory',
-         cv.COMMAND: 'sensor_msgs/msg/JointState',
-         cv.TELEMETRY: 'std_msgs/msg/Float64MultiArray'}
+TYPES = {topics.ODOM: 'nav_msgs/msg/Odometry', topics.CLOCK: 'rosgraph_msgs/msg/Clock',
+         topics.DISTURBANCE: 'geometry_msgs/msg/WrenchStamped',
+         topics.CONTROL_INPUTS: 'geometry_msgs/msg/WrenchStamped',
+         topics.REFERENCE: 'trajectory_msgs/msg/MultiDOFJointTrajectory',
+         topics.COMMAND: 'sensor_msgs/msg/JointState',
+         topics.TELEMETRY: 'std_msgs/msg/Float64MultiArray'}
 ENCODE = {
-    cv.ODOM: lambda t: cv.state_to_odometry_cdr([0.0] * 12, t)[0],
-    cv.CLOCK: cv.clock_cdr,
-    cv.DISTURBANCE: lambda t: cv.disturbance_to_wrench_cdr((0.0,) * 7, 2.0, (1.0,) * 3, t),
-    cv.CONTROL_INPUTS: lambda t: cv.inputs_to_wrench_cdr((0.0,) * 4, t),
-    cv.REFERENCE: lambda t: cv.reference_to_trajectory_cdr(Hover().sample(t), t),
-    cv.COMMAND: lambda t: cv.rotor_speeds_to_joint_state_cdr((1.0,) * 4, int(round(t * 1e9))),
-    cv.TELEMETRY: lambda t: cv.TelemetryEncoder(('stamp', 'u1'))({'demand': (1.0,)}, t),
+    topics.ODOM: lambda t: wire.state_to_odometry_cdr([0.0] * 12, t)[0],
+    topics.CLOCK: wire.clock_cdr,
+    topics.DISTURBANCE: lambda t: wire.disturbance_to_wrench_cdr((0.0,) * 7, 2.0, (1.0,) * 3, t),
+    topics.CONTROL_INPUTS: lambda t: wire.inputs_to_wrench_cdr((0.0,) * 4, t),
+    topics.REFERENCE: lambda t: wire.reference_to_trajectory_cdr(Hover().sample(t), t),
+    topics.COMMAND: lambda t: wire.rotor_speeds_to_joint_state_cdr(
+        (1.0,) * 4, int(round(t * 1e9))),
+    topics.TELEMETRY: lambda t: wire.TelemetryEncoder(('stamp', 'u1'))({'demand': (1.0,)}, t),
 }
 
 
@@ -58,7 +59,7 @@ def test_one_missing_sample_fails_with_the_topic_and_the_stamp(tmp_path, topic):
 
 def test_resends_do_not_stand_in_for_a_missing_sample(tmp_path):
     samples = complete(LOCKSTEP)
-    samples[cv.CLOCK] = [k for k in samples[cv.CLOCK] if k != 49]
+    samples[topics.CLOCK] = [k for k in samples[topics.CLOCK] if k != 49]
     # As many messages as a complete topic has, by resending sample 3.
     with pytest.raises(MissingSamples, match=r'/clock lacks the sample of t = 0\.196 s'):
         check_samples(write_bag(tmp_path / 'bag', samples, resend=(3,)), SIM, 'lockstep')
@@ -66,7 +67,7 @@ def test_resends_do_not_stand_in_for_a_missing_sample(tmp_path):
 
 def test_the_last_sample_is_required_on_the_sims_own_streams(tmp_path):
     samples = complete(REALTIME)
-    samples[cv.DISTURBANCE] = range(50)  # 0..N-1: the final state's is missing
+    samples[topics.DISTURBANCE] = range(50)  # 0..N-1: the final state's is missing
     with pytest.raises(MissingSamples, match=r'/quad/disturbance lacks the sample of t = '
                        r'0\.200 s \(k = 50'):
         check_samples(write_bag(tmp_path / 'bag', samples), SIM, 'realtime')

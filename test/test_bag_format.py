@@ -7,7 +7,7 @@ from bag_harness import check_message, index_of, make_message, TOPICS, VENV
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 import pytest
-from quad_smc_nn import bag
+from quad_smc_nn.bag import reader as bag_reader, schema as bag_schema, writer as bag_writer
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import get_types_from_msg, get_typestore, Stores
 import yaml
@@ -58,10 +58,10 @@ SCHEMAS = {
 
 @pytest.mark.parametrize('type_name', sorted(SCHEMAS))
 def test_schema_text_is_rosbag2_layout_of_installed_msg_files(type_name):
-    assert bag.message_definition(type_name) == expected(type_name, SCHEMAS[type_name])
+    assert bag_schema.message_definition(type_name) == expected(type_name, SCHEMAS[type_name])
     # rosbags parses it to exactly its own Jazzy definitions.
     jazzy = get_typestore(Stores.ROS2_JAZZY)
-    for name, definition in get_types_from_msg(bag.message_definition(type_name),
+    for name, definition in get_types_from_msg(bag_schema.message_definition(type_name),
                                                type_name).items():
         assert definition == jazzy.fielddefs[name], name
 
@@ -75,13 +75,13 @@ def test_dependencies_keep_constants_comments_and_array_forms():
             'builtin_interfaces/Time[2] fixed\n'
             'string<=8 name\n'
             'float64[9] covariance\n')
-    assert bag.msg_dependencies(text, 'pkg') == [
+    assert bag_schema.msg_dependencies(text, 'pkg') == [
         'builtin_interfaces/Time', 'geometry_msgs/Point', 'geometry_msgs/Vector3',
         'pkg/Header']
 
 
 def test_default_qos_profile_has_every_key_rosbags_needs():
-    profile = bag.qos_profile_dict()
+    profile = bag_schema.qos_profile_dict()
     assert set(profile) == QOS_KEYS
     assert profile['deadline'] == {'sec': 9223372036, 'nsec': 854775807}
 
@@ -92,9 +92,9 @@ def serialize(topic, i):
 
 
 def write_bag(path, compression='none', chunk_size=4096, close=True):
-    writer = bag.BagWriter(str(path), compression=compression, chunk_size=chunk_size)
+    writer = bag_writer.BagWriter(str(path), compression=compression, chunk_size=chunk_size)
     for topic, (type_name, _) in TOPICS.items():
-        writer.add_topic(topic, type_name, [bag.qos_profile_dict()],
+        writer.add_topic(topic, type_name, [bag_schema.qos_profile_dict()],
                          'RIHS01_' + '0' * 64)
     for i in range(COUNT):
         for k, topic in enumerate(TOPICS):
@@ -120,7 +120,7 @@ def test_writer_output_reads_back_with_mcap_mcap_ros2_and_rosbags(tmp_path, comp
             '' if compression == 'none' else compression}
         for schema in summary.schemas.values():
             assert schema.encoding == 'ros2msg'
-            assert schema.data.decode() == bag.message_definition(schema.name)
+            assert schema.data.decode() == bag_schema.message_definition(schema.name)
         for channel in summary.channels.values():
             assert channel.message_encoding == 'cdr'
             assert set(yaml.safe_load(channel.metadata['offered_qos_profiles'])[0]) == QOS_KEYS
@@ -144,7 +144,7 @@ def test_writer_output_reads_back_with_mcap_mcap_ros2_and_rosbags(tmp_path, comp
         for connection, _, raw in reader.messages():
             msg = store.deserialize_cdr(raw, connection.msgtype)
             check_message(connection.topic, msg, index_of(connection.topic, msg))
-    decoded = list(bag.read_messages(str(path), topics=['/quad/odom']))
+    decoded = list(bag_reader.read_messages(str(path), topics=['/quad/odom']))
     assert [index_of('/quad/odom', m[4]) for m in decoded] == list(range(COUNT))
 
 
@@ -152,15 +152,15 @@ def test_unclosed_writer_file_gives_its_finished_chunks(tmp_path):
     # The state a kill -9 leaves: the open chunk is only in memory.
     writer = write_bag(tmp_path / 'crash', chunk_size=2048, close=False)
     path = Path(writer.mcap_path)
-    info = bag.summary(str(tmp_path / 'crash'))
+    info = bag_reader.summary(str(tmp_path / 'crash'))
     assert not info['finalized']
     total = COUNT * len(TOPICS)
     smallest = min(len(serialize(t, 0)) for t in TOPICS) + 31  # Message record overhead
     assert total - 2048 // smallest - 1 <= info['message_count'] < total
-    got = [index_of(t, m) for t, _, _, _, m in bag.read_messages(str(path), ['/quad/odom'])]
+    got = [index_of(t, m) for t, _, _, _, m in bag_reader.read_messages(str(path), ['/quad/odom'])]
     assert got == list(range(len(got)))
     writer.close()
-    assert bag.summary(str(path))['finalized']
+    assert bag_reader.summary(str(path))['finalized']
 
 
 def test_summary_of_a_truncated_finalized_file(tmp_path):
@@ -168,13 +168,13 @@ def test_summary_of_a_truncated_finalized_file(tmp_path):
     data = (tmp_path / 'cut' / 'cut_0.mcap').read_bytes()
     cut = tmp_path / 'cut.mcap'
     cut.write_bytes(data[:len(data) * 2 // 3])
-    info = bag.summary(str(cut))
+    info = bag_reader.summary(str(cut))
     assert not info['finalized'] and 0 < info['message_count'] < COUNT * len(TOPICS)
 
 
 def test_writer_refuses_a_non_empty_directory(tmp_path):
     (tmp_path / 'file').write_text('x')
-    with pytest.raises(bag.BagError, match='not an empty directory'):
-        bag.BagWriter(str(tmp_path))
-    with pytest.raises(bag.BagError, match='compression'):
-        bag.BagWriter(str(tmp_path / 'new'), compression='bz2')
+    with pytest.raises(bag_schema.BagError, match='not an empty directory'):
+        bag_writer.BagWriter(str(tmp_path))
+    with pytest.raises(bag_schema.BagError, match='compression'):
+        bag_writer.BagWriter(str(tmp_path / 'new'), compression='bz2')

@@ -6,38 +6,40 @@ yaw rate in a different field order) are serialized by rclpy itself and decoded 
 ways.
 """
 
+import message_oracles as oracles
 import numpy as np
 import pytest
-from quad_smc_nn import bag_log
-from quad_smc_nn import conversions as cv
+from quad_smc_nn.bag import flight_log as bag_log
+from quad_smc_nn.core.trajectories import Reference
+from quad_smc_nn.ros import messages as ros_messages, topics
 from rclpy.serialization import deserialize_message, serialize_message
-from trajectory_node.trajectories import Reference
 
-TOPICS = {cv.ODOM: 'nav_msgs/msg/Odometry',
-          cv.REFERENCE: 'trajectory_msgs/msg/MultiDOFJointTrajectory',
-          cv.CONTROL_INPUTS: 'geometry_msgs/msg/WrenchStamped',
-          cv.COMMAND: 'sensor_msgs/msg/JointState',
-          cv.TELEMETRY: 'std_msgs/msg/Float64MultiArray'}
+TOPICS = {topics.ODOM: 'nav_msgs/msg/Odometry',
+          topics.REFERENCE: 'trajectory_msgs/msg/MultiDOFJointTrajectory',
+          topics.CONTROL_INPUTS: 'geometry_msgs/msg/WrenchStamped',
+          topics.COMMAND: 'sensor_msgs/msg/JointState',
+          topics.TELEMETRY: 'std_msgs/msg/Float64MultiArray'}
 
 
 def messages(rng):
     """Return {topic: a message of another node than ours} (rclpy objects)."""
     t = float(rng.integers(0, 10 ** 6)) / 250.0
     state = list(rng.normal(0.0, 1.0, 12))
-    odom = cv.state_to_odometry(state, t)
+    odom = oracles.state_to_odometry(state, t)
     odom.header.frame_id, odom.child_frame_id = 'map', 'quad/base'
-    ref = cv.reference_to_trajectory(Reference(tuple(rng.normal(size=3)),
-                                               tuple(rng.normal(size=3)),
-                                               tuple(rng.normal(size=3)),
-                                               float(rng.uniform(-3, 3)), 0.1, 0.2), t)
+    ref = oracles.reference_to_trajectory(Reference(tuple(rng.normal(size=3)),
+                                                    tuple(rng.normal(size=3)),
+                                                    tuple(rng.normal(size=3)),
+                                                    float(rng.uniform(-3, 3)), 0.1, 0.2), t)
     ref.header.frame_id, ref.joint_names = 'odom', ['quad']
-    wrench = cv.inputs_to_wrench(tuple(rng.normal(size=4)), t)
+    wrench = oracles.inputs_to_wrench(tuple(rng.normal(size=4)), t)
     wrench.header.frame_id = 'quad/base'
-    command = cv.rotor_speeds_to_joint_state(tuple(rng.uniform(0, 900, 4)), cv.stamp(t))
+    command = oracles.rotor_speeds_to_joint_state(tuple(rng.uniform(0, 900, 4)),
+                                                  ros_messages.stamp(t))
     command.name, command.position = ['m1', 'm2', 'm3', 'm4'], [0.0] * 4
-    telemetry = cv.telemetry_to_array({'gains': list(rng.normal(size=12))}, t)
-    return {cv.ODOM: odom, cv.REFERENCE: ref, cv.CONTROL_INPUTS: wrench,
-            cv.COMMAND: command, cv.TELEMETRY: telemetry}
+    telemetry = oracles.telemetry_to_array({'gains': list(rng.normal(size=12))}, t)
+    return {topics.ODOM: odom, topics.REFERENCE: ref, topics.CONTROL_INPUTS: wrench,
+            topics.COMMAND: command, topics.TELEMETRY: telemetry}
 
 
 def flat(value):
@@ -59,7 +61,7 @@ def test_walkers_equal_rclpy_on_foreign_layouts(seed):
 
 
 def test_a_layout_the_walker_cannot_read_falls_back_to_rclpy():
-    msg = messages(np.random.default_rng(0))[cv.REFERENCE]
+    msg = messages(np.random.default_rng(0))[topics.REFERENCE]
     msg.points = [msg.points[0], msg.points[0]]  # two points: not the walker's layout
     with pytest.raises(ValueError, match='one trajectory point'):
-        bag_log._decode(cv.REFERENCE, TOPICS[cv.REFERENCE], serialize_message(msg))
+        bag_log._decode(topics.REFERENCE, TOPICS[topics.REFERENCE], serialize_message(msg))

@@ -10,7 +10,7 @@ from bag_harness import (BIN, check_message, index_of, ROOT, ros_env, run_publis
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 import pytest
-from quad_smc_nn import bag
+from quad_smc_nn.bag import reader as bag_reader
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import get_types_from_msg, get_typestore, Stores
 
@@ -40,7 +40,7 @@ def recording(tmp_path_factory):
 
 def test_sigint_gives_a_finalized_bag_with_every_message(recording):
     out, sent, log = recording
-    info = bag.summary(str(out))
+    info = bag_reader.summary(str(out))
     assert info['finalized']
     assert info['statistics_message_count'] == info['message_count']
     for topic, count in sent.items():
@@ -50,7 +50,7 @@ def test_sigint_gives_a_finalized_bag_with_every_message(recording):
 
 def test_three_readers_decode_the_published_values(recording):
     out, sent, _ = recording
-    mcap_path = bag.mcap_file(str(out))
+    mcap_path = bag_reader.mcap_file(str(out))
     seen = {topic: [] for topic in sent}
     with open(mcap_path, 'rb') as stream:
         reader = make_reader(stream, decoder_factories=[DecoderFactory()])
@@ -78,7 +78,7 @@ def test_three_readers_decode_the_published_values(recording):
         clock = next(c for c in wanted if c.topic == '/clock')
         assert clock.ext.offered_qos_profiles[0].reliability.name == 'BEST_EFFORT'
 
-    for topic, type_name, _, _, msg in bag.read_messages(str(out), ['/quad/reference']):
+    for topic, type_name, _, _, msg in bag_reader.read_messages(str(out), ['/quad/reference']):
         assert type_name == TOPICS[topic][0]
         check_message(topic, msg, index_of(topic, msg))
 
@@ -88,14 +88,14 @@ def test_sigterm_gives_a_finalized_bag_of_the_selected_topics(tmp_path):
                           topics=['/quad/odom', '/clock'],
                           params=['topics:=[/quad/odom, /clock]', 'executor:=single',
                                   'compression:=zstd'])
-    with open(bag.mcap_file(str(out)), 'rb') as stream:
+    with open(bag_reader.mcap_file(str(out)), 'rb') as stream:
         summary = make_reader(stream).get_summary()
     counts = {summary.channels[c].topic: n
               for c, n in summary.statistics.channel_message_counts.items()}
     assert counts == sent
     assert {c.compression for c in summary.chunk_indexes} == {'zstd'}
     # The SingleThreadedExecutor gives the send time (publish_time <= log_time).
-    for raw in bag.iter_raw(str(out)):
+    for raw in bag_reader.iter_raw(str(out)):
         assert raw.publish_time <= raw.log_time
 
 
@@ -109,16 +109,17 @@ def test_kill9_keeps_the_messages_of_finished_chunks(tmp_path):
         total = sum(sent.values())
         per_chunk = chunk_size // (31 + 12) + 1  # smallest message record: a Clock
         deadline = time.monotonic() + 30.0
-        while bag.summary(str(out))['message_count'] < total - per_chunk:
+        while bag_reader.summary(str(out))['message_count'] < total - per_chunk:
             assert time.monotonic() < deadline, 'finished chunks did not reach the file'
             time.sleep(0.1)
     finally:
         recorder.kill()
         recorder.communicate()
-    info = bag.summary(str(out))
+    info = bag_reader.summary(str(out))
     assert not info['finalized']
     assert info['message_count'] >= total - per_chunk
-    odom = [index_of('/quad/odom', m[4]) for m in bag.read_messages(str(out), ['/quad/odom'])]
+    odom = [index_of('/quad/odom', m[4])
+            for m in bag_reader.read_messages(str(out), ['/quad/odom'])]
     assert odom == list(range(len(odom))) and len(odom) >= COUNT - per_chunk
     result = quad_bag('info', str(out))
     assert result.returncode == 0 and 'finalized:   NO' in result.stdout
@@ -173,5 +174,5 @@ def test_recorder_refuses_a_non_empty_output_and_a_missing_one(tmp_path):
             [os.path.join(BIN, 'mcap_recorder_node'), '--ros-args', *params],
             cwd=ROOT, env=ros_env(4), capture_output=True, text=True, timeout=60)
         assert result.returncode == 2, result.stderr
-        errors = [x for x in result.stderr.splitlines() if x.startswith('mcap_recorder_node:')]
-        assert len(errors) == 1, result.stderr
+        errors = [x for x in result.stderr.splitlines() if 'RTPS_TRANSPORT_SHM' not in x]
+        assert len(errors) == 1 and '[mcap_recorder_node]: output' in errors[0], result.stderr

@@ -8,8 +8,8 @@ import time
 
 from bringup_scripts.orchestrator import executable
 import pytest
-from quad_smc_nn import bag
 from quad_smc_nn import procs
+from quad_smc_nn.bag import reader
 from quad_smc_nn.supervisor import LaunchError
 
 BIN = os.path.dirname(sys.executable)
@@ -55,7 +55,7 @@ def test_a_short_scenario_end_to_end(tmp_path):
                    '--out', str(out), '--no-eval', '--quiet')
     stdout, stderr = proc.communicate(timeout=240)
     assert proc.returncode == 0, stderr
-    info = bag.summary(str(out / 'bag'))
+    info = reader.summary(str(out / 'bag'))
     assert info['finalized']
     for topic in ('/quad/odom', '/quad/rotor_command', '/quad/control_inputs',
                   '/quad/controller/telemetry'):
@@ -80,7 +80,7 @@ def test_a_killed_controller_is_named_and_the_bag_survives(tmp_path):
             proc.kill()
     assert proc.returncode == 1
     assert 'smc_nn_controller_node' in stderr and 'SIGKILL' in stderr
-    info = bag.summary(str(out / 'bag'))
+    info = reader.summary(str(out / 'bag'))
     assert info['finalized'] and info['topics']['/quad/odom']['count'] > 0
     assert not children_of(out)
 
@@ -102,7 +102,7 @@ def test_a_signal_to_the_orchestrator_leaves_no_child_and_a_valid_bag(tmp_path, 
     assert signal.Signals(sig).name in stderr
     assert stopped_in < 20.0
     assert not children_of(out)
-    info = bag.summary(str(out / 'bag'))
+    info = reader.summary(str(out / 'bag'))
     assert info['finalized'] and info['topics']['/quad/odom']['count'] > 0
 
 

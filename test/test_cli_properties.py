@@ -10,11 +10,13 @@ whose message is one line. Never another exception.
 import math
 
 from bringup_scripts import bringup, study
-from bringup_scripts.scenario_args import file_sections, WITH_KINDS
+from bringup_scripts.scenario_args import WITH_KINDS
 from hypothesis import event, given, HealthCheck, settings, strategies as st
 import pytest
-from quad_smc_nn.offline import FlightDiverged, fly, Scenario, SECTIONS
-from quad_smc_nn.params import ParameterError
+from quad_smc_nn import scenario_file
+from quad_smc_nn.core.offline import FlightDiverged, fly
+from quad_smc_nn.core.params import ParameterError
+from quad_smc_nn.core.scenario import Scenario, SECTIONS
 import yaml
 
 FIELDS = sorted({f'{s}.{name}' for s, cls in SECTIONS.items() for name, *_ in cls.describe()})
@@ -118,7 +120,7 @@ def _argv(sets, withs):
 def test_any_scenario_file_is_a_scenario_or_one_line(tmp_path, document):
     path = tmp_path / 'scenario.yaml'
     path.write_text(yaml.safe_dump(document))
-    _outcome(lambda: Scenario().with_(**file_sections(str(path))), flies=False)
+    _outcome(lambda: Scenario().with_(**scenario_file.read_sections(str(path))), flies=False)
     _outcome(lambda: bringup.run_scenario(bringup.parse_args(
         ['run', '--scenario', str(path)])))
     _outcome(lambda: study.scenario_from_args(study.parse_args(

@@ -7,7 +7,7 @@ non-trivial reference, and compares the result and ``telemetry()`` with the
 SPEC 6 equations written out below from the raw Table 1 / Table 2 numbers and
 SPEC 5's chosen gains (never through the code's Coefficients or helpers).
 
-Where the code makes a documented choice beyond SPEC (README, "Choices of
+Where the code makes a documented choice beyond SPEC (docs/model.md, "Choices of
 ours") the hand computation follows it and says so. Tolerance: relative 1e-12
 (the same arithmetic up to the order of the operations); looser only where a
 difference of two larger numbers is compared, as stated there.
@@ -16,10 +16,9 @@ difference of two larger numbers is compared, as stated there.
 import math
 
 import pytest
-
-from quad_smc_nn.params import ControllerParams, VehicleParams
-from smc_nn_controller_node.controllers import PidController, SlidingModeController
-from trajectory_node.trajectories import Reference
+from quad_smc_nn.core.controllers import PidController, SlidingModeController
+from quad_smc_nn.core.params import ControllerParams, VehicleParams
+from quad_smc_nn.core.trajectories import Reference
 
 REL = 1e-12
 PERIOD = 1.0 / 250.0  # SPEC 5: 250 Hz control
@@ -109,7 +108,7 @@ def desired_angles(ux, uy, psi):
 
 
 def wrap(angle):
-    """Wrap to [-pi, pi): the code's yaw error (quad_smc_nn.ops.wrap_angle), beyond SPEC."""
+    """Wrap to [-pi, pi): the code's yaw error (quad_smc_nn.core.ops.wrap_angle), beyond SPEC."""
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
@@ -396,7 +395,7 @@ def spec_pid(a, x, ref, ob):
     """
     Return one PID sample computed by hand.
 
-    README, "PID baseline": PID on position with acceleration feedforward, then a
+    docs/model.md, "PID baseline": PID on position with acceleration feedforward, then a
     feedback-linearised PD on attitude and yaw; shared desired angles, filter, mixer.
     """
     c = coefficients(a)

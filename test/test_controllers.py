@@ -4,11 +4,10 @@ import math
 
 import numpy as np
 import pytest
-
-from quad_smc_nn.params import ControllerParams, VehicleParams
-from smc_nn_controller_node.controllers import (CommandFilter, CONTROLLERS, GAIN_NAMES,
-                                                make_controller, SlidingModeController)
-from trajectory_node.trajectories import Circle, Reference
+from quad_smc_nn.core.controllers import (CommandFilter, CONTROLLERS, GAIN_NAMES, make_controller,
+                                          SlidingModeController)
+from quad_smc_nn.core.params import ControllerParams, VehicleParams
+from quad_smc_nn.core.trajectories import Circle, Reference
 
 VEHICLE = VehicleParams()
 PERIOD = 1.0 / 250.0

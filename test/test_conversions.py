@@ -1,13 +1,14 @@
-"""Round trips of quad_smc_nn.conversions, without a graph."""
+"""Round trips of the message converters (quad_smc_nn.ros), without a graph."""
 
 import math
 
+import message_oracles as oracles
 import pytest
-
-from quad_smc_nn import conversions as cv
-from quad_smc_nn.ops import wrap_angle
-from quad_smc_nn.params import TrajectoryParams
-from trajectory_node.trajectories import make_trajectory, Reference, TRAJECTORIES
+from quad_smc_nn.core import attitude, controllers
+from quad_smc_nn.core.ops import wrap_angle
+from quad_smc_nn.core.params import TrajectoryParams
+from quad_smc_nn.core.trajectories import make_trajectory, Reference, TRAJECTORIES
+from quad_smc_nn.ros import messages, topics
 
 TOL = 1e-12
 ATTITUDES = [(0.0, 0.0, 0.0), (0.3, -0.5, 1.2), (-0.6, 0.6, math.pi - 1e-9),
@@ -23,23 +24,23 @@ def _close_state(a, b):
 @pytest.mark.parametrize('phi, theta, psi', ATTITUDES)
 def test_state_odometry_round_trip(phi, theta, psi):
     state = [phi, 0.7, theta, -0.2, psi, 0.4, 1.5, -2.0, -3.0, 0.25, 4.0, -1.0]
-    msg = cv.state_to_odometry(state, 12.004)
+    msg = oracles.state_to_odometry(state, 12.004)
     assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (12, 4_000_000)
     assert msg.header.frame_id == 'world' and msg.child_frame_id == 'base_link'
-    _close_state(cv.odometry_to_state(msg), state)
+    _close_state(messages.odometry_to_state(msg), state)
 
 
 def test_odometry_twist_is_body_frame():
     state = [0.0] * 12
     state[4], state[7] = math.pi / 2, 1.0  # yawed 90 deg, flying along world x
-    linear = cv.state_to_odometry(state, 0.0).twist.twist.linear
+    linear = oracles.state_to_odometry(state, 0.0).twist.twist.linear
     assert abs(linear.x) < TOL and abs(linear.y + 1.0) < TOL  # body -y is world +x
 
 
 def test_quaternion_is_zyx():
-    x, y, z, w = cv.euler_to_quaternion(0.0, 0.0, math.pi / 2)
+    x, y, z, w = attitude.euler_to_quaternion(0.0, 0.0, math.pi / 2)
     assert abs(z - math.sqrt(0.5)) < TOL and abs(w - math.sqrt(0.5)) < TOL
-    r = cv.rotation(0.3, -0.5, 1.2)
+    r = attitude.rotation(0.3, -0.5, 1.2)
     # the third column is the thrust direction of the model (SPEC 4)
     ux = math.cos(0.3) * math.sin(-0.5) * math.cos(1.2) + math.sin(0.3) * math.sin(1.2)
     assert abs(r[0][2] - ux) < TOL
@@ -49,7 +50,7 @@ def test_quaternion_is_zyx():
 @pytest.mark.parametrize('t', [0.0, 3.3, 17.9])
 def test_reference_round_trip(kind, t):
     ref = make_trajectory(TrajectoryParams(kind=kind)).sample(t)
-    back = cv.trajectory_to_reference(cv.reference_to_trajectory(ref, t))
+    back = messages.trajectory_to_reference(oracles.reference_to_trajectory(ref, t))
     for a, b in zip(ref[:3], back[:3]):
         assert max(abs(x - y) for x, y in zip(a, b)) < TOL
     assert abs(wrap_angle(ref.yaw - back.yaw)) < TOL
@@ -59,56 +60,65 @@ def test_reference_round_trip(kind, t):
 @pytest.mark.parametrize('yaw', [math.pi - 1e-12, -math.pi + 1e-12, math.pi, 3 * math.pi / 2])
 def test_reference_yaw_near_pi(yaw):
     ref = Reference((1.0, 2.0, 3.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), yaw, 0.5, -0.1)
-    msg = cv.reference_to_trajectory(ref, 1.0)
+    msg = oracles.reference_to_trajectory(ref, 1.0)
     assert msg.points[0].time_from_start.sec == 0 and len(msg.points) == 1
-    assert abs(wrap_angle(cv.trajectory_to_reference(msg).yaw - yaw)) < TOL
+    assert abs(wrap_angle(messages.trajectory_to_reference(msg).yaw - yaw)) < TOL
 
 
 def test_rotor_command_round_trip_and_validation():
-    msg = cv.rotor_speeds_to_joint_state((700.0, 710.5, 720.0, 0.0), cv.stamp(2.5))
+    msg = oracles.rotor_speeds_to_joint_state((700.0, 710.5, 720.0, 0.0), messages.stamp(2.5))
     assert list(msg.name) == ['rotor_1', 'rotor_2', 'rotor_3', 'rotor_4']
-    assert cv.joint_state_to_rotor_speeds(msg, 1200.0) == (700.0, 710.5, 720.0, 0.0)
-    bad = [(cv.rotor_speeds_to_joint_state((math.nan, 1.0, 1.0, 1.0), cv.stamp(0)), 'finite'),
-           (cv.rotor_speeds_to_joint_state((-1.0, 1.0, 1.0, 1.0), cv.stamp(0)), 'outside'),
-           (cv.rotor_speeds_to_joint_state((1e4, 1.0, 1.0, 1.0), cv.stamp(0)), 'outside')]
-    short = cv.rotor_speeds_to_joint_state((1.0, 1.0, 1.0), cv.stamp(0))
-    short.name = list(cv.ROTOR_NAMES)
+    assert messages.joint_state_to_rotor_speeds(msg, 1200.0) == (700.0, 710.5, 720.0, 0.0)
+    zero = messages.stamp(0)
+    bad = [(oracles.rotor_speeds_to_joint_state((math.nan, 1.0, 1.0, 1.0), zero), 'finite'),
+           (oracles.rotor_speeds_to_joint_state((-1.0, 1.0, 1.0, 1.0), zero), 'outside'),
+           (oracles.rotor_speeds_to_joint_state((1e4, 1.0, 1.0, 1.0), zero), 'outside')]
+    short = oracles.rotor_speeds_to_joint_state((1.0, 1.0, 1.0), messages.stamp(0))
+    short.name = list(topics.ROTOR_NAMES)
     bad.append((short, '4 velocities'))
-    named = cv.rotor_speeds_to_joint_state((1.0, 1.0, 1.0, 1.0), cv.stamp(0))
+    named = oracles.rotor_speeds_to_joint_state((1.0, 1.0, 1.0, 1.0), messages.stamp(0))
     named.name = ['a', 'b', 'c', 'd']
     bad.append((named, 'names'))
     for msg, reason in bad:
         with pytest.raises(ValueError, match=reason):
-            cv.joint_state_to_rotor_speeds(msg, 1200.0)
+            messages.joint_state_to_rotor_speeds(msg, 1200.0)
 
 
 def test_wrenches():
     inputs = (19.62, 0.3, -0.2, 0.01, 5.0)
-    assert cv.wrench_to_inputs(cv.inputs_to_wrench(inputs, 1.0)) == inputs[:4]
+    assert messages.wrench_to_inputs(oracles.inputs_to_wrench(inputs, 1.0)) == inputs[:4]
     disturbance = (0.1, -0.2, 0.3, -0.4, 1.0, 2.0, 3.0)
     inertia = (0.0119, 0.0119, 0.0223)
-    msg = cv.disturbance_to_wrench(disturbance, 2.0, inertia, 1.0)
+    msg = oracles.disturbance_to_wrench(disturbance, 2.0, inertia, 1.0)
     assert abs(msg.wrench.force.z - (3.0 + 0.2)) < TOL
-    back = cv.wrench_to_disturbance(msg, 2.0, inertia, wind_z=3.0)
+    back = oracles.wrench_to_disturbance(msg, 2.0, inertia, wind_z=3.0)
     assert max(abs(a - b) for a, b in zip(back, disturbance)) < TOL
 
 
 def test_telemetry_layout():
     telemetry = {'gains': tuple(range(8)), 'surfaces': (0.1,) * 6, 'errors': (0.2,) * 6,
                  'demand': (1.0, 2.0, 3.0, 4.0), 'attitude': (0.0,) * 4}
-    msg = cv.telemetry_to_array(telemetry, 3.5)
+    msg = oracles.telemetry_to_array(telemetry, 3.5)
     labels = msg.layout.dim[0].label.split(',')
     assert labels[0] == 'stamp' and labels[1] == 'eps_z' and len(labels) == len(msg.data) == 29
-    values = cv.array_to_telemetry(msg)
+    values = oracles.array_to_telemetry(msg)
     assert values['stamp'] == 3.5 and values['u4'] == 4.0 and values['w_psi'] == 7.0
     no_gains = dict(telemetry, gains=())
-    assert 'eps_z' not in cv.telemetry_labels(no_gains)
+    assert 'eps_z' not in controllers.telemetry_labels(no_gains)
 
 
 def test_path_and_stamps():
     state = [0.0] * 12
     state[6], state[8], state[10] = 1.0, 2.0, 3.0
-    p = cv.path([cv.pose_stamped(state, 0.1), cv.pose_stamped(state, 0.2)], 0.2)
+    p = messages.path([messages.pose_stamped(state, 0.1), messages.pose_stamped(state, 0.2)], 0.2)
     assert len(p.poses) == 2 and p.poses[1].pose.position.z == 3.0
-    assert cv.sample_index(cv.stamp(7 * 0.004), 250.0) == 7
-    assert cv.nanoseconds(cv.stamp(1.5)) == 1_500_000_000
+    assert topics.sample_index(messages.nanoseconds(messages.stamp(7 * 0.004)), 250.0) == 7
+    # Every sample instant k / rate maps to k, and a /clock between two instants to the earlier.
+    for rate in (250.0, 1000.0, 333.0):
+        for k in (0, 1, 7, 12_345, 3_600_000):
+            ns = int(round(k / rate * 1e9))
+            assert topics.sample_index(ns, rate) == k
+            assert topics.sample_index(ns + int(0.6e9 / rate), rate) == k
+            if k:
+                assert topics.sample_index(ns - 1000, rate) == k - 1
+    assert messages.nanoseconds(messages.stamp(1.5)) == 1_500_000_000

@@ -11,11 +11,11 @@ import bag_harness as bh
 import graph_harness as gh
 import numpy as np
 import pytest
-
-from quad_smc_nn import conversions as cv
-from quad_smc_nn.bag_log import flight_log, SCENARIO_FILE
-from quad_smc_nn.offline import fly, Scenario
-from quad_smc_nn.study import evaluate_run
+from quad_smc_nn.analysis.study import evaluate_run
+from quad_smc_nn.bag.flight_log import flight_log, SCENARIO_FILE
+from quad_smc_nn.core.offline import fly
+from quad_smc_nn.core.scenario import Scenario
+from quad_smc_nn.ros import messages, topics
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -23,7 +23,7 @@ DURATION = 14.0
 GAINS = {f'gain_{k}': 0.8 for k in 'abcd'}
 # Topics the controller and the trajectory node publish: the recorder must have them
 # before the flight starts (the sim itself waits for the recorder's /quad/odom).
-EARLY_TOPICS = (cv.REFERENCE, cv.COMMAND, cv.TELEMETRY)
+EARLY_TOPICS = (topics.REFERENCE, topics.COMMAND, topics.TELEMETRY)
 _slots = itertools.count()
 
 
@@ -55,7 +55,7 @@ def record_flight(bag_dir: Path, scenario: Scenario) -> Path:
     domain = _domain()
     env = gh.node_env(domain)
     recorder = bh.start_recorder(str(bag_dir), env)
-    observer = gh.Observer(domain, [cv.CLOCK])
+    observer = gh.Observer(domain, [topics.CLOCK])
     params = {'graph.time_mode': 'lockstep', 'sim.duration': DURATION,
               'sim_node.wait_for_subscribers': 2, 'sim_node.on_finish': 'exit',
               **{f'disturbance.{k}': v for k, v in GAINS.items()}}
@@ -120,7 +120,7 @@ def test_bag_metrics_equal_the_offline_flight(bags):
     # Samples 0..N-1; the final state (never stepped, no applied input) is dropped.
     assert info['samples'] == len(offline['t']) == int(DURATION * 250)
     assert info['dropped'] == {'total': 1, 'lacking': {
-        cv.REFERENCE: 0, cv.CONTROL_INPUTS: 1, cv.COMMAND: 0, cv.TELEMETRY: 0}}
+        topics.REFERENCE: 0, topics.CONTROL_INPUTS: 1, topics.COMMAND: 0, topics.TELEMETRY: 0}}
     assert np.allclose(log['t'], offline['t'], rtol=0, atol=1e-9)
     assert np.abs(log['position'] - offline['position']).max() < 1e-9
     ours, theirs = evaluate_run(scenario, log), evaluate_run(scenario, offline)
@@ -166,12 +166,11 @@ def test_two_bags_give_a_comparison_table(bags, tmp_path):
 def _no_odom_bag(path: Path) -> Path:
     from rclpy.serialization import serialize_message
     from rosgraph_msgs.msg import Clock
-
-    from quad_smc_nn.bag import BagWriter
+    from quad_smc_nn.bag.writer import BagWriter
     with BagWriter(str(path)) as writer:
-        writer.add_topic(cv.CLOCK, 'rosgraph_msgs/msg/Clock')
+        writer.add_topic(topics.CLOCK, 'rosgraph_msgs/msg/Clock')
         for k in range(10):
-            writer.write(cv.CLOCK, serialize_message(Clock(clock=cv.stamp(k * 0.004))),
+            writer.write(topics.CLOCK, serialize_message(Clock(clock=messages.stamp(k * 0.004))),
                          log_time_ns=k + 1)
     return path
 

@@ -5,12 +5,12 @@ import time
 import graph_harness as gh
 import numpy as np
 import pytest
-
-from quad_smc_nn import conversions as cv
-from quad_smc_nn.offline import fly, Scenario
+from quad_smc_nn.core.offline import fly
+from quad_smc_nn.core.scenario import Scenario
+from quad_smc_nn.ros import topics
 
 PAPER = {f'disturbance.gain_{k}': 0.8 for k in 'abcd'}
-RECORDED = [cv.ODOM, cv.REFERENCE, cv.COMMAND, cv.DIAGNOSTICS]
+RECORDED = [topics.ODOM, topics.REFERENCE, topics.COMMAND, topics.DIAGNOSTICS]
 # Lockstep vs fly(): same core objects, same samples; only the message round trips
 # (quaternion, body-frame twist: ~1e-16 relative) differ. Stated in docs/graph.md.
 REPRODUCTION_BOUND = 1e-6  # m, max position difference over the flight
@@ -22,11 +22,11 @@ def _flight(mode, duration, kind='circle', extra=None):
     params = {'graph.time_mode': mode, 'sim.duration': duration, 'trajectory.kind': kind,
               'sim_node.wait_for_subscribers': 2, **PAPER, **(extra or {})}
     graph = gh.Graph(domain, params, before_sim=lambda: observer.matched(
-        [cv.REFERENCE, cv.COMMAND]))
+        [topics.REFERENCE, topics.COMMAND]))
     try:
-        gh.wait_for(lambda: observer.last_stamp(cv.ODOM) >= duration - 1e-6,
+        gh.wait_for(lambda: observer.last_stamp(topics.ODOM) >= duration - 1e-6,
                     duration * 4 + 60, f'{mode} {kind} flight to reach {duration} s', poll=0.2)
-        gh.wait_for(lambda: observer.last_stamp(cv.COMMAND) >= duration - 0.01, 10,
+        gh.wait_for(lambda: observer.last_stamp(topics.COMMAND) >= duration - 0.01, 10,
                     'the last command')
         assert graph.alive()
         return observer, graph
@@ -53,9 +53,9 @@ def flight(request):
 def test_lockstep_flight_tracks_at_nominal_rates(flight, kind):
     duration = 15.0
     observer, _ = flight('lockstep', duration, kind)
-    odom = gh.unique_by_stamp(observer.messages(cv.ODOM))
-    refs = gh.unique_by_stamp(observer.messages(cv.REFERENCE))
-    commands = gh.unique_by_stamp(observer.messages(cv.COMMAND))
+    odom = gh.unique_by_stamp(observer.messages(topics.ODOM))
+    refs = gh.unique_by_stamp(observer.messages(topics.REFERENCE))
+    commands = gh.unique_by_stamp(observer.messages(topics.COMMAND))
     assert gh.tracking_error(odom, refs, 10.0) < 0.05  # m; offline: about 1 cm
     for msgs in (odom, refs, commands):
         assert abs(gh.rate_in_sim_time(msgs, 1.0, duration - 1.0) - 250.0) <= 0.02 * 250.0
@@ -67,7 +67,7 @@ def test_lockstep_reproduces_the_offline_flight(flight):
     scenario = Scenario().with_(sim={'duration': duration}, disturbance={
         f'gain_{k}': 0.8 for k in 'abcd'})
     offline = fly(scenario, keys=('t', 'position'))
-    odom = gh.unique_by_stamp(observer.messages(cv.ODOM))
+    odom = gh.unique_by_stamp(observer.messages(topics.ODOM))
     t = gh.stamps(odom)
     graph = np.array([[m.pose.pose.position.x, m.pose.pose.position.y,
                        m.pose.pose.position.z] for m in odom])
@@ -83,11 +83,11 @@ def test_realtime_flight_tracks(flight):
     start = time.monotonic()
     observer, _ = flight('realtime', duration, 'circle')
     assert time.monotonic() - start >= duration
-    odom = gh.unique_by_stamp(observer.messages(cv.ODOM))
-    refs = gh.unique_by_stamp(observer.messages(cv.REFERENCE))
+    odom = gh.unique_by_stamp(observer.messages(topics.ODOM))
+    refs = gh.unique_by_stamp(observer.messages(topics.REFERENCE))
     assert gh.tracking_error(odom, refs, 10.0) < 0.05
     # rate of /quad/odom in wall time (arrival times at the observer) over 8 s
-    arrivals = np.array([t for t, _ in observer.records[cv.ODOM]])
+    arrivals = np.array([t for t, _ in observer.records[topics.ODOM]])
     window = arrivals[(arrivals > arrivals[0] + 2.0) & (arrivals < arrivals[0] + 10.0)]
     assert abs(len(window) / 8.0 - 250.0) <= 0.02 * 250.0
     assert abs(gh.rate_in_sim_time(odom, 1.0, duration - 1.0) - 250.0) <= 0.02 * 250.0

@@ -3,9 +3,9 @@
 import math
 
 import graph_harness as gh
+import message_oracles as oracles
 import pytest
-
-from quad_smc_nn import conversions as cv
+from quad_smc_nn.ros import messages, topics
 
 BAD_START = {'quad_sim_node': ({'sim.duration': -1.0}, 'sim.duration'),
              'trajectory_node': ({'trajectory.kind': 'square'}, 'trajectory.kind'),
@@ -24,17 +24,18 @@ def test_bad_value_at_start_exits_2_with_one_line(node):
 @pytest.fixture
 def running_graph():
     domain = gh.next_domain()
-    observer = gh.Observer(domain, [cv.ODOM, cv.REFERENCE, cv.DISTURBANCE, cv.DIAGNOSTICS])
+    observer = gh.Observer(domain, [topics.ODOM, topics.REFERENCE, topics.DISTURBANCE,
+                                    topics.DIAGNOSTICS])
     graph = gh.Graph(domain, {'graph.time_mode': 'lockstep', 'sim.duration': 0.0,
                               'sim_node.wait_for_subscribers': 2},
-                     before_sim=lambda: observer.matched([cv.REFERENCE]))
+                     before_sim=lambda: observer.matched([topics.REFERENCE]))
     yield observer, graph
     graph.stop()
     observer.close()
 
 
 def _sim_time(observer):
-    return observer.last_stamp(cv.ODOM)
+    return observer.last_stamp(topics.ODOM)
 
 
 def test_runtime_parameters_and_faults(running_graph):
@@ -49,26 +50,26 @@ def test_runtime_parameters_and_faults(running_graph):
         result = observer.set_parameters(node, values)[0]
         assert not result.successful and words in result.reason, result.reason
     assert graph.alive()
-    before = observer.last(cv.DISTURBANCE)
+    before = observer.last(topics.DISTURBANCE)
     assert before.wrench.force.z == 0.0 and before.wrench.torque.x == 0.0
     result = observer.set_parameters('quad_sim_node', {'disturbance.gain_a': 0.8,
                                                        'disturbance.wind_x': 1.5})[0]
     assert result.successful, result.reason
     changed = _sim_time(observer)
     gh.wait_for(lambda: _sim_time(observer) > changed + 0.5, 30, 'flight to go on')
-    after = observer.last(cv.DISTURBANCE)
+    after = observer.last(topics.DISTURBANCE)
     assert after.wrench.force.x == 1.5 and after.wrench.force.z != 0.0
     # A runtime change of the trajectory takes effect.
     assert observer.set_parameters('trajectory_node', {'trajectory.kind': 'hover'})[0].successful
     changed = _sim_time(observer)
     gh.wait_for(lambda: _sim_time(observer) > changed + 0.5, 30, 'flight to go on')
-    ref = cv.trajectory_to_reference(observer.last(cv.REFERENCE))
+    ref = messages.trajectory_to_reference(observer.last(topics.REFERENCE))
     assert ref.position == (0.0, 0.0, 1.0)
     # A NaN command does not take the sim down and is counted.
     from sensor_msgs.msg import JointState
-    publisher = observer.publisher(JointState, cv.COMMAND)
+    publisher = observer.publisher(JointState, topics.COMMAND)
     gh.wait_for(lambda: publisher.get_subscription_count() > 0, 30, 'the sim to subscribe')
-    bad = cv.rotor_speeds_to_joint_state((math.nan, 1.0, 1.0, 1.0), cv.stamp(0.0))
+    bad = oracles.rotor_speeds_to_joint_state((math.nan, 1.0, 1.0, 1.0), messages.stamp(0.0))
     for _ in range(3):
         publisher.publish(bad)
     gh.wait_for(lambda: int(observer.diagnostics('quad_sim_node').get('commands_rejected', 0))

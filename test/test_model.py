@@ -4,10 +4,9 @@ import math
 
 import numpy as np
 import pytest
-
-from quad_sim_node.model import Coefficients, derivative, mix, rk4_step, unmix
-from quad_sim_node.plant import Quadrotor
-from quad_smc_nn.params import DisturbanceParams, SimParams, VehicleParams
+from quad_smc_nn.core.model import Coefficients, derivative, mix, rk4_step, unmix
+from quad_smc_nn.core.params import DisturbanceParams, SimParams, VehicleParams
+from quad_smc_nn.core.plant import Quadrotor
 
 VEHICLE = VehicleParams()
 COEFF = Coefficients.of(VEHICLE)

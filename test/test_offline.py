@@ -2,10 +2,10 @@
 
 import numpy as np
 import pytest
-
-from quad_smc_nn import metrics
-from quad_smc_nn.offline import fly, fly_batch, Scenario
-from quad_smc_nn.params import ParameterError
+from quad_smc_nn.analysis import metrics
+from quad_smc_nn.core.offline import fly, fly_batch
+from quad_smc_nn.core.params import ParameterError
+from quad_smc_nn.core.scenario import Scenario
 
 PAPER_TRAJECTORIES = ('circle', 'spiral', 'lemniscate')
 

@@ -4,9 +4,8 @@ from dataclasses import fields
 import math
 
 import pytest
-
-from quad_smc_nn.params import (ControllerParams, GROUPS, ParameterError, SimParams,
-                                VehicleParams)
+from quad_smc_nn.core.params import (ControllerParams, GROUPS, ParameterError, SimParams,
+                                     VehicleParams)
 
 
 @pytest.mark.parametrize('group', GROUPS, ids=[g.GROUP for g in GROUPS])

@@ -10,7 +10,6 @@ import os
 
 import graph_harness as gh
 import pytest
-
 from quad_smc_nn import procs
 
 SCHED_FIFO = 1  # /proc/<pid>/task/<tid>/stat field 41 (policy)

@@ -18,10 +18,9 @@ import time
 
 import graph_harness as gh
 import pytest
-
-from quad_smc_nn import bag
-from quad_smc_nn import conversions as cv
 from quad_smc_nn import procs
+from quad_smc_nn.bag import reader, writer
+from quad_smc_nn.ros import messages, topics, wire
 
 NODES = ('smc_nn_controller_node', 'trajectory_node', 'quad_sim_node', 'mcap_recorder_node')
 PERIOD_NS = 4_000_000  # 250 Hz
@@ -40,26 +39,26 @@ def _pid_of(out, node):
 
 
 def _bag_odom_stamps(path):
-    return [cv.nanoseconds(msg.header.stamp) for _, _, _, _, msg in
-            bag.read_messages(path, [cv.ODOM])]
+    return [messages.nanoseconds(msg.header.stamp) for _, _, _, _, msg in
+            reader.read_messages(path, [topics.ODOM])]
 
 
 def _stamps_before(records, deadline):
     """Return the distinct header stamps (ns) of raw messages received before ``deadline``."""
-    return {cv.header_stamp_ns(data) for w, data in records if w < deadline}
+    return {wire.header_stamp_ns(data) for w, data in records if w < deadline}
 
 
 @pytest.mark.parametrize('node', NODES)
 def test_kill_9_mid_flight_names_the_culprit_and_keeps_the_bag(tmp_path, node):
     out, domain = tmp_path / 'run', gh.next_domain()
-    observer = gh.Observer(domain, [cv.ODOM, cv.COMMAND])
+    observer = gh.Observer(domain, [topics.ODOM, topics.COMMAND])
     env = gh.node_env(domain)
     proc = subprocess.Popen([str(gh.VENV / 'bin' / 'quad_bringup'), 'run', '--duration', '120',
                              '--out', str(out), '--no-eval', '--quiet'], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         # Long enough for the recorder to have written whole chunks (about 1.4 s each).
-        gh.wait_for(lambda: observer.last_stamp(cv.ODOM) > 6.0, 120, 'the flight to reach 6 s')
+        gh.wait_for(lambda: observer.last_stamp(topics.ODOM) > 6.0, 120, 'the flight to reach 6 s')
         pid = gh.wait_for(lambda: _pid_of(out, node), 10, f'the pid of {node}')
         os.kill(pid, signal.SIGKILL)
         killed_at = time.monotonic()
@@ -71,10 +70,10 @@ def test_kill_9_mid_flight_names_the_culprit_and_keeps_the_bag(tmp_path, node):
         observer.close()
     assert proc.returncode == 1, stderr
     assert node in stderr and 'SIGKILL' in stderr, stderr
-    seen = sorted(_stamps_before(observer.records[cv.ODOM], killed_at))
+    seen = sorted(_stamps_before(observer.records[topics.ODOM], killed_at))
     assert seen and seen[-1] > 6e9
     # What a killed writer had sent but the recorder had not yet received (or was waiting to
-    # have repaired: one 50 ms heartbeat, quad_smc_nn/fastdds_profile.xml) dies with it:
+    # have repaired: one 50 ms heartbeat, quad_smc_nn/ros/fastdds_profile.xml) dies with it:
     # of the killed node's streams, what the observer had REPAIR_WINDOW (ten heartbeats)
     # before the kill must be in the bag; of the other nodes' streams, everything it had.
 
@@ -82,67 +81,67 @@ def test_kill_9_mid_flight_names_the_culprit_and_keeps_the_bag(tmp_path, node):
         return _stamps_before(observer.records[topic],
                               killed_at - (REPAIR_WINDOW if node == writer else 0.0))
 
-    info = bag.summary(str(out / 'bag'))
+    info = reader.summary(str(out / 'bag'))
     stamps = sorted(set(_bag_odom_stamps(str(out / 'bag'))))
     # Every state in the bag, from t = 0 without a gap.
     assert stamps[0] == 0 and all(b - a == PERIOD_NS for a, b in zip(stamps, stamps[1:]))
     if node != 'mcap_recorder_node':
         assert info['finalized'], info
-        assert kept(cv.ODOM, 'quad_sim_node') <= set(stamps)
-        commands = sorted({cv.nanoseconds(m.header.stamp) for *_, m in
-                           bag.read_messages(str(out / 'bag'), [cv.COMMAND])})
+        assert kept(topics.ODOM, 'quad_sim_node') <= set(stamps)
+        commands = sorted({messages.nanoseconds(m.header.stamp) for *_, m in
+                           reader.read_messages(str(out / 'bag'), [topics.COMMAND])})
         assert commands[0] == 0 and all(b - a == PERIOD_NS for a, b in
                                         zip(commands, commands[1:]))
-        assert kept(cv.COMMAND, 'smc_nn_controller_node') <= set(commands)
+        assert kept(topics.COMMAND, 'smc_nn_controller_node') <= set(commands)
         return
     assert not info['finalized'], info
     lost = [s for s in seen if s > stamps[-1]]
     assert set(seen) - set(stamps) == set(lost)  # what is lost is the tail only
-    total = sum(len(raw.data) for raw in bag.iter_raw(str(out / 'bag')))
+    total = sum(len(raw.data) for raw in reader.iter_raw(str(out / 'bag')))
     per_state = total / len(stamps)  # bytes recorded per control sample, every topic
     # The open chunk, and what was in flight to the recorder: what the observer received
     # in the last REPAIR_WINDOW before the kill.
-    in_flight = len(set(seen) - kept(cv.ODOM, node))
-    assert len(lost) <= bag.DEFAULT_CHUNK_SIZE / per_state + in_flight, (
+    in_flight = len(set(seen) - kept(topics.ODOM, node))
+    assert len(lost) <= writer.DEFAULT_CHUNK_SIZE / per_state + in_flight, (
         len(lost), per_state, in_flight)
 
 
 def _restart(mode):
     domain = gh.next_domain()
-    observer = gh.Observer(domain, [cv.ODOM, cv.REFERENCE, cv.DIAGNOSTICS])
+    observer = gh.Observer(domain, [topics.ODOM, topics.REFERENCE, topics.DIAGNOSTICS])
     params = {'graph.time_mode': mode, 'sim.duration': 0.0, 'trajectory.kind': 'hover',
               'sim_node.wait_for_subscribers': 2}
-    graph = gh.Graph(domain, params, before_sim=lambda: observer.matched([cv.REFERENCE]))
+    graph = gh.Graph(domain, params, before_sim=lambda: observer.matched([topics.REFERENCE]))
     second = None
     try:
-        gh.wait_for(lambda: observer.last_stamp(cv.ODOM) > 4.0, 90, 'the flight to reach 4 s')
+        gh.wait_for(lambda: observer.last_stamp(topics.ODOM) > 4.0, 90, 'the flight to reach 4 s')
         controller = graph.processes['smc_nn_controller_node']
         controller.kill()
         controller.wait()
-        killed = observer.last_stamp(cv.ODOM)
+        killed = observer.last_stamp(topics.ODOM)
         if mode == 'lockstep':  # the sim waits, resending the state every 0.1 s
             gh.wait_for(lambda: int(observer.diagnostics('quad_sim_node').get(
                 'lockstep_resends', 0)) >= 3, 30, 'the sim to resend the state')
-            assert observer.last_stamp(cv.ODOM) - killed < 0.05
+            assert observer.last_stamp(topics.ODOM) - killed < 0.05
         else:  # realtime: no command for command_timeout (0.5 s sim): motors idle
             gh.wait_for(lambda: observer.diagnostics('quad_sim_node').get('motors_idle')
                         == 'True', 30, 'the motors to idle')
-        restart = observer.last_stamp(cv.ODOM)
+        restart = observer.last_stamp(topics.ODOM)
         second = gh.Graph(domain, params, nodes=('smc_nn_controller_node',))
         gh.wait_for(lambda: observer.diagnostics('smc_nn_controller_node').get(
             'holding_position') == 'False' and int(observer.diagnostics(
                 'smc_nn_controller_node').get('commands', 0)) > 0, 90,
             'the new controller to track (its references matched)')
-        tracking = observer.last_stamp(cv.ODOM)
-        gh.wait_for(lambda: observer.last_stamp(cv.ODOM) > max(restart, tracking) + 4.0, 90,
+        tracking = observer.last_stamp(topics.ODOM)
+        gh.wait_for(lambda: observer.last_stamp(topics.ODOM) > max(restart, tracking) + 4.0, 90,
                     'the flight to go on under the new controller')
         if mode == 'realtime':
             assert observer.diagnostics('quad_sim_node').get('motors_idle') == 'False'
         assert graph.processes['quad_sim_node'].poll() is None and second.alive()
-        odom = gh.unique_by_stamp(observer.messages(cv.ODOM))
-        refs = gh.unique_by_stamp(observer.messages(cv.REFERENCE))
+        odom = gh.unique_by_stamp(observer.messages(topics.ODOM))
+        refs = gh.unique_by_stamp(observer.messages(topics.REFERENCE))
         # Tracks again: hovering at 1 m, within 0.1 m over the last 1.5 s.
-        error = gh.tracking_error(odom, refs, observer.last_stamp(cv.ODOM) - 1.5)
+        error = gh.tracking_error(odom, refs, observer.last_stamp(topics.ODOM) - 1.5)
         assert error < 0.1, (error, observer.diagnostics('quad_sim_node'),
                              observer.diagnostics('smc_nn_controller_node'),
                              second.output('smc_nn_controller_node')[-3000:])

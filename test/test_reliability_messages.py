@@ -10,31 +10,31 @@ controller's /diagnostics, the flight goes on and tracks, and no node raises.
 import math
 
 import graph_harness as gh
+import message_oracles as oracles
 from nav_msgs.msg import Odometry
 import pytest
-from quad_smc_nn import conversions as cv
+from quad_smc_nn.core.trajectories import Reference
+from quad_smc_nn.ros import messages, topics
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
-
-from trajectory_node.trajectories import Reference
 
 REPEAT = 3  # copies of each bad message
 HOVER = 800.0  # rad/s, about the hover speed of the default vehicle
 
 
-def _command(speeds, t, names=cv.ROTOR_NAMES):
-    msg = cv.rotor_speeds_to_joint_state((0.0,) * 4, cv.stamp(t))
+def _command(speeds, t, names=topics.ROTOR_NAMES):
+    msg = oracles.rotor_speeds_to_joint_state((0.0,) * 4, messages.stamp(t))
     msg.name, msg.velocity = list(names), [float(w) for w in speeds]
     return msg
 
 
 BAD_COMMANDS = [
-    ('not finite', (math.nan, HOVER, HOVER, HOVER), cv.ROTOR_NAMES),
-    ('infinite', (HOVER, math.inf, HOVER, HOVER), cv.ROTOR_NAMES),
-    ('negative', (HOVER, HOVER, -1.0, HOVER), cv.ROTOR_NAMES),
-    ('above w_max', (HOVER, HOVER, HOVER, 1e5), cv.ROTOR_NAMES),
-    ('three speeds', (HOVER, HOVER, HOVER), cv.ROTOR_NAMES),
-    ('five speeds', (HOVER,) * 5, cv.ROTOR_NAMES),
+    ('not finite', (math.nan, HOVER, HOVER, HOVER), topics.ROTOR_NAMES),
+    ('infinite', (HOVER, math.inf, HOVER, HOVER), topics.ROTOR_NAMES),
+    ('negative', (HOVER, HOVER, -1.0, HOVER), topics.ROTOR_NAMES),
+    ('above w_max', (HOVER, HOVER, HOVER, 1e5), topics.ROTOR_NAMES),
+    ('three speeds', (HOVER, HOVER, HOVER), topics.ROTOR_NAMES),
+    ('five speeds', (HOVER,) * 5, topics.ROTOR_NAMES),
     ('wrong names', (HOVER,) * 4, ('m1', 'm2', 'm3', 'm4')),
     ('no names', (HOVER,) * 4, ()),
 ]
@@ -42,18 +42,14 @@ BAD_COMMANDS = [
 
 def _references(t):
     """Return bad references stamped t: NaN, no point, two points, no velocity."""
-    good = cv.reference_to_trajectory(Reference((0.0, 0.0, 1.0), (0.0,) * 3, (0.0,) * 3,
-                                                0.0, 0.0, 0.0), t)
-    nan = cv.reference_to_trajectory(Reference((math.nan, 0.0, 1.0), (0.0,) * 3, (0.0,) * 3,
-                                               0.0, 0.0, 0.0), t)
-    empty = cv.reference_to_trajectory(Reference((0.0, 0.0, 1.0), (0.0,) * 3, (0.0,) * 3,
-                                                 0.0, 0.0, 0.0), t)
+    zero = ((0.0,) * 3, (0.0,) * 3, 0.0, 0.0, 0.0)
+    good = oracles.reference_to_trajectory(Reference((0.0, 0.0, 1.0), *zero), t)
+    nan = oracles.reference_to_trajectory(Reference((math.nan, 0.0, 1.0), *zero), t)
+    empty = oracles.reference_to_trajectory(Reference((0.0, 0.0, 1.0), *zero), t)
     empty.points = []
-    two = cv.reference_to_trajectory(Reference((0.0, 0.0, 1.0), (0.0,) * 3, (0.0,) * 3,
-                                               0.0, 0.0, 0.0), t)
+    two = oracles.reference_to_trajectory(Reference((0.0, 0.0, 1.0), *zero), t)
     two.points = [good.points[0], good.points[0]]
-    bare = cv.reference_to_trajectory(Reference((0.0, 0.0, 1.0), (0.0,) * 3, (0.0,) * 3,
-                                                0.0, 0.0, 0.0), t)
+    bare = oracles.reference_to_trajectory(Reference((0.0, 0.0, 1.0), *zero), t)
     bare.points = [MultiDOFJointTrajectoryPoint(transforms=good.points[0].transforms)]
     return [nan, empty, two, bare]
 
@@ -61,8 +57,8 @@ def _references(t):
 def _sim_time(observer):
     """Return the stamp of the newest real state (the test's own fake ones are far off)."""
     from rclpy.serialization import deserialize_message
-    for _, data in reversed(list(observer.records[cv.ODOM])):
-        t = cv.seconds(deserialize_message(data, Odometry).header.stamp)
+    for _, data in reversed(list(observer.records[topics.ODOM])):
+        t = messages.seconds(deserialize_message(data, Odometry).header.stamp)
         if t < 500.0:
             return t
     return -1.0
@@ -81,14 +77,14 @@ def _usable(ref_msg):
 @pytest.mark.parametrize('mode', ['lockstep', 'realtime'])
 def test_bad_messages_are_counted_and_the_flight_goes_on(mode):
     domain = gh.next_domain()
-    observer = gh.Observer(domain, [cv.ODOM, cv.REFERENCE, cv.DIAGNOSTICS])
+    observer = gh.Observer(domain, [topics.ODOM, topics.REFERENCE, topics.DIAGNOSTICS])
     graph = gh.Graph(domain, {'graph.time_mode': mode, 'sim.duration': 0.0,
                               'trajectory.kind': 'hover', 'sim_node.wait_for_subscribers': 2},
-                     before_sim=lambda: observer.matched([cv.REFERENCE]))
+                     before_sim=lambda: observer.matched([topics.REFERENCE]))
     try:
-        commands = observer.publisher(JointState, cv.COMMAND)
-        references = observer.publisher(MultiDOFJointTrajectory, cv.REFERENCE)
-        states = observer.publisher(Odometry, cv.ODOM)
+        commands = observer.publisher(JointState, topics.COMMAND)
+        references = observer.publisher(MultiDOFJointTrajectory, topics.REFERENCE)
+        states = observer.publisher(Odometry, topics.ODOM)
         gh.wait_for(lambda: commands.get_subscription_count() > 0
                     and states.get_subscription_count() > 0, 30, 'the sim and controller')
         gh.wait_for(lambda: _sim_time(observer) > 3.0, 90, 'the flight to reach t = 3 s')
@@ -108,8 +104,8 @@ def test_bad_messages_are_counted_and_the_flight_goes_on(mode):
                 for msg in _references(now + k * period):
                     references.publish(msg)
                     sent['references'] += 1
-            states.publish(cv.state_to_odometry([0.0] * 12, 1000.0))  # from the future
-            states.publish(cv.state_to_odometry([0.0] * 12, 0.0))  # from the past
+            states.publish(oracles.state_to_odometry([0.0] * 12, 1000.0))  # from the future
+            states.publish(oracles.state_to_odometry([0.0] * 12, 0.0))  # from the past
             sent['future'] += 1
         sim, ctl = 'quad_sim_node', 'smc_nn_controller_node'
         gh.wait_for(lambda: _counter(observer, sim, 'commands_rejected') >= sent['rejected']
@@ -124,9 +120,9 @@ def test_bad_messages_are_counted_and_the_flight_goes_on(mode):
         injected = _sim_time(observer)
         gh.wait_for(lambda: _sim_time(observer) > injected + 2.0, 60, 'the flight to go on')
         assert graph.alive()
-        odom = [m for m in gh.unique_by_stamp(observer.messages(cv.ODOM))
-                if cv.seconds(m.header.stamp) < 500.0]
-        refs = [m for m in gh.unique_by_stamp(observer.messages(cv.REFERENCE)) if _usable(m)]
+        odom = [m for m in gh.unique_by_stamp(observer.messages(topics.ODOM))
+                if messages.seconds(m.header.stamp) < 500.0]
+        refs = [m for m in gh.unique_by_stamp(observer.messages(topics.REFERENCE)) if _usable(m)]
         error = gh.tracking_error(odom, refs, start)
         assert error < 0.3, error  # hovering at 1 m: still close after the bad messages
     finally:

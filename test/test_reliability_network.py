@@ -22,8 +22,7 @@ import time
 
 import graph_harness as gh
 import pytest
-
-from quad_smc_nn import conversions as cv
+from quad_smc_nn.ros import topics
 
 ETH_P_ALL = 0x0003
 PACKET_OUTGOING = 4
@@ -101,7 +100,7 @@ def capture_allowed() -> bool:
 
 
 def _fly(domain: int, duration: float):
-    observer = gh.Observer(domain, [cv.ODOM])
+    observer = gh.Observer(domain, [topics.ODOM])
     try:
         with gh.Graph(domain, {'sim.duration': duration, 'sim_node.on_finish': 'exit',
                                'sim_node.wait_for_subscribers': 2}) as graph:
@@ -109,7 +108,7 @@ def _fly(domain: int, duration: float):
                         'the flight to finish')
     finally:
         observer.close()
-    assert observer.last_stamp(cv.ODOM) >= duration - 1e-6
+    assert observer.last_stamp(topics.ODOM) >= duration - 1e-6
 
 
 def test_the_parser_reads_udp_ports_of_ipv4_and_ipv6_frames():

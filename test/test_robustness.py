@@ -7,8 +7,7 @@ import subprocess
 import sys
 
 import pytest
-
-from quad_smc_nn import robustness as rb
+from quad_smc_nn.analysis import robustness as rb
 
 
 def test_default_matrix_has_at_least_a_thousand_flights():

@@ -1,26 +1,9 @@
 """ROS parameter declarations from the ParamGroup tables (no graph, one node in-process)."""
 
-from pathlib import Path
-
 from graph_harness import next_domain
 import pytest
-
-from quad_sim_node import node as sim_node
-from quad_smc_nn.params import ParameterError
-from quad_smc_nn.ros_params import default_args, default_yaml, GroupSpec, LiveParameters
-from smc_nn_controller_node import node as controller_node
-from trajectory_node import node as trajectory_node
-
-CONFIG = Path(__file__).resolve().parents[1] / 'config'
-NODES = {'quad_sim_node': sim_node, 'trajectory_node': trajectory_node,
-         'smc_nn_controller_node': controller_node}
-
-
-@pytest.mark.parametrize('name', sorted(NODES))
-def test_config_files_equal_the_generated_yaml(name):
-    expected = default_yaml(NODES[name].PARAMETERS)
-    assert (CONFIG / f'{name}.yaml').read_text() == expected, (
-        f'config/{name}.yaml drifted: regenerate it with default_yaml()')
+from quad_smc_nn.core.params import ParameterError
+from quad_smc_nn.ros.parameters import default_args, GroupSpec, LiveParameters
 
 
 @pytest.fixture
@@ -39,7 +22,7 @@ def node():
 
 
 def test_declare_describe_validate(node):
-    from quad_smc_nn.params import DisturbanceParams, TrajectoryParams
+    from quad_smc_nn.core.params import DisturbanceParams, TrajectoryParams
     from rclpy.parameter import Parameter
     seen = []
     live = LiveParameters(node, (GroupSpec(DisturbanceParams, runtime=('gain_a',)),
@@ -63,7 +46,7 @@ def test_declare_describe_validate(node):
 
 
 def test_bad_start_value_is_one_line(node):
-    from quad_smc_nn.params import SimParams
+    from quad_smc_nn.core.params import SimParams
     import rclpy
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=next_domain(),

@@ -16,7 +16,7 @@ import sys
 from bringup_scripts import study
 import graph_harness as gh
 import pytest
-from quad_smc_nn import robustness
+from quad_smc_nn.analysis import robustness
 import yaml
 
 BIN = os.path.dirname(sys.executable)

@@ -6,7 +6,6 @@ import sys
 import time
 
 import pytest
-
 from quad_smc_nn.supervisor import LaunchError, Supervisor
 
 # A child that writes a marker when it gets SIGINT, then exits 0 (like a ROS node).

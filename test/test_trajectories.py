@@ -4,9 +4,8 @@ import math
 
 import numpy as np
 import pytest
-
-from quad_smc_nn.params import ParameterError, TrajectoryParams
-from trajectory_node.trajectories import Hover, make_trajectory, TRAJECTORIES
+from quad_smc_nn.core.params import ParameterError, TrajectoryParams
+from quad_smc_nn.core.trajectories import Hover, make_trajectory, TRAJECTORIES
 
 TIMES = np.linspace(0.0, 60.0, 241)
 H = 1e-4

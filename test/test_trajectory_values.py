@@ -11,10 +11,9 @@ import math
 
 import numpy as np
 import pytest
-
-from quad_smc_nn.params import TrajectoryParams
-from trajectory_node.trajectories import (Circle, Hover, Lemniscate, make_trajectory, Shifted,
-                                          Spiral)
+from quad_smc_nn.core.params import TrajectoryParams
+from quad_smc_nn.core.trajectories import (Circle, Hover, Lemniscate, make_trajectory, Shifted,
+                                           Spiral)
 
 REL = 1e-12
 TIMES = (0.0, 7.3, 41.9)

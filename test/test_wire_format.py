@@ -9,17 +9,19 @@ import math
 import struct
 
 from geometry_msgs.msg import WrenchStamped
+import message_oracles as oracles
 import numpy as np
 import pytest
-from quad_smc_nn import conversions as cv
-from quad_smc_nn.params import ControllerParams, VehicleParams
+from quad_smc_nn.core import controllers
+from quad_smc_nn.core.controllers import make_controller
+from quad_smc_nn.core.params import ControllerParams, VehicleParams
+from quad_smc_nn.core.trajectories import Reference
+from quad_smc_nn.ros import messages, wire
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from smc_nn_controller_node.controllers import make_controller
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from trajectory_msgs.msg import MultiDOFJointTrajectory
-from trajectory_node.trajectories import Reference
 
 SEEDS = range(25)
 
@@ -45,9 +47,9 @@ def random_time(rng):
 def test_odometry_bytes_equal_rclpy_serialization(seed):
     rng = np.random.default_rng(seed)
     state, t = random_state(rng), random_time(rng)
-    data, ns = cv.state_to_odometry_cdr(state, t)
-    same_message(data, cv.state_to_odometry(state, t))
-    stamp, decoded = cv.odometry_cdr_to_state(data)
+    data, ns = wire.state_to_odometry_cdr(state, t)
+    same_message(data, oracles.state_to_odometry(state, t))
+    stamp, decoded = wire.odometry_cdr_to_state(data)
     assert stamp == ns == int(round(t * 1e9))
     assert np.allclose(decoded, state, rtol=1e-12, atol=1e-12)
 
@@ -59,9 +61,9 @@ def test_reference_bytes_equal_rclpy_serialization(seed):
     ref = Reference(tuple(v[0:3]), tuple(v[3:6]), tuple(v[6:9]),
                     float(rng.uniform(-math.pi, math.pi)), float(v[10]), float(v[11]))
     t = random_time(rng)
-    data = cv.reference_to_trajectory_cdr(ref, t)
-    same_message(data, cv.reference_to_trajectory(ref, t))
-    stamp, back = cv.trajectory_cdr_to_reference(data, MultiDOFJointTrajectory)
+    data = wire.reference_to_trajectory_cdr(ref, t)
+    same_message(data, oracles.reference_to_trajectory(ref, t))
+    stamp, back = wire.trajectory_cdr_to_reference(data, MultiDOFJointTrajectory)
     assert stamp == int(round(t * 1e9))
     flat = [*back.position, *back.velocity, *back.acceleration, back.yaw, back.yaw_rate,
             back.yaw_acceleration]
@@ -76,9 +78,9 @@ def test_command_bytes_equal_rclpy_serialization(seed):
     speeds = tuple(float(w) for w in rng.uniform(0.0, 1000.0, 4))
     t = random_time(rng)
     ns = int(round(t * 1e9))
-    data = cv.rotor_speeds_to_joint_state_cdr(speeds, ns)
-    same_message(data, cv.rotor_speeds_to_joint_state(speeds, cv.stamp(t)))
-    assert cv.joint_state_cdr_to_rotor_speeds(data, 1000.0, JointState) == (ns, speeds)
+    data = wire.rotor_speeds_to_joint_state_cdr(speeds, ns)
+    same_message(data, oracles.rotor_speeds_to_joint_state(speeds, messages.stamp(t)))
+    assert wire.joint_state_cdr_to_rotor_speeds(data, 1000.0, JointState) == (ns, speeds)
 
 
 @pytest.mark.parametrize('seed', SEEDS)
@@ -86,12 +88,12 @@ def test_wrench_bytes_equal_rclpy_serialization(seed):
     rng = np.random.default_rng(seed)
     t = random_time(rng)
     inputs = tuple(rng.normal(0.0, 10.0, 5))
-    same_message(cv.inputs_to_wrench_cdr(inputs, t), cv.inputs_to_wrench(inputs, t))
+    same_message(wire.inputs_to_wrench_cdr(inputs, t), oracles.inputs_to_wrench(inputs, t))
     disturbance = tuple(rng.normal(0.0, 1.0, 7))
     inertia = tuple(rng.uniform(0.01, 0.05, 3))
     mass = float(rng.uniform(1.0, 3.0))
-    data = cv.disturbance_to_wrench_cdr(disturbance, mass, inertia, t)
-    same_message(data, cv.disturbance_to_wrench(disturbance, mass, inertia, t))
+    data = wire.disturbance_to_wrench_cdr(disturbance, mass, inertia, t)
+    same_message(data, oracles.disturbance_to_wrench(disturbance, mass, inertia, t))
     assert isinstance(deserialize_message(data, WrenchStamped), WrenchStamped)
 
 
@@ -103,18 +105,18 @@ def test_telemetry_bytes_equal_rclpy_serialization(kind):
     state[10] = abs(state[10]) + 1.0
     controller.compute(state, Reference((0.0, 0.0, 1.0), (0.0,) * 3, (0.0,) * 3, 0.0, 0.0, 0.0))
     telemetry = controller.telemetry()
-    labels = cv.telemetry_labels(telemetry)
-    encoder = cv.TelemetryEncoder(labels)
-    message = cv.telemetry_to_array(telemetry, 2.5, labels)
+    labels = controllers.telemetry_labels(telemetry)
+    encoder = wire.TelemetryEncoder(labels)
+    message = oracles.telemetry_to_array(telemetry, 2.5, labels)
     assert isinstance(message, Float64MultiArray)
     same_message(encoder(telemetry, 2.5), message)
 
 
 @pytest.mark.parametrize('t', [0.0, 0.004, 12.345, 3600.5])
 def test_clock_bytes(t):
-    data = cv.clock_cdr(t)
-    same_message(data, Clock(clock=cv.stamp(t)))
-    assert cv.clock_cdr_nanoseconds(data) == int(round(t * 1e9))
+    data = wire.clock_cdr(t)
+    same_message(data, Clock(clock=messages.stamp(t)))
+    assert wire.clock_cdr_nanoseconds(data) == int(round(t * 1e9))
 
 
 @pytest.mark.parametrize('speeds, needle', [
@@ -123,11 +125,11 @@ def test_clock_bytes(t):
     ((2000.0, 1.0, 1.0, 1.0), 'outside [0, 1000]'),
 ])
 def test_bad_commands_in_bytes_get_the_same_reasons(speeds, needle):
-    data = cv.rotor_speeds_to_joint_state_cdr(speeds, 4_000_000)
+    data = wire.rotor_speeds_to_joint_state_cdr(speeds, 4_000_000)
     with pytest.raises(ValueError) as raw_error:
-        cv.joint_state_cdr_to_rotor_speeds(data, 1000.0, JointState)
+        wire.joint_state_cdr_to_rotor_speeds(data, 1000.0, JointState)
     with pytest.raises(ValueError) as msg_error:
-        cv.joint_state_to_rotor_speeds(deserialize_message(data, JointState), 1000.0)
+        messages.joint_state_to_rotor_speeds(deserialize_message(data, JointState), 1000.0)
     assert str(raw_error.value) == str(msg_error.value)
     assert needle in str(raw_error.value)
 
@@ -136,7 +138,7 @@ def test_foreign_layouts_fall_back_to_full_deserialization():
     msg = JointState(name=['rotor_1', 'rotor_2', 'rotor_3', 'rotor_4', 'rotor_5'],
                      velocity=[1.0] * 5)
     with pytest.raises(ValueError):
-        cv.joint_state_cdr_to_rotor_speeds(serialize_message(msg), 1000.0, JointState)
+        wire.joint_state_cdr_to_rotor_speeds(serialize_message(msg), 1000.0, JointState)
 
 
 # The evaluation's generic walkers: any frame id, joint names and sequence lengths, against
@@ -150,28 +152,28 @@ def _random_text(rng, longest=12):
 def test_wrench_walker_reads_any_frame(seed):
     rng = np.random.default_rng(seed)
     msg = WrenchStamped()
-    msg.header.stamp = cv.stamp(random_time(rng))
+    msg.header.stamp = messages.stamp(random_time(rng))
     msg.header.frame_id = _random_text(rng)
     values = rng.normal(size=6)
     (msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z, msg.wrench.torque.x,
      msg.wrench.torque.y, msg.wrench.torque.z) = (float(v) for v in values)
-    ns, inputs = cv.wrench_cdr_to_inputs(serialize_message(msg))
-    assert ns == cv.nanoseconds(msg.header.stamp)
-    assert inputs == cv.wrench_to_inputs(msg)
+    ns, inputs = wire.wrench_cdr_to_inputs(serialize_message(msg))
+    assert ns == messages.nanoseconds(msg.header.stamp)
+    assert inputs == messages.wrench_to_inputs(msg)
 
 
 @pytest.mark.parametrize('seed', SEEDS)
 def test_joint_state_walker_reads_any_names_and_lengths(seed):
     rng = np.random.default_rng(seed)
     msg = JointState()
-    msg.header.stamp = cv.stamp(random_time(rng))
+    msg.header.stamp = messages.stamp(random_time(rng))
     msg.header.frame_id = _random_text(rng)
     msg.name = [_random_text(rng) for _ in range(rng.integers(0, 6))]
     msg.position = [float(v) for v in rng.normal(size=rng.integers(0, 4))]
     msg.velocity = [float(v) for v in rng.normal(size=rng.integers(0, 6)) * 500]
     msg.effort = [float(v) for v in rng.normal(size=rng.integers(0, 3))]
-    ns, velocity = cv.joint_state_cdr_velocities(serialize_message(msg))
-    assert ns == cv.nanoseconds(msg.header.stamp)
+    ns, velocity = wire.joint_state_cdr_velocities(serialize_message(msg))
+    assert ns == messages.nanoseconds(msg.header.stamp)
     assert list(velocity) == list(msg.velocity)
 
 
@@ -184,14 +186,14 @@ def test_float64_array_walker_reads_any_layout(seed):
                                           stride=int(rng.integers(0, 9))) for label in labels]
     msg.layout.data_offset = int(rng.integers(0, 5))
     msg.data = [float(v) for v in rng.normal(size=rng.integers(0, 30))]
-    label, values = cv.float64_array_cdr(serialize_message(msg))
+    label, values = wire.float64_array_cdr(serialize_message(msg))
     assert label == (labels[0] if labels else '')
     assert list(values) == list(msg.data)
 
 
 def test_walkers_refuse_truncated_and_big_endian_data():
-    data = cv.inputs_to_wrench_cdr((1.0, 2.0, 3.0, 4.0), 1.5)
+    data = wire.inputs_to_wrench_cdr((1.0, 2.0, 3.0, 4.0), 1.5)
     with pytest.raises(struct.error):
-        cv.wrench_cdr_to_inputs(data[:-8])
+        wire.wrench_cdr_to_inputs(data[:-8])
     with pytest.raises(ValueError):
-        cv.wrench_cdr_to_inputs(b'\x00\x00' + data[2:])
+        wire.wrench_cdr_to_inputs(b'\x00\x00' + data[2:])

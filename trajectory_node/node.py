@@ -1,5 +1,5 @@
 """
-trajectory_node: the reference (:mod:`trajectory_node.trajectories`) as a ROS 2 node.
+trajectory_node: the reference (:mod:`quad_smc_nn.core.trajectories`) as a ROS 2 node.
 
 It follows /clock: at every /clock message it publishes, once each, the reference
 samples up to one control period ahead of that time, stamped with their own sample
@@ -12,23 +12,16 @@ it publish the current and next samples again, so a lost reference cannot stall 
 graph.
 """
 
-import math
-
-from quad_smc_nn import conversions as cv
-from quad_smc_nn.params import SimParams, TrajectoryParams
-from quad_smc_nn.ros_params import GraphParams, GroupSpec, LiveParameters, run_node
+from quad_smc_nn.core.params import SimParams, TrajectoryParams
+from quad_smc_nn.core.trajectories import make_trajectory
+from quad_smc_nn.ros import topics, wire
+from quad_smc_nn.ros.parameters import LiveParameters, NODE_PARAMETERS
+from quad_smc_nn.ros.runtime import run_node
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMessage
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from trajectory_node.trajectories import make_trajectory
-
-PARAMETERS = (
-    GroupSpec(TrajectoryParams, runtime=('kind', 'hover_x', 'hover_y', 'hover_z', 'hover_yaw',
-                                         'time_offset')),
-    GroupSpec(SimParams, names=('physics_rate', 'control_rate')),
-    GroupSpec(GraphParams, names=('realtime_priority',)),
-)
+PARAMETERS = NODE_PARAMETERS['trajectory_node']
 LEAD = 1  # control periods published ahead of /clock
 # s of samples published after a /clock gap (ticks missed while busy); a longer jump is a
 # new start. A 10-minute soak at 1 kHz met one 0.115 s stall (benchmarks/soak_realtime.py).
@@ -45,17 +38,17 @@ class TrajectoryNode(Node):
         sim: SimParams = self.params['sim']
         self.period, self.rate = sim.control_period, sim.control_rate
         self.trajectory = make_trajectory(self.params['trajectory'])
-        self.publisher = self.create_publisher(MultiDOFJointTrajectory, cv.REFERENCE,
-                                               cv.qos(cv.REFERENCE))
-        # Bytes in and out (cv.*_cdr): see conversions.py, "Wire format".
-        self.create_subscription(ClockMessage, cv.CLOCK, self._on_clock, cv.qos(cv.CLOCK),
-                                 raw=True)
+        self.publisher = self.create_publisher(MultiDOFJointTrajectory, topics.REFERENCE,
+                                               topics.qos(topics.REFERENCE))
+        # CDR bytes in and out: quad_smc_nn/ros/wire.py.
+        self.create_subscription(ClockMessage, topics.CLOCK, self._on_clock,
+                                 topics.qos(topics.CLOCK), raw=True)
         self.published = -1  # last sample index published
         self.last_clock = None
 
     def _on_clock(self, data: bytes):
-        ns = cv.clock_cdr_nanoseconds(data)
-        current = int(math.floor(ns * 1e-9 * self.rate + 1e-6))
+        ns = wire.clock_cdr_nanoseconds(data)
+        current = topics.sample_index(ns, self.rate)
         if self.last_clock is not None and ns < self.last_clock:
             self.published = -1  # the sim restarted
         if self.published < 0:
@@ -67,7 +60,7 @@ class TrajectoryNode(Node):
         self.last_clock = ns
         for k in range(first, current + LEAD + 1):
             t = k * self.period
-            self.publisher.publish(cv.reference_to_trajectory_cdr(self.trajectory.sample(t), t))
+            self.publisher.publish(wire.reference_to_trajectory_cdr(self.trajectory.sample(t), t))
         self.published = max(self.published, current + LEAD)
 
     def _rebuild(self, params: TrajectoryParams):

@@ -12,9 +12,9 @@ the new file together with the change and say in the commit message why the
 figures moved. When test/test_golden.py fails and no such change was meant,
 do not regenerate: the failure is a regression to find.
 
-The figures are those of the paper's study (quad_smc_nn.study.paper_matrix,
-flown by quad_smc_nn.offline.fly and evaluated by
-quad_smc_nn.study.evaluate_run) for SMC and SMC-NN with A..D = 0.8 and SMC-NN
+The figures are those of the paper's study (quad_smc_nn.analysis.study.paper_matrix,
+flown by quad_smc_nn.core.offline.fly and evaluated by
+quad_smc_nn.analysis.study.evaluate_run) for SMC and SMC-NN with A..D = 0.8 and SMC-NN
 with A..D = 0 on the circle, the spiral and the lemniscate, over DURATION
 seconds (shorter than the paper's 60 s, to keep the test fast): the 3D RMSE
 and the maximum 3D error after the 10 s transient, and the U1 oscillation time.
@@ -38,8 +38,9 @@ def compute():
     """Fly the golden scenarios and return the document that offline_study.json holds."""
     # Imported here so that the script run from a checkout measures that checkout
     # (main() puts its root first on sys.path before calling this).
-    from quad_smc_nn.offline import fly, Scenario
-    from quad_smc_nn.study import evaluate_run, paper_matrix
+    from quad_smc_nn.core.offline import fly
+    from quad_smc_nn.core.scenario import Scenario
+    from quad_smc_nn.analysis.study import evaluate_run, paper_matrix
 
     base = Scenario().with_(sim={'duration': DURATION})
     scenarios = paper_matrix(base=base, cases=CASES)

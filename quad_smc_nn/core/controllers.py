@@ -1,29 +1,41 @@
 """
-SMC, SMC-NN (SPEC 6, eqs. 21-32) and a cascaded PID baseline.
+SMC, SMC-NN (SPEC 6, eqs. 21-32) and a cascaded PID baseline, and their registry.
 
 Contract shared by every controller (tested for each entry of :data:`CONTROLLERS`):
 ``compute(state, reference)`` takes the measured 12-state and a
-:class:`trajectory_node.trajectories.Reference` once per control period and
+:class:`quad_smc_nn.core.trajectories.Reference` once per control period and
 returns the four rotor speed commands (rad/s) within [0, w_max]; ``telemetry()``
 returns the labelled internals (gains, surfaces, errors, demanded U) of that
-sample. A controller is one world (floats) or a batch (arrays), like the plant.
+sample. A controller is one world (floats) or a batch (arrays), like the plant:
+one parameter set, or a sequence of them (one per world).
 """
 
 import math
-from typing import Dict, Sequence, Union
+from typing import Dict, Mapping, NamedTuple, Sequence, Tuple
 
 import numpy as np
+from quad_smc_nn.core.model import Coefficients, unmix
+from quad_smc_nn.core.ops import ARRAY, is_batch, SCALAR, wrap_angle
 
-from quad_sim_node.model import Coefficients, unmix
-from quad_smc_nn.metrics import GAIN_NAMES  # noqa: F401 (the telemetry's gain labels)
-from quad_smc_nn.ops import ARRAY, SCALAR, wrap_angle
-from quad_smc_nn.params import ControllerParams, VehicleParams
-
+# The telemetry's labelled layout (SPEC 9): sections in this order, each its names.
+GAIN_NAMES = ('eps_z', 'eps_phi', 'eps_theta', 'eps_psi', 'w_z', 'w_phi', 'w_theta', 'w_psi')
 SURFACE_NAMES = ('s_z', 's_phi', 's_theta', 's_psi', 's_x', 's_y')
 ERROR_NAMES = ('e_z', 'e_phi', 'e_theta', 'e_psi', 'e_x', 'e_y')
 DEMAND_NAMES = ('u1', 'u2', 'u3', 'u4')
 ATTITUDE_NAMES = ('phi_d', 'theta_d', 'phi_c', 'theta_c')
+TELEMETRY_SECTIONS = (('gains', GAIN_NAMES), ('surfaces', SURFACE_NAMES),
+                      ('errors', ERROR_NAMES), ('demand', DEMAND_NAMES),
+                      ('attitude', ATTITUDE_NAMES))
 COS_FLOOR = 0.1  # keeps m/(cos phi cos theta) finite if the vehicle is tipped over
+
+
+def telemetry_labels(telemetry: Mapping[str, Sequence[float]]) -> Tuple[str, ...]:
+    """Return the field names of a telemetry dict, ``stamp`` first (empty sections skipped)."""
+    names = ['stamp']
+    for section, labels in TELEMETRY_SECTIONS:
+        if len(telemetry.get(section, ())):
+            names.extend(labels)
+    return tuple(names)
 
 
 def _expm(a: np.ndarray) -> np.ndarray:
@@ -71,21 +83,15 @@ class CommandFilter:
                                  p10 * self.value + p11 * self.rate + g1 * target)
 
 
-def _column(values, batched):
-    return np.array(values, dtype=float) if batched else values[0]
-
-
 class CascadedController:
     """What SMC and PID share: nominal model, desired angles, filter, mixer."""
 
     kind = ''
 
-    def __init__(self, vehicle: Union[VehicleParams, Sequence[VehicleParams]],
-                 params: Union[ControllerParams, Sequence[ControllerParams]],
-                 period: float):
-        self.batched = not isinstance(vehicle, VehicleParams)
+    def __init__(self, vehicle, params, period: float):
+        self.batched = is_batch(vehicle)
         vehicles = list(vehicle) if self.batched else [vehicle]
-        if isinstance(params, ControllerParams):
+        if not is_batch(params):
             params = [params] * len(vehicles)
         self.params = list(params)
         if len(self.params) != len(vehicles):
@@ -93,7 +99,7 @@ class CascadedController:
         self.worlds, self.period = len(vehicles), period
         self.ops = ARRAY if self.batched else SCALAR
         self.model = Coefficients.stack(vehicles) if self.batched else Coefficients.of(vehicles[0])
-        self.column = lambda values: _column(values, self.batched)
+        self.column = self.ops.column
         self.mass = self.column([v.mass for v in vehicles])
         self.thrust_min = self.column(
             [p.thrust_floor * v.mass * v.gravity for p, v in zip(self.params, vehicles)])
@@ -229,7 +235,7 @@ class SlidingModeController(CascadedController):
         s3 = e3_dot + w3 * e3
         u3 = (eps3 * sig(s3) + k2 * s3 - c.a4 * p * r - c.a5 * q * q - c.a6 * ob * p + pitch[2]
               + w3 * e3_dot) / c.b2
-        e4, e4_dot = wrap_angle(ref[3] - psi, ops), ref[4] - r
+        e4, e4_dot = wrap_angle(ref[3] - psi), ref[4] - r
         s4 = e4_dot + w4 * e4
         u4 = (eps4 * sig(s4) + k3 * s4 - c.a7 * p * q - c.a8 * r * r + ref[5]
               + w4 * e4_dot) / c.b3
@@ -298,20 +304,32 @@ class PidController(CascadedController):
               - c.a2 * p * p - c.a3 * ob * q) / c.b1
         u3 = (pitch[2] + kp * (pitch[0] - theta) + kd * (pitch[1] - q) - c.a4 * p * r
               - c.a5 * q * q - c.a6 * ob * p) / c.b2
-        e_psi = wrap_angle(ref[3] - psi, ops)
+        e_psi = wrap_angle(ref[3] - psi)
         u4 = (ref[5] + kp * e_psi + kd * (ref[4] - r) - c.a7 * p * q - c.a8 * r * r) / c.b3
         self.errors = (errors[2], roll[0] - phi, pitch[0] - theta, e_psi, errors[0], errors[1])
         return self.rotor_command(u1, u2, u3, u4)
 
 
-CONTROLLERS = {'smc': SlidingModeController, 'smc_nn': SlidingModeController,
-               'pid': PidController}
+class Registered(NamedTuple):
+    """One controller of the registry: its class, its label in tables and its meaning."""
+
+    cls: type
+    label: str
+    doc: str
+
+
+# The registry: params' choices, the command lines, the studies and the docs read it.
+CONTROLLERS: Dict[str, Registered] = {
+    'smc': Registered(SlidingModeController, 'SMC', 'sign, frozen gains'),
+    'smc_nn': Registered(SlidingModeController, 'SMC-NN', 'tanh, adaptive gains'),
+    'pid': Registered(PidController, 'PID', 'cascaded PID baseline'),
+}
 
 
 def make_controller(vehicle, params, period: float) -> CascadedController:
     """Build the controller that ``params`` (one or one per world) select."""
-    kinds = {params.kind} if isinstance(params, ControllerParams) else {p.kind for p in params}
-    classes = {CONTROLLERS[k] for k in kinds}
+    kinds = {p.kind for p in params} if is_batch(params) else {params.kind}
+    classes = {CONTROLLERS[k].cls for k in kinds}
     if len(classes) != 1:
         raise ValueError('a batch cannot mix PID with SMC worlds: fly them as two batches')
     return classes.pop()(vehicle, params, period)

@@ -8,8 +8,8 @@ of ``/quad/reference`` (the sample's own stamp, although the trajectory node sen
 it a control period ahead), ``/quad/control_inputs`` (the applied U1..U4 in force
 from t_k), ``/quad/rotor_command`` (the command answering the state of t_k) and
 ``/quad/controller/telemetry`` (its ``stamp`` field; adaptive gains by label). The
-result has the keys of :data:`quad_smc_nn.metrics.LOG_SHAPES` (plus ``state``,
-``velocity_ref`` and the telemetry sections), like :func:`quad_smc_nn.offline.fly`.
+result has the keys of :data:`quad_smc_nn.analysis.metrics.LOG_SHAPES` (plus ``state``,
+``velocity_ref`` and the telemetry sections), like :func:`quad_smc_nn.core.offline.fly`.
 
 The scenario (vehicle mass, rotor limit, controller, trajectory, disturbance gains)
 is not in the bag: ``/parameter_events`` carries only runtime changes, and the
@@ -25,23 +25,26 @@ import struct
 from typing import Any, Dict, Optional, Tuple
 
 import numpy as np
-
-from quad_smc_nn import conversions as cv
-from quad_smc_nn.bag import BagError, iter_raw, mcap_file, message_class
-from quad_smc_nn.offline import Scenario
-from quad_smc_nn.params import ParameterError
+from quad_smc_nn import scenario_file
+from quad_smc_nn.bag.reader import iter_raw, mcap_file, message_class
+from quad_smc_nn.bag.schema import BagError
+from quad_smc_nn.core import controllers
+from quad_smc_nn.core.params import ParameterError
+from quad_smc_nn.core.scenario import Scenario
+from quad_smc_nn.core.state import POSITION, PSI
+from quad_smc_nn.ros import messages, topics, wire
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 SCENARIO_FILE = 'scenario.yaml'
 # Streams every sample needs (topic -> message type as recorded).
 REQUIRED = {
-    cv.ODOM: 'nav_msgs/msg/Odometry',
-    cv.REFERENCE: 'trajectory_msgs/msg/MultiDOFJointTrajectory',
-    cv.CONTROL_INPUTS: 'geometry_msgs/msg/WrenchStamped',
-    cv.COMMAND: 'sensor_msgs/msg/JointState',
+    topics.ODOM: 'nav_msgs/msg/Odometry',
+    topics.REFERENCE: 'trajectory_msgs/msg/MultiDOFJointTrajectory',
+    topics.CONTROL_INPUTS: 'geometry_msgs/msg/WrenchStamped',
+    topics.COMMAND: 'sensor_msgs/msg/JointState',
 }
 # Needed for the gains (absent for PID: the labels have no gain section).
-OPTIONAL = {cv.TELEMETRY: 'std_msgs/msg/Float64MultiArray'}
+OPTIONAL = {topics.TELEMETRY: 'std_msgs/msg/Float64MultiArray'}
 
 
 class EvaluationError(Exception):
@@ -58,7 +61,7 @@ def scenario_path(bag_path: str) -> Optional[str]:
 def load_scenario(path: str) -> Scenario:
     """Return the Scenario of a YAML file (``Scenario.as_dict()`` or some of its sections)."""
     try:
-        return Scenario.from_yaml(path)
+        return scenario_file.load(path)
     except ParameterError as exc:
         raise EvaluationError(str(exc).splitlines()[0]) from None
 
@@ -89,7 +92,7 @@ def plant_rotor_speed_max(scenario: Scenario) -> float:
 
 
 def _telemetry_fast(data: bytes):
-    label, values = cv.float64_array_cdr(data)
+    label, values = wire.float64_array_cdr(data)
     return label, values
 
 
@@ -97,18 +100,22 @@ def _telemetry_slow(msg):
     return (msg.layout.dim[0].label if msg.layout.dim else ''), tuple(msg.data)
 
 
+def _ns(msg) -> int:
+    return messages.nanoseconds(msg.header.stamp)
+
+
 # topic -> (raw little-endian CDR -> (key, value), message object -> (key, value)). The key is
 # the stamp in ns, for the telemetry its label (its stamp is a field).
 _DECODERS = {
-    cv.ODOM: (cv.odometry_cdr_to_state,
-              lambda m: (cv.nanoseconds(m.header.stamp), cv.odometry_to_state(m))),
-    cv.REFERENCE: (lambda d: cv.trajectory_cdr_to_reference(d, MultiDOFJointTrajectory),
-                   lambda m: (cv.nanoseconds(m.header.stamp), cv.trajectory_to_reference(m))),
-    cv.CONTROL_INPUTS: (cv.wrench_cdr_to_inputs,
-                        lambda m: (cv.nanoseconds(m.header.stamp), cv.wrench_to_inputs(m))),
-    cv.COMMAND: (cv.joint_state_cdr_velocities,
-                 lambda m: (cv.nanoseconds(m.header.stamp), tuple(m.velocity))),
-    cv.TELEMETRY: (_telemetry_fast, _telemetry_slow),
+    topics.ODOM: (wire.odometry_cdr_to_state,
+                  lambda m: (_ns(m), messages.odometry_to_state(m))),
+    topics.REFERENCE: (lambda d: wire.trajectory_cdr_to_reference(d, MultiDOFJointTrajectory),
+                       lambda m: (_ns(m), messages.trajectory_to_reference(m))),
+    topics.CONTROL_INPUTS: (wire.wrench_cdr_to_inputs,
+                            lambda m: (_ns(m), messages.wrench_to_inputs(m))),
+    topics.COMMAND: (wire.joint_state_cdr_velocities,
+                     lambda m: (_ns(m), tuple(m.velocity))),
+    topics.TELEMETRY: (_telemetry_fast, _telemetry_slow),
 }
 
 
@@ -126,20 +133,20 @@ def _decode(topic: str, type_name: str, data: bytes):
 
 def _read(bag_path: str):
     """Return {topic: {stamp ns: decoded value}} (first per stamp), counts and labels."""
-    topics = {**REQUIRED, **OPTIONAL}
-    by_stamp: Dict[str, Dict[int, Any]] = {t: {} for t in topics}
-    counts = dict.fromkeys(topics, 0)
+    wanted = {**REQUIRED, **OPTIONAL}
+    by_stamp: Dict[str, Dict[int, Any]] = {t: {} for t in wanted}
+    counts = dict.fromkeys(wanted, 0)
     labels = None
     try:
         mcap_file(bag_path)
-        for raw in iter_raw(bag_path, list(topics), ordered=False):
+        for raw in iter_raw(bag_path, list(wanted), ordered=False):
             topic = raw.topic
-            if raw.type_name != topics[topic]:
+            if raw.type_name != wanted[topic]:
                 raise EvaluationError(f'{bag_path}: {topic} has type {raw.type_name}, '
-                                      f'expected {topics[topic]}')
+                                      f'expected {wanted[topic]}')
             counts[topic] += 1
             key, value = _decode(topic, raw.type_name, raw.data)
-            if topic == cv.TELEMETRY:
+            if topic == topics.TELEMETRY:
                 if not key:
                     continue
                 if labels is None:
@@ -182,11 +189,11 @@ def flight_log(bag_path: str, scenario: Optional[Scenario] = None,
         if not counts[topic]:
             raise EvaluationError(f'{bag_path}: no {topic} messages in the bag '
                                   f'(needed: {", ".join(REQUIRED)})')
-    sections = [(name, names) for name, names in cv.TELEMETRY_SECTIONS
+    sections = [(name, names) for name, names in controllers.TELEMETRY_SECTIONS
                 if all(label in labels for label in names)]
-    need = list(REQUIRED) + ([cv.TELEMETRY] if sections else [])
-    odom = by_stamp[cv.ODOM]
-    dropped = {topic: 0 for topic in need if topic != cv.ODOM}
+    need = list(REQUIRED) + ([topics.TELEMETRY] if sections else [])
+    odom = by_stamp[topics.ODOM]
+    dropped = {topic: 0 for topic in need if topic != topics.ODOM}
     stamps = []
     for ns in sorted(odom):
         missing = [topic for topic in need[1:] if ns not in by_stamp[topic]]
@@ -204,25 +211,25 @@ def flight_log(bag_path: str, scenario: Optional[Scenario] = None,
     clipped = 0
     for ns in stamps:
         rows['state'].append(odom[ns])
-        ref = by_stamp[cv.REFERENCE][ns]
+        ref = by_stamp[topics.REFERENCE][ns]
         rows['position_ref'].append(ref.position)
         rows['velocity_ref'].append(ref.velocity)
         rows['yaw_ref'].append(ref.yaw)
-        rows['thrust_torques'].append(by_stamp[cv.CONTROL_INPUTS][ns])
-        command = tuple(float(w) for w in by_stamp[cv.COMMAND][ns])
+        rows['thrust_torques'].append(by_stamp[topics.CONTROL_INPUTS][ns])
+        command = tuple(float(w) for w in by_stamp[topics.COMMAND][ns])
         speeds = tuple(min(max(w, 0.0), w_max) if math.isfinite(w) else 0.0 for w in command)
         clipped += speeds != command
         rows['rotor_speeds'].append(speeds)
         if sections:
-            values = by_stamp[cv.TELEMETRY][ns]
+            values = by_stamp[topics.TELEMETRY][ns]
             for name, names in sections:
                 rows[name].append([values[label] for label in names])
     log = {key: np.asarray(value, dtype=float) for key, value in rows.items()}
     state = log['state']
     log['t'] = np.asarray(stamps, dtype=np.int64) * 1e-9
-    log['position'] = state[:, [6, 8, 10]]
+    log['position'] = state[:, list(POSITION)]
     # Decoding wraps yaw to (-pi, pi]; unwrap both (the metrics wrap the error anyway).
-    log['yaw'] = np.unwrap(state[:, 4])
+    log['yaw'] = np.unwrap(state[:, PSI])
     log['yaw_ref'] = np.unwrap(log['yaw_ref'])
     dt = np.diff(log['t'])
     info = {

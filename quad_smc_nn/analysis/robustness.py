@@ -13,19 +13,20 @@ import math
 from typing import Any, Dict, List, NamedTuple, Optional, Sequence, Tuple
 
 import numpy as np
-
-from quad_smc_nn import metrics
-from quad_smc_nn.offline import FlightDiverged, fly, fly_batch, Scenario
+from quad_smc_nn.analysis import metrics
+from quad_smc_nn.analysis.study import PAPER_TRAJECTORIES
+from quad_smc_nn.core.controllers import CONTROLLERS as REGISTRY
+from quad_smc_nn.core.offline import FlightDiverged, fly, fly_batch
+from quad_smc_nn.core.scenario import Scenario
 from quad_smc_nn.progress import Progress
 
-# label -> controller section overrides
-CONTROLLERS = {
-    'SMC': {'kind': 'smc'},
-    'SMC-NN': {'kind': 'smc_nn', 'adaptation': 'per_sample'},
-    'SMC-NN (continuous)': {'kind': 'smc_nn', 'adaptation': 'continuous'},
-    'PID': {'kind': 'pid'},
-}
-TRAJECTORIES = ('circle', 'spiral', 'lemniscate')
+# label -> controller section: every registered controller, SMC-NN with both of its laws.
+CONTROLLERS: Dict[str, Dict[str, str]] = {}
+for _kind, _entry in REGISTRY.items():
+    CONTROLLERS[_entry.label] = {'kind': _kind}
+    if _kind == 'smc_nn':
+        CONTROLLERS[f'{_entry.label} (continuous)'] = {'kind': _kind, 'adaptation': 'continuous'}
+TRAJECTORIES = PAPER_TRAJECTORIES
 SUCCESS_BOUND = 0.5  # m: a flight succeeds when its 3D error stays below this after the transient
 TRANSIENT = 10.0  # s
 KEYS = ('t', 'position', 'position_ref', 'yaw', 'yaw_ref', 'thrust_torques', 'rotor_speeds',
@@ -334,7 +335,7 @@ def write_report(flights: Sequence[Flight], results: Sequence[Dict[str, Any]],
     """Write robustness.json, robustness.md and the figures; return their paths."""
     import json
     import os
-    from quad_smc_nn import plots
+    from quad_smc_nn.analysis import plots
     os.makedirs(out_dir, exist_ok=True)
     rows = summarize(flights, results)
     text = conclusion(rows, len(flights), seeds, duration)

@@ -27,6 +27,13 @@ def _where(condition, a, b):
 class ScalarOps:
     """Math on Python floats."""
 
+    any_of = staticmethod(bool)
+
+    @staticmethod
+    def column(values):
+        """Return the one world's value of a per-world sequence."""
+        return values[0]
+
     sin = staticmethod(math.sin)
     cos = staticmethod(math.cos)
     tanh = staticmethod(math.tanh)
@@ -42,6 +49,13 @@ class ScalarOps:
 
 class ArrayOps:
     """Math on numpy arrays, one element per world."""
+
+    any_of = staticmethod(np.any)
+
+    @staticmethod
+    def column(values):
+        """Return a per-world sequence as a float array."""
+        return np.array(values, dtype=float)
 
     sin = staticmethod(np.sin)
     cos = staticmethod(np.cos)
@@ -64,8 +78,16 @@ SCALAR = ScalarOps()
 ARRAY = ArrayOps()
 
 
-def wrap_angle(a, ops=SCALAR):
-    """Wrap an angle to [-pi, pi)."""
-    if ops is SCALAR:
-        return (a + math.pi) % (2.0 * math.pi) - math.pi
-    return np.mod(a + np.pi, 2.0 * np.pi) - np.pi
+def is_batch(params) -> bool:
+    """Return whether parameters are one per world (a sequence) rather than one set."""
+    return isinstance(params, (list, tuple))
+
+
+def ops_of(value):
+    """Return the namespace of a value: ARRAY for numpy arrays, SCALAR for floats."""
+    return ARRAY if isinstance(value, np.ndarray) else SCALAR
+
+
+def wrap_angle(a):
+    """Wrap an angle (float or array) to [-pi, pi); % has the divisor's sign for both."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi

@@ -1,13 +1,13 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <!--
   Fast DDS profile of the quad_smc_nn graph (loaded through FASTRTPS_DEFAULT_PROFILES_FILE;
-  quad_smc_nn.dds.graph_env sets it for every process the project starts).
+  quad_smc_nn.ros.dds.graph_env sets it for every process the project starts).
 
   Only two timings change; every ROS QoS (reliability, history, depth) still comes from the
   nodes. The defaults make a fresh graph wait for the next 3 s announcement before a new
   participant is matched, and a reliable writer waits for its 3 s heartbeat before a reader
   acknowledges (or repairs a lost sample). Measured with quad_bringup run -duration 5:
-  9.0 s wall with the defaults, 3.2 s with this profile (README, Performance).
+  8.9 s wall with the defaults, 3.1-3.6 s with this profile (docs/graph.md).
 -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <participant profile_name="quad_smc_nn_participant" is_default_profile="true">

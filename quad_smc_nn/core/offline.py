@@ -6,84 +6,21 @@ many at once as arrays (one element per world) and returns the same logs as
 flying them one by one. Both compose the very objects the ROS nodes wrap.
 """
 
-from dataclasses import dataclass, field, replace
 import math
-from typing import Any, Dict, List, Mapping, Optional, Sequence
+from typing import Dict, List, Optional, Sequence
 
 import numpy as np
-
-from quad_sim_node.plant import Quadrotor
-from quad_smc_nn.params import (ControllerParams, DisturbanceParams, ParameterError, short,
-                                SimParams, TrajectoryParams, VehicleParams)
-from smc_nn_controller_node.controllers import make_controller
-from trajectory_node.trajectories import make_trajectory
-
-SECTIONS = {'vehicle': VehicleParams, 'sim': SimParams, 'disturbance': DisturbanceParams,
-            'controller': ControllerParams, 'trajectory': TrajectoryParams}
+from quad_smc_nn.core.controllers import make_controller
+from quad_smc_nn.core.params import ParameterError, SimParams
+from quad_smc_nn.core.plant import Quadrotor
+from quad_smc_nn.core.scenario import Scenario
+from quad_smc_nn.core.state import PSI, X, Y, Z
+from quad_smc_nn.core.trajectories import make_trajectory
 
 # Logged per control sample; the metrics read the keys they need.
 LOG_KEYS = ('t', 'state', 'position', 'position_ref', 'velocity_ref', 'yaw', 'yaw_ref',
             'thrust_torques', 'rotor_speeds', 'gains', 'surfaces', 'errors', 'demand',
             'disturbance')
-
-
-@dataclass(frozen=True)
-class Scenario:
-    """Everything that defines one flight."""
-
-    name: str = 'flight'
-    vehicle: VehicleParams = field(default_factory=VehicleParams)
-    sim: SimParams = field(default_factory=SimParams)
-    disturbance: DisturbanceParams = field(default_factory=DisturbanceParams)
-    controller: ControllerParams = field(default_factory=ControllerParams)
-    trajectory: TrajectoryParams = field(default_factory=TrajectoryParams)
-
-    def __post_init__(self):
-        d = self.disturbance
-        try:
-            self.vehicle.scaled(1.0 + d.mass_mismatch, 1.0 + d.inertia_mismatch)
-        except ParameterError as err:
-            raise ParameterError(f'disturbance.mass_mismatch/inertia_mismatch: the plant they '
-                                 f'make is out of range ({err})') from None
-
-    @classmethod
-    def from_mapping(cls, values: Mapping[str, Any]) -> 'Scenario':
-        """Build from a mapping with optional sections named as in :data:`SECTIONS`."""
-        return cls().with_(**_checked_sections(values))
-
-    @classmethod
-    def from_yaml(cls, path: Optional[str]) -> 'Scenario':
-        """Return the scenario of a YAML file (the defaults for None); one-line errors."""
-        import yaml
-        if path is None:
-            return cls()
-        try:
-            with open(path, encoding='utf-8') as stream:
-                values = yaml.safe_load(stream) or {}
-        except (OSError, yaml.YAMLError) as err:
-            raise ParameterError(f'{path}: cannot read the scenario ({err})'.splitlines()[0])
-        if not isinstance(values, dict):
-            raise ParameterError(f'{path}: a scenario file is a mapping of sections')
-        try:
-            return cls.from_mapping(values)
-        except ParameterError as err:
-            raise ParameterError(f'{path}: {err}') from None
-
-    def with_(self, **sections) -> 'Scenario':
-        """Return a copy with some sections updated from mappings; ParameterError if bad."""
-        changes: Dict[str, Any] = {}
-        for key, update in _checked_sections(sections).items():
-            if key == 'name':
-                changes['name'] = str(update)
-            else:
-                changes[key] = getattr(self, key).updated(**update)
-        return replace(self, **changes)
-
-    def as_dict(self) -> Dict[str, Any]:
-        """Return the scenario as nested plain dicts (YAML/JSON ready)."""
-        out: Dict[str, Any] = {'name': self.name}
-        out.update({k: getattr(self, k).as_dict() for k in SECTIONS})
-        return out
 
 
 class FlightDiverged(ArithmeticError):
@@ -94,28 +31,6 @@ class FlightDiverged(ArithmeticError):
         """Return the error of ``scenario`` diverging after sim time t."""
         return cls(f'{scenario.name}: the flight diverged (its state is no longer finite) '
                    f'after t = {t:.3f} s')
-
-
-def _checked_sections(values: Any) -> Dict[str, Any]:
-    """Return ``values`` if it is a mapping of known sections to mappings, else raise."""
-    if not isinstance(values, Mapping):
-        raise ParameterError(f'scenario: expected a mapping of sections, got {short(values)}')
-    unknown = sorted(set(values) - set(SECTIONS) - {'name'}, key=str)
-    if unknown:
-        raise ParameterError(f'scenario: unknown section {unknown[0]!r} (known: '
-                             f'{", ".join(["name", *SECTIONS])})')
-    out: Dict[str, Any] = {}
-    for key, update in values.items():
-        if key != 'name' and update is not None and not isinstance(update, Mapping):
-            raise ParameterError(f'scenario: section {key!r} must be a mapping of '
-                                 f'parameters, got {short(update)}')
-        if key == 'name' and not isinstance(update, (str, int, float)):
-            raise ParameterError(f'scenario: name must be a string, got {short(update)}')
-        names = [k for k in (update or {}) if not isinstance(k, str)] if key != 'name' else []
-        if names:
-            raise ParameterError(f'{key}: unknown parameter {short(names[0])}')
-        out[key] = dict(update or {}) if key != 'name' else update
-    return out
 
 
 def _check_batch(scenarios: Sequence[Scenario]) -> SimParams:
@@ -129,10 +44,10 @@ def _check_batch(scenarios: Sequence[Scenario]) -> SimParams:
 _COLUMNS = {
     't': lambda t, x, r, p, c: (t,),
     'state': lambda t, x, r, p, c: x,
-    'position': lambda t, x, r, p, c: (x[6], x[8], x[10]),
+    'position': lambda t, x, r, p, c: (x[X], x[Y], x[Z]),
     'position_ref': lambda t, x, r, p, c: r[0:3],
     'velocity_ref': lambda t, x, r, p, c: r[3:6],
-    'yaw': lambda t, x, r, p, c: (x[4],),
+    'yaw': lambda t, x, r, p, c: (x[PSI],),
     'yaw_ref': lambda t, x, r, p, c: (r[9],),
     'thrust_torques': lambda t, x, r, p, c: p.inputs[:4],
     'rotor_speeds': lambda t, x, r, p, c: p.rotor_speeds,

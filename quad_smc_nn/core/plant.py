@@ -8,13 +8,13 @@ drive the same class through :meth:`Quadrotor.command` and :meth:`Quadrotor.step
 """
 
 import math
-from typing import Sequence, Union
+from typing import Sequence
 
 import numpy as np
-
-from quad_sim_node.model import Coefficients, ground_contact, IZ, mix, rk4_step, STATE_SIZE
-from quad_smc_nn.ops import ARRAY, SCALAR
-from quad_smc_nn.params import DisturbanceParams, SimParams, VehicleParams
+from quad_smc_nn.core.model import Coefficients, ground_contact, mix, rk4_step
+from quad_smc_nn.core.ops import ARRAY, is_batch, SCALAR
+from quad_smc_nn.core.params import SimParams
+from quad_smc_nn.core.state import PHI, PSI, STATE_SIZE, THETA, Z
 
 GUST_STREAM, NOISE_STREAM = 1, 2
 
@@ -44,22 +44,14 @@ class NormalStream:
         return row
 
 
-def _column(values, batched):
-    return np.array(values, dtype=float) if batched else values[0]
-
-
 class Quadrotor:
     """Plant: RK4 physics, rotor limits and lag, ground, disturbances, noisy sensing."""
 
-    def __init__(self, vehicle: Union[VehicleParams, Sequence[VehicleParams]],
-                 sim: SimParams,
-                 disturbance: Union[DisturbanceParams, Sequence[DisturbanceParams]]):
-        self.batched = not isinstance(vehicle, VehicleParams)
+    def __init__(self, vehicle, sim: SimParams, disturbance):
+        self.batched = is_batch(vehicle)
         vehicles = list(vehicle) if self.batched else [vehicle]
-        if isinstance(disturbance, DisturbanceParams):
-            disturbances = [disturbance] * len(vehicles)
-        else:
-            disturbances = list(disturbance)
+        disturbances = list(disturbance) if is_batch(disturbance) else [disturbance] * len(
+            vehicles)
         if len(disturbances) != len(vehicles):
             raise ValueError('one disturbance per vehicle is needed')
         self.worlds = len(vehicles)
@@ -70,7 +62,7 @@ class Quadrotor:
                   for v, d in zip(vehicles, disturbances)]
         self.coefficients = Coefficients.stack(plants) if self.batched else Coefficients.of(
             plants[0])
-        col = lambda values: _column(values, self.batched)  # noqa: E731
+        col = self.ops.column
         self._mass = col([p.mass for p in plants])
         self._payload_mass = col([d.payload_mass for d in disturbances])
         self._payload_time = col([d.payload_time for d in disturbances])
@@ -96,7 +88,7 @@ class Quadrotor:
         """Put the vehicle at rest at (0, 0, initial_z), rotors stopped, time zero."""
         zero = np.zeros(self.worlds) if self.batched else 0.0
         self.state = [zero] * STATE_SIZE
-        self.state[IZ] = zero + (self.sim.initial_z if initial_z is None else initial_z)
+        self.state[Z] = zero + (self.sim.initial_z if initial_z is None else initial_z)
         self.rotor_speeds = (zero,) * 4
         self.rotor_command = (zero,) * 4
         self.gust = (zero,) * 3
@@ -122,7 +114,7 @@ class Quadrotor:
             self.rotor_speeds = self.rotor_command
             self._inputs = mix(*self.rotor_speeds, self.coefficients)
 
-    def retune(self, disturbance: DisturbanceParams):
+    def retune(self, disturbance):
         """Change the paper's gains A..D and the constant wind of a running one-world plant."""
         if self.batched:
             raise ValueError('retune one world at a time')
@@ -178,5 +170,6 @@ class Quadrotor:
         t, x = self.time, self.state
         a, b, cc, d = self.gains
         forces = self.external_force()
-        return (a * x[0] * math.sin(t), b * x[0] * math.cos(t), cc * x[4] * math.cos(2.0 * t),
-                d * x[2] * math.sin(2.0 * t)) + forces
+        # eqs. 33-34 with the paper's literal state indices x1 = phi, x5 = psi, x3 = theta.
+        return (a * x[PHI] * math.sin(t), b * x[PHI] * math.cos(t),
+                cc * x[PSI] * math.cos(2.0 * t), d * x[THETA] * math.sin(2.0 * t)) + forces

@@ -3,23 +3,20 @@ The paper's 12-state quadrotor (SPEC 4): dynamics, mixer, RK4, ground plane.
 
 State ``x = (phi, phi', theta, theta', psi, psi', x, x', y, y', z, z')``, world
 frame z up, ZYX Euler angles. Every function takes an ``ops`` namespace from
-:mod:`quad_smc_nn.ops`, so a component is either a float (one world) or an
+:mod:`quad_smc_nn.core.ops`, so a component is either a float (one world) or an
 array with one element per world (the batched simulator); the formulas are the
 same in both cases.
 """
 
 import math
-from typing import NamedTuple, Sequence
+from typing import NamedTuple, Sequence, TYPE_CHECKING
 
 import numpy as np
+from quad_smc_nn.core.ops import SCALAR
+from quad_smc_nn.core.state import PHI, PSI, THETA, X, Y, Z
 
-from quad_smc_nn.ops import SCALAR
-from quad_smc_nn.params import VehicleParams
-
-STATE_NAMES = ('phi', 'phi_dot', 'theta', 'theta_dot', 'psi', 'psi_dot',
-               'x', 'x_dot', 'y', 'y_dot', 'z', 'z_dot')
-STATE_SIZE = 12
-IZ, IVZ = 10, 11
+if TYPE_CHECKING:  # params reads the registries above the model: no import at run time
+    from quad_smc_nn.core.params import VehicleParams
 
 
 class Coefficients(NamedTuple):
@@ -45,7 +42,7 @@ class Coefficients(NamedTuple):
     rotor_speed_max: object
 
     @classmethod
-    def of(cls, vehicle: VehicleParams) -> 'Coefficients':
+    def of(cls, vehicle: 'VehicleParams') -> 'Coefficients':
         """Return the coefficients of one airframe, as floats."""
         v = vehicle
         return cls(
@@ -58,7 +55,7 @@ class Coefficients(NamedTuple):
             rotor_speed_max=v.rotor_speed_max)
 
     @classmethod
-    def stack(cls, vehicles: Sequence[VehicleParams]) -> 'Coefficients':
+    def stack(cls, vehicles: Sequence['VehicleParams']) -> 'Coefficients':
         """Return the coefficients of many airframes, one array element per world."""
         each = [cls.of(v) for v in vehicles]
         return cls(*(np.array(column) for column in zip(*each)))
@@ -158,12 +155,10 @@ def ground_contact(new, old, ops=SCALAR):
     Where the step ends below the ground the vehicle stays where it was in x, y
     and attitude, at z = 0 with every velocity zero; elsewhere it is untouched.
     """
-    if ops is SCALAR:
-        if new[IZ] >= 0.0:
-            return new
-        return [old[0], 0.0, old[2], 0.0, old[4], 0.0, old[6], 0.0, old[8], 0.0, 0.0, 0.0]
-    below = new[IZ] < 0.0
-    if not below.any():
+    below = new[Z] < 0.0
+    if not ops.any_of(below):
         return new
-    held = [old[0], 0.0, old[2], 0.0, old[4], 0.0, old[6], 0.0, old[8], 0.0, 0.0, 0.0]
-    return [np.where(below, h, n) for h, n in zip(held, new)]
+    held = [0.0] * len(new)
+    for i in (PHI, THETA, PSI, X, Y):
+        held[i] = old[i]
+    return [ops.where(below, h, n) for h, n in zip(held, new)]

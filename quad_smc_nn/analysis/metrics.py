@@ -11,10 +11,9 @@ from collections.abc import Mapping
 import math
 
 import numpy as np
+from quad_smc_nn.core import ops
+from quad_smc_nn.core.controllers import GAIN_NAMES
 
-from quad_smc_nn import ops
-
-GAIN_NAMES = ('eps_z', 'eps_phi', 'eps_theta', 'eps_psi', 'w_z', 'w_phi', 'w_theta', 'w_psi')
 CHANNEL_NAMES = ('u1', 'u2', 'u3', 'u4')
 
 # Shape of each log entry; None stands for the number of samples K.
@@ -44,11 +43,6 @@ SENSITIVITY_FACTORS = (0.5, 1.0, 2.0)
 _RESIDUAL_RTOL = 1e-10
 # Relative tolerance for calling a time base uniform and a window a whole number of samples.
 _UNIFORM_RTOL = 1e-6
-
-
-def wrap_angle(angle):
-    """Return ``angle`` (rad, array-like) wrapped to [-pi, pi)."""
-    return ops.wrap_angle(np.asarray(angle, dtype=float), ops.ARRAY)
 
 
 def _error_stats(position_error, yaw_error):
@@ -81,7 +75,7 @@ def tracking_errors(t, position, position_ref, yaw, yaw_ref, transient=10.0):
     """
     t = np.asarray(t, dtype=float)
     position_error = np.asarray(position, dtype=float) - np.asarray(position_ref, dtype=float)
-    yaw_error = wrap_angle(np.asarray(yaw, dtype=float) - np.asarray(yaw_ref, dtype=float))
+    yaw_error = ops.wrap_angle(np.asarray(yaw, dtype=float) - np.asarray(yaw_ref, dtype=float))
     result = {'all': _error_stats(position_error, yaw_error)}
     late = t - t[0] >= transient
     if np.any(late):

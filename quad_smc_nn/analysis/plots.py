@@ -10,8 +10,7 @@ import math
 from typing import Dict, Mapping, Sequence
 
 import numpy as np
-
-from quad_smc_nn.metrics import GAIN_NAMES, PAPER_TABLE4
+from quad_smc_nn.analysis.metrics import GAIN_NAMES, PAPER_TABLE4
 
 
 def _pyplot():

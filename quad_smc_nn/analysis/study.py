@@ -11,20 +11,22 @@ import math
 import os
 from typing import Any, Dict, List, Sequence, Tuple
 
-from quad_smc_nn import metrics
-from quad_smc_nn.offline import Scenario
+from quad_smc_nn.analysis import metrics
+from quad_smc_nn.core.controllers import CONTROLLERS
+from quad_smc_nn.core.scenario import Scenario
 
 PAPER_TRAJECTORIES = ('circle', 'spiral', 'lemniscate')
 # (controller, A = B = C = D): the paper's three cases plus SMC without disturbance.
 PAPER_CASES = (('smc', 0.8), ('smc_nn', 0.0), ('smc_nn', 0.8), ('smc', 0.0))
-CONTROLLER_LABELS = {'smc': 'SMC', 'smc_nn': 'SMC-NN', 'pid': 'PID'}
+CONTROLLER_LABELS = {kind: entry.label for kind, entry in CONTROLLERS.items()}
 
 
 def parse_case(text: str) -> Tuple[str, float]:
     """Parse ``CONTROLLER:GAIN`` (a case of the study; argparse type)."""
     controller, _, gain = text.partition(':')
-    if controller not in ('smc', 'smc_nn', 'pid'):
-        raise argparse.ArgumentTypeError(f'{text!r}: the controller is smc, smc_nn or pid')
+    if controller not in CONTROLLERS:
+        raise argparse.ArgumentTypeError(f'{text!r}: the controller is one of '
+                                         f'{", ".join(CONTROLLERS)}')
     try:
         value = float(gain)
     except ValueError:

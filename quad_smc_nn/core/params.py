@@ -10,6 +10,9 @@ from dataclasses import dataclass, field, fields, replace
 import math
 from typing import Any, Dict, Mapping, Optional, Tuple
 
+from quad_smc_nn.core.controllers import CONTROLLERS
+from quad_smc_nn.core.trajectories import TRAJECTORIES
+
 
 def spec(default, unit: str, doc: str, minimum: Optional[float] = None,
          maximum: Optional[float] = None, choices: Optional[Tuple[str, ...]] = None):
@@ -30,7 +33,11 @@ def short(value: Any, limit: int = 60) -> str:
 
 def check_value(group: str, name: str, meta: Mapping[str, Any], default: Any, value: Any):
     """Return ``value`` coerced to the type of ``default``, or raise ParameterError."""
-    where = f'{group}.{name}'
+    where = f'{group}.{name}' if group else name
+    if isinstance(default, tuple):
+        if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
+            raise ParameterError(f'{where}: expected a list of strings, got {short(value)}')
+        return tuple(value)
     if isinstance(default, bool):
         if not isinstance(value, bool):
             raise ParameterError(f'{where}: expected true or false, got {short(value)}')
@@ -216,7 +223,7 @@ class DisturbanceParams(ParamGroup):
                                      self.noise_angle, self.noise_rate))
 
 
-CONTROLLERS = ('smc', 'smc_nn', 'pid')
+CONTROLLER_KINDS = tuple(CONTROLLERS)  # the registry's
 ADAPTATION_MODES = ('per_sample', 'continuous')
 
 
@@ -225,8 +232,8 @@ class ControllerParams(ParamGroup):
     """SMC / SMC-NN gains (Table 2 and SPEC 5-6) and the PID baseline's gains."""
 
     GROUP = 'controller'
-    kind: str = spec('smc_nn', '', 'controller: smc (sign, frozen gains), smc_nn or pid',
-                     choices=CONTROLLERS)
+    kind: str = spec('smc_nn', '', 'controller: ' + ', '.join(
+        f'{k} ({c.doc})' for k, c in CONTROLLERS.items()), choices=CONTROLLER_KINDS)
     adaptation: str = spec('per_sample', '', 'SMC-NN law: per control sample or continuous',
                            choices=ADAPTATION_MODES)
     eps_z: float = spec(1.0, '', 'initial switching gain eps1 (altitude)', 0.0, 1e3)
@@ -288,7 +295,7 @@ class ControllerParams(ParamGroup):
         return (self.eta_z, self.eta_phi, self.eta_theta, self.eta_psi)
 
 
-TRAJECTORIES = ('circle', 'spiral', 'lemniscate', 'hover')
+TRAJECTORY_KINDS = tuple(TRAJECTORIES)  # the registry's
 
 
 @dataclass(frozen=True)
@@ -296,8 +303,8 @@ class TrajectoryParams(ParamGroup):
     """Which reference to fly (Table 3), and the hover point."""
 
     GROUP = 'trajectory'
-    kind: str = spec('circle', '', 'reference: circle, spiral, lemniscate or hover',
-                     choices=TRAJECTORIES)
+    kind: str = spec('circle', '', 'reference: ' + ', '.join(TRAJECTORY_KINDS) + ' (Table 3 '
+                     'and a hover point)', choices=TRAJECTORY_KINDS)
     hover_x: float = spec(0.0, 'm', 'hover point x', -1e4, 1e4)
     hover_y: float = spec(0.0, 'm', 'hover point y', -1e4, 1e4)
     hover_z: float = spec(1.0, 'm', 'hover point z', 0.0, 1e4)
@@ -316,9 +323,13 @@ def markdown_table(group) -> str:
             span = ', '.join(choices)
         elif lo is None and hi is None:
             span = '-'
+        elif isinstance(default, int) and not isinstance(default, bool):
+            span = f'[{lo}, {hi}]'
         else:
             span = f'[{lo:g}, {hi:g}]'
         value = str(default).lower() if isinstance(default, bool) else f'{default:g}' if (
-            isinstance(default, float)) else str(default)
-        lines.append(f'| `{group.GROUP}.{name}` | {value} | {unit or "-"} | {span} | {doc} |')
+            isinstance(default, float)) else (repr(list(default)) if isinstance(default, tuple)
+                                              else str(default) or "''")
+        full = f'{group.GROUP}.{name}' if group.GROUP else name
+        lines.append(f'| `{full}` | {value} | {unit or "-"} | {span} | {doc} |')
     return '\n'.join(lines)

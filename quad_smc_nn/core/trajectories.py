@@ -10,9 +10,7 @@ float or a numpy array of times (then every field is an array of that shape).
 import math
 from typing import Dict, NamedTuple, Tuple, Type
 
-import numpy as np
-
-from quad_smc_nn.params import TrajectoryParams
+from quad_smc_nn.core.ops import ops_of
 
 
 class Reference(NamedTuple):
@@ -26,14 +24,11 @@ class Reference(NamedTuple):
     yaw_acceleration: object
 
 
-def _math(t):
-    return np if isinstance(t, np.ndarray) else math
-
-
 class Trajectory:
-    """Base class: subclasses set ``name`` and implement :meth:`sample`."""
+    """Base class: subclasses set ``name`` and ``doc`` and implement :meth:`sample`."""
 
     name = ''
+    doc = ''
 
     def sample(self, t) -> Reference:
         """Return the reference at time t (s)."""
@@ -44,10 +39,11 @@ class Circle(Trajectory):
     """x = 0.5 cos(pi t/20), y = 0.5 sin(pi t/20), z = 3 - 2 cos(pi t/20), psi = sin(pi t/20)."""
 
     name = 'circle'
+    doc = 'Table 3 circle: radius 0.5 m, climbing 1-5 m, period 40 s'
     rate = math.pi / 20.0
 
     def sample(self, t):
-        m, w = _math(t), self.rate
+        m, w = ops_of(t), self.rate
         c, s = m.cos(w * t), m.sin(w * t)
         w2 = w * w
         return Reference((0.5 * c, 0.5 * s, 3.0 - 2.0 * c),
@@ -60,10 +56,11 @@ class Spiral(Trajectory):
     """x = sin(0.1 t), y = cos(0.1 t), z = 1 + t/10, psi = 0."""
 
     name = 'spiral'
+    doc = 'Table 3 spiral: radius 1 m, climbing 0.1 m/s'
     rate = 0.1
 
     def sample(self, t):
-        m, w = _math(t), self.rate
+        m, w = ops_of(t), self.rate
         c, s = m.cos(w * t), m.sin(w * t)
         zero = 0.0 * t
         return Reference((s, c, 1.0 + t / 10.0),
@@ -76,10 +73,11 @@ class Lemniscate(Trajectory):
     """x = 10 - 10 cos(2 pi t/23), y = 5 sin(4 pi t/23), z = 3, psi = 0."""
 
     name = 'lemniscate'
+    doc = 'Table 3 lemniscate: 20 m x 10 m figure eight at 3 m, period 23 s'
     rate = 2.0 * math.pi / 23.0
 
     def sample(self, t):
-        m, w = _math(t), self.rate
+        m, w = ops_of(t), self.rate
         c1, s1 = m.cos(w * t), m.sin(w * t)
         c2, s2 = m.cos(2.0 * w * t), m.sin(2.0 * w * t)
         zero = 0.0 * t
@@ -93,6 +91,7 @@ class Hover(Trajectory):
     """A fixed point with a fixed yaw."""
 
     name = 'hover'
+    doc = 'a fixed point (trajectory.hover_*)'
 
     def __init__(self, x=0.0, y=0.0, z=1.0, yaw=0.0):
         self.point, self.yaw = (x, y, z), yaw
@@ -117,7 +116,7 @@ class Shifted(Trajectory):
         return self.inner.sample(t + self.offset)
 
 
-def make_trajectory(params: TrajectoryParams) -> Trajectory:
+def make_trajectory(params) -> Trajectory:
     """Build the trajectory that ``params`` select."""
     if params.kind == 'hover':
         trajectory = Hover(params.hover_x, params.hover_y, params.hover_z, params.hover_yaw)

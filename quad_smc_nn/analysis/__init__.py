@@ -1,0 +1,1 @@
+"""Metrics, the paper's study, the robustness study and their figures."""

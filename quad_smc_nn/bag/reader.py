@@ -1,0 +1,200 @@
+"""
+Read MCAP bags: finalized ones through their index, crashed ones up to the last chunk.
+
+Decoding messages (``read_messages``) imports the rclpy message modules lazily.
+"""
+
+import importlib
+import os
+from typing import Dict, Iterable, Iterator, NamedTuple, Optional, Tuple
+
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
+from mcap.records import Channel, Message, Schema
+from mcap.stream_reader import StreamReader
+from quad_smc_nn.bag.schema import BagError, METADATA_FILE, split_type_name
+import yaml
+
+
+def mcap_file(path: str) -> str:
+    """Return the .mcap file of a bag directory (or the path itself if it is a file)."""
+    if os.path.isdir(path):
+        meta = os.path.join(path, METADATA_FILE)
+        if os.path.isfile(meta):
+            try:
+                with open(meta, encoding='utf-8') as stream:
+                    info = yaml.safe_load(stream)['rosbag2_bagfile_information']
+                names = info['relative_file_paths']
+            except (OSError, yaml.YAMLError, KeyError, TypeError) as exc:
+                raise BagError(f'{meta}: unreadable rosbag2 metadata ({exc})') from None
+            if len(names) != 1:
+                raise BagError(f'{path}: {len(names)} files in the bag; one is supported')
+            candidate = os.path.join(path, os.path.basename(names[0]))
+        else:
+            found = sorted(name for name in os.listdir(path) if name.endswith('.mcap'))
+            if len(found) != 1:
+                raise BagError(f'{path}: expected one .mcap file, found {len(found)}')
+            candidate = os.path.join(path, found[0])
+    else:
+        candidate = path
+    if not os.path.isfile(candidate):
+        raise BagError(f'{candidate}: no such file')
+    return candidate
+
+
+def _is_finalized(path: str):
+    """Return the file's Summary if it was finalized (footer, summary), else None."""
+    with open(path, 'rb') as stream:
+        try:
+            return make_reader(stream).get_summary()
+        except (McapError, EOFError, ValueError, OSError, KeyError, IndexError):
+            return None
+
+
+def _check_header(path: str) -> None:
+    with open(path, 'rb') as stream:
+        magic = stream.read(8)
+    if magic != b'\x89MCAP0\r\n':
+        raise BagError(f'{path}: not an MCAP file')
+
+
+class RawMessage(NamedTuple):
+    """One message as stored: topic, type name, times (ns) and CDR bytes."""
+
+    topic: str
+    type_name: str
+    log_time: int
+    publish_time: int
+    data: bytes
+
+
+def _stream_records(path: str) -> Iterator[Tuple[Dict[int, Channel], Dict[int, Schema],
+                                                 Message]]:
+    """Yield the messages of any MCAP file in file order; a truncated tail ends the scan."""
+    channels: Dict[int, Channel] = {}
+    schemas: Dict[int, Schema] = {}
+    with open(path, 'rb') as stream:
+        records = StreamReader(stream).records
+        while True:
+            try:
+                record = next(records)
+            except StopIteration:
+                return
+            except (McapError, EOFError, ValueError, KeyError, IndexError, OSError):
+                # A crashed recording ends inside a record: keep what came before.
+                return
+            if isinstance(record, Message):
+                yield channels, schemas, record
+            elif isinstance(record, Channel):
+                channels[record.id] = record
+            elif isinstance(record, Schema):
+                schemas[record.id] = record
+
+
+def iter_raw(path: str, topics: Optional[Iterable[str]] = None,
+             ordered: bool = True) -> Iterator[RawMessage]:
+    """
+    Yield the stored messages of a bag directory or .mcap file.
+
+    A finalized file is read through its index, in log-time order (or with
+    ``ordered`` False in file order, which is faster); an unfinalized one (a crashed
+    recording) with the streaming reader, in file order, up to the last complete chunk.
+    """
+    path = mcap_file(path)
+    _check_header(path)
+    wanted = set(topics) if topics else None
+    if _is_finalized(path) is not None:
+        with open(path, 'rb') as stream:
+            for schema, channel, message in make_reader(stream).iter_messages(
+                    topics=sorted(wanted) if wanted else None, log_time_order=ordered):
+                yield RawMessage(channel.topic, schema.name if schema else '',
+                                 message.log_time, message.publish_time, message.data)
+        return
+    for channels, schemas, message in _stream_records(path):
+        channel = channels.get(message.channel_id)
+        if channel is None or (wanted and channel.topic not in wanted):
+            continue
+        schema = schemas.get(channel.schema_id)
+        yield RawMessage(channel.topic, schema.name if schema else '',
+                         message.log_time, message.publish_time, message.data)
+
+
+def message_class(type_name: str):
+    """Return the rclpy message class of 'pkg/msg/Type' (imports it)."""
+    package, namespace, name = split_type_name(type_name)
+    try:
+        return getattr(importlib.import_module(f'{package}.{namespace}'), name)
+    except (ImportError, AttributeError):
+        raise BagError(f'no Python message class for {type_name}') from None
+
+
+def read_messages(path: str, topics: Optional[Iterable[str]] = None) -> Iterator[Tuple]:
+    """Yield (topic, type_name, log_time_ns, publish_time_ns, message) decoded by rclpy."""
+    from rclpy.serialization import deserialize_message
+    classes = {}
+    for raw in iter_raw(path, topics):
+        cls = classes.get(raw.type_name)
+        if cls is None:
+            cls = classes[raw.type_name] = message_class(raw.type_name)
+        yield (raw.topic, raw.type_name, raw.log_time, raw.publish_time,
+               deserialize_message(raw.data, cls))
+
+
+def summary(path: str) -> Dict:
+    """
+    Describe a bag: per topic its type, count, first/last log time and rate.
+
+    Works on a crashed (unfinalized) recording too, by scanning it with the
+    streaming reader; ``finalized`` says which case it was. Times are ns.
+    """
+    file_path = mcap_file(path)
+    _check_header(file_path)
+    stats = _is_finalized(file_path)
+    topics: Dict[str, Dict] = {}
+    compressions = set()
+    with open(file_path, 'rb') as stream:
+        library = ''
+        try:
+            header = make_reader(stream).get_header()
+            library = header.library
+        except (McapError, EOFError, ValueError):
+            pass
+    for channels, schemas, message in _stream_records(file_path):
+        channel = channels[message.channel_id]
+        entry = topics.get(channel.topic)
+        if entry is None:
+            schema = schemas.get(channel.schema_id)
+            entry = topics[channel.topic] = {
+                'type': schema.name if schema else '', 'count': 0,
+                'first_ns': message.log_time, 'last_ns': message.log_time}
+        entry['count'] += 1
+        entry['first_ns'] = min(entry['first_ns'], message.log_time)
+        entry['last_ns'] = max(entry['last_ns'], message.log_time)
+    if stats is not None:
+        compressions = {index.compression or 'none' for index in stats.chunk_indexes}
+        for channel in stats.channels.values():
+            if channel.topic not in topics:
+                schema = stats.schemas.get(channel.schema_id)
+                topics[channel.topic] = {'type': schema.name if schema else '', 'count': 0,
+                                         'first_ns': None, 'last_ns': None}
+    for entry in topics.values():
+        span = (entry['last_ns'] - entry['first_ns']) if entry['count'] > 1 else 0
+        entry['rate_hz'] = (entry['count'] - 1) / (span * 1e-9) if span > 0 else 0.0
+    firsts = [e['first_ns'] for e in topics.values() if e['first_ns'] is not None]
+    lasts = [e['last_ns'] for e in topics.values() if e['last_ns'] is not None]
+    start, end = (min(firsts), max(lasts)) if firsts else (None, None)
+    result = {
+        'path': file_path,
+        'finalized': stats is not None,
+        'size_bytes': os.path.getsize(file_path),
+        'library': library,
+        'compression': sorted(compressions),
+        'message_count': sum(e['count'] for e in topics.values()),
+        'start_ns': start,
+        'end_ns': end,
+        'duration_s': (end - start) * 1e-9 if firsts else 0.0,
+        'topics': dict(sorted(topics.items())),
+    }
+    if stats is not None and stats.statistics is not None:
+        result['statistics_message_count'] = stats.statistics.message_count
+    return result

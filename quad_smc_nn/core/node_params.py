@@ -1,0 +1,88 @@
+"""
+How each node behaves in the graph (not the physics): time mode, timeouts, recording.
+
+Declared like the physical groups (:mod:`quad_smc_nn.core.params`): one spec per
+parameter, read by the ROS declarations, the YAML files, the CLI and the docs.
+"""
+
+from dataclasses import dataclass
+
+from quad_smc_nn.core.params import ParamGroup, spec
+
+TIME_MODES = ('lockstep', 'realtime')
+
+
+@dataclass(frozen=True)
+class GraphParams(ParamGroup):
+    """What every node of one graph must agree on."""
+
+    GROUP = 'graph'
+    time_mode: str = spec('lockstep', '', 'lockstep: the sim steps once the command for the '
+                          'current state arrives; realtime: physics paced by the wall clock',
+                          choices=TIME_MODES)
+    realtime_priority: int = spec(0, '', 'SCHED_FIFO priority (1-98) of every thread of the '
+                                  'node, as real-time control loops run; 0: the default '
+                                  'scheduler. Needs CAP_SYS_NICE or root: refused, the node '
+                                  'warns once and runs on', 0, 98)
+
+
+@dataclass(frozen=True)
+class SimNodeParams(ParamGroup):
+    """quad_sim_node's own behaviour (not the physics)."""
+
+    GROUP = 'sim_node'
+    lockstep_timeout: float = spec(1.0, 's (wall)', 'lockstep: warn (once per stall) when the '
+                                   'command for the current state is this late', 0.01, 3600.0)
+    lockstep_on_timeout: str = spec('wait', '', 'lockstep, after the timeout: keep waiting, or '
+                                    'hold the last command and step on', choices=('wait', 'hold'))
+    command_timeout: float = spec(0.5, 's (sim)', 'no valid command for this long: motors to '
+                                  'idle (0 rad/s)', 0.001, 3600.0)
+    wait_for_subscribers: int = spec(1, '', 'start once /quad/odom has this many matched '
+                                     'subscribers (2: a controller and a recorder)', 1, 100)
+    wait_for_recorder: bool = spec(False, '', 'also start only once mcap_recorder_node '
+                                   'subscribes /quad/odom, /quad/control_inputs and '
+                                   '/quad/disturbance')
+    wait_for_reference: bool = spec(True, '', 'start only once /quad/reference has a publisher '
+                                    '(besides a matched controller)')
+    path_rate: float = spec(10.0, 'Hz (sim)', 'rate of /quad/path', 0.1, 100.0)
+    path_length: int = spec(300, '', 'poses kept in /quad/path (oldest dropped)', 1, 100000)
+    on_finish: str = spec('stay', '', 'at sim.duration: stay alive (stopped) or exit with code 0',
+                          choices=('stay', 'exit'))
+
+
+@dataclass(frozen=True)
+class ControllerNodeParams(ParamGroup):
+    """smc_nn_controller_node's handling of late or missing inputs."""
+
+    GROUP = 'controller_node'
+    reference_timeout: float = spec(0.1, 's (sim)', 'realtime: a reference older than this '
+                                    'than the state is stale (hold position)', 0.0, 3600.0)
+    reference_wait: float = spec(2.0, 's (wall)', 'lockstep: wait this long for the reference '
+                                 'of the state, then hold position', 0.01, 3600.0)
+    state_timeout: float = spec(0.1, 's (sim)', 'a state older than this (against /clock) is '
+                                'stale: no command, and say so', 0.0, 3600.0)
+
+
+COMPRESSIONS = ('none', 'zstd', 'lz4')
+EXECUTORS = ('single', 'events')
+
+
+@dataclass(frozen=True)
+class RecorderParams(ParamGroup):
+    """mcap_recorder_node: where and how it records (plain names, as ros2 bag record has)."""
+
+    GROUP = ''
+    output: str = spec('', '', 'bag directory to create (required; must not exist or be empty)')
+    topics: tuple = spec((), '', 'topics to record (exact names); empty: every topic')
+    exclude: tuple = spec((), '', 'topics never to record (exact names)')
+    compression: str = spec('none', '', 'chunk compression: none (rosbag2 default), zstd or lz4',
+                            choices=COMPRESSIONS)
+    chunk_size: int = spec(1 << 20, 'B', 'MCAP chunk size (a kill -9 loses the open chunk and '
+                           'what is in flight)', 256, 1 << 30)
+    discovery_period: float = spec(0.5, 's', 'how often to look for new topics', 0.01, 60.0)
+    executor: str = spec('events', '', 'single: SingleThreadedExecutor, publish_time = the send '
+                         'time; events: EventsExecutor (less CPU), publish_time = the receive '
+                         'time', choices=EXECUTORS)
+
+
+NODE_GROUPS = (GraphParams, SimNodeParams, ControllerNodeParams, RecorderParams)

@@ -1,0 +1,80 @@
+"""
+A scenario: everything that defines one flight, one validated section per group.
+
+Sections ``vehicle``, ``sim``, ``disturbance``, ``controller`` and ``trajectory``
+(:mod:`quad_smc_nn.core.params`) and a ``name``. Updates are validated: an unknown
+section or field, a section that is not a mapping, a value of the wrong type or out
+of its range is a :class:`ParameterError` with a one-line message.
+"""
+
+from dataclasses import dataclass, field, replace
+from typing import Any, Dict, Mapping
+
+from quad_smc_nn.core.params import (ControllerParams, DisturbanceParams, ParameterError, short,
+                                     SimParams, TrajectoryParams, VehicleParams)
+
+SECTIONS = {'vehicle': VehicleParams, 'sim': SimParams, 'disturbance': DisturbanceParams,
+            'controller': ControllerParams, 'trajectory': TrajectoryParams}
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything that defines one flight."""
+
+    name: str = 'flight'
+    vehicle: VehicleParams = field(default_factory=VehicleParams)
+    sim: SimParams = field(default_factory=SimParams)
+    disturbance: DisturbanceParams = field(default_factory=DisturbanceParams)
+    controller: ControllerParams = field(default_factory=ControllerParams)
+    trajectory: TrajectoryParams = field(default_factory=TrajectoryParams)
+
+    def __post_init__(self):
+        d = self.disturbance
+        try:
+            self.vehicle.scaled(1.0 + d.mass_mismatch, 1.0 + d.inertia_mismatch)
+        except ParameterError as err:
+            raise ParameterError(f'disturbance.mass_mismatch/inertia_mismatch: the plant they '
+                                 f'make is out of range ({err})') from None
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> 'Scenario':
+        """Build from a mapping with optional sections named as in :data:`SECTIONS`."""
+        return cls().with_(**_checked_sections(values))
+
+    def with_(self, **sections) -> 'Scenario':
+        """Return a copy with some sections updated from mappings; ParameterError if bad."""
+        changes: Dict[str, Any] = {}
+        for key, update in _checked_sections(sections).items():
+            if key == 'name':
+                changes['name'] = str(update)
+            else:
+                changes[key] = getattr(self, key).updated(**update)
+        return replace(self, **changes)
+
+    def as_dict(self) -> Dict[str, Any]:
+        """Return the scenario as nested plain dicts (YAML/JSON ready)."""
+        out: Dict[str, Any] = {'name': self.name}
+        out.update({k: getattr(self, k).as_dict() for k in SECTIONS})
+        return out
+
+
+def _checked_sections(values: Any) -> Dict[str, Any]:
+    """Return ``values`` if it is a mapping of known sections to mappings, else raise."""
+    if not isinstance(values, Mapping):
+        raise ParameterError(f'scenario: expected a mapping of sections, got {short(values)}')
+    unknown = sorted(set(values) - set(SECTIONS) - {'name'}, key=str)
+    if unknown:
+        raise ParameterError(f'scenario: unknown section {unknown[0]!r} (known: '
+                             f'{", ".join(["name", *SECTIONS])})')
+    out: Dict[str, Any] = {}
+    for key, update in values.items():
+        if key != 'name' and update is not None and not isinstance(update, Mapping):
+            raise ParameterError(f'scenario: section {key!r} must be a mapping of '
+                                 f'parameters, got {short(update)}')
+        if key == 'name' and not isinstance(update, (str, int, float)):
+            raise ParameterError(f'scenario: name must be a string, got {short(update)}')
+        names = [k for k in (update or {}) if not isinstance(k, str)] if key != 'name' else []
+        if names:
+            raise ParameterError(f'{key}: unknown parameter {short(names[0])}')
+        out[key] = dict(update or {}) if key != 'name' else update
+    return out

@@ -1,0 +1,1 @@
+"""What the ROS adapters share: topics, the wire codec, messages, parameters, runtime."""

@@ -1,0 +1,133 @@
+"""
+Message objects of the graph: stamps, paths, and decoders of foreign layouts.
+
+Our nodes exchange the per-sample messages as CDR bytes (:mod:`.wire`); a subscriber
+of ours that gets another layout (another publisher's) deserializes it with rclpy
+and reads it with the decoders here. Conventions: docs/graph.md.
+"""
+
+import math
+from typing import Sequence, Tuple
+
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from nav_msgs.msg import Odometry, Path
+from quad_smc_nn.core.attitude import euler_to_quaternion, quaternion_to_euler, rotation
+from quad_smc_nn.core.state import PHI, PSI, THETA, X, Y, Z
+from quad_smc_nn.core.trajectories import Reference
+from quad_smc_nn.ros.topics import ROTOR_NAMES, WORLD_FRAME
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+
+def stamp(t: float) -> Time:
+    """Return the builtin_interfaces/Time of sim time t (s), rounded to the nanosecond."""
+    ns = int(round(t * 1e9))
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def nanoseconds(time_msg) -> int:
+    """Return a builtin_interfaces/Time as integer nanoseconds."""
+    return time_msg.sec * 1_000_000_000 + time_msg.nanosec
+
+
+def seconds(time_msg) -> float:
+    """Return a builtin_interfaces/Time in seconds."""
+    return nanoseconds(time_msg) * 1e-9
+
+
+def odometry_to_state(msg: Odometry) -> list:
+    """Return the 12-state of an Odometry (inverse of :func:`state_to_odometry`)."""
+    q = msg.pose.pose.orientation
+    p, lin, ang = msg.pose.pose.position, msg.twist.twist.linear, msg.twist.twist.angular
+    return pose_twist_to_state(p.x, p.y, p.z, q.x, q.y, q.z, q.w, lin.x, lin.y, lin.z,
+                               ang.x, ang.y, ang.z)
+
+
+def pose_twist_to_state(px, py, pz, qx, qy, qz, qw, lx, ly, lz, ax, ay, az) -> list:
+    """Return the 12-state of a pose in ``world`` and a twist in ``base_link``."""
+    phi, theta, psi = quaternion_to_euler(qx, qy, qz, qw)
+    r = rotation(phi, theta, psi)
+    vx, vy, vz = (row[0] * lx + row[1] * ly + row[2] * lz for row in r)
+    return [phi, ax, theta, ay, psi, az, px, vx, py, vy, pz, vz]
+
+
+def trajectory_to_reference(msg: MultiDOFJointTrajectory) -> Reference:
+    """
+    Return the Reference of a one-point trajectory message (yaw wrapped to (-pi, pi]).
+
+    Raise ValueError if it has not exactly one point with a transform, a velocity and an
+    acceleration (the first of each is used).
+    """
+    if len(msg.points) != 1:
+        raise ValueError(f'one trajectory point needed, got {len(msg.points)}')
+    point = msg.points[0]
+    if not (point.transforms and point.velocities and point.accelerations):
+        raise ValueError('the point needs a transform, a velocity and an acceleration')
+    tr, rot = point.transforms[0].translation, point.transforms[0].rotation
+    v, a = point.velocities[0], point.accelerations[0]
+    return Reference((tr.x, tr.y, tr.z), (v.linear.x, v.linear.y, v.linear.z),
+                     (a.linear.x, a.linear.y, a.linear.z),
+                     quaternion_to_euler(rot.x, rot.y, rot.z, rot.w)[2], v.angular.z,
+                     a.angular.z)
+
+
+def check_reference(ref: Reference) -> Reference:
+    """Return a Reference if every value of it is finite, else raise ValueError."""
+    values = (*ref.position, *ref.velocity, *ref.acceleration, ref.yaw, ref.yaw_rate,
+              ref.yaw_acceleration)
+    if not all(math.isfinite(v) for v in values):
+        raise ValueError(f'reference is not finite ({values})')
+    return ref
+
+
+def joint_state_to_rotor_speeds(msg: JointState, speed_max: float) -> Tuple[float, ...]:
+    """
+    Return the four rotor speeds of a command; raise ValueError with the reason if invalid.
+
+    Valid: names rotor_1..rotor_4 in order, four velocities, each finite and in
+    [0, speed_max] rad/s.
+    """
+    if tuple(msg.name) != ROTOR_NAMES:
+        raise ValueError(f'names must be {", ".join(ROTOR_NAMES)}, got {list(msg.name)}')
+    speeds = tuple(float(w) for w in msg.velocity)
+    if len(speeds) != 4:
+        raise ValueError(f'4 velocities needed, got {len(speeds)}')
+    return check_rotor_speeds(speeds, speed_max)
+
+
+def check_rotor_speeds(speeds: Tuple[float, ...], speed_max: float) -> Tuple[float, ...]:
+    """Return four rotor speeds if each is finite and in [0, speed_max], else raise ValueError."""
+    for name, w in zip(ROTOR_NAMES, speeds):
+        if not math.isfinite(w):
+            raise ValueError(f'{name} speed is not finite ({w})')
+        if w < 0.0 or w > speed_max:
+            raise ValueError(f'{name} speed {w} rad/s is outside [0, {speed_max:.6g}]')
+    return speeds
+
+
+def wrench_to_inputs(msg: WrenchStamped) -> Tuple[float, float, float, float]:
+    """Return (U1, U2, U3, U4) of an applied-input WrenchStamped."""
+    w = msg.wrench
+    return (w.force.z, w.torque.x, w.torque.y, w.torque.z)
+
+
+def pose_stamped(state: Sequence[float], t: float) -> PoseStamped:
+    """Return the world-frame PoseStamped of a 12-state at sim time t."""
+    msg = PoseStamped()
+    msg.header.stamp = stamp(t)
+    msg.header.frame_id = WORLD_FRAME
+    p, q = msg.pose.position, msg.pose.orientation
+    p.x, p.y, p.z = float(state[X]), float(state[Y]), float(state[Z])
+    q.x, q.y, q.z, q.w = euler_to_quaternion(float(state[PHI]), float(state[THETA]),
+                                             float(state[PSI]))
+    return msg
+
+
+def path(poses: Sequence[PoseStamped], t: float) -> Path:
+    """Return a nav_msgs/Path of the poses, stamped with sim time t."""
+    msg = Path()
+    msg.header.stamp = stamp(t)
+    msg.header.frame_id = WORLD_FRAME
+    msg.poses = list(poses)
+    return msg

@@ -1,0 +1,108 @@
+"""How every node of the package runs: executor, SCHED_FIFO, the canonical main loop."""
+
+import os
+import signal
+from typing import Any, Callable, Optional
+
+from quad_smc_nn.core.params import ParameterError
+from quad_smc_nn.ros.parameters import default_args
+
+SPIN_TIMEOUT = 0.05  # s: how often the spin loop looks at the stop flag of the signal handlers
+ACK_TIMEOUT = 5.0  # s: at exit, how long a publisher waits for its readers to acknowledge
+
+
+def make_executor(context=None, kind: str = 'events'):
+    """
+    Return rclpy's EventsExecutor (measured faster here), or a SingleThreadedExecutor.
+
+    ``kind`` 'single' asks for the SingleThreadedExecutor (message info with send times);
+    an rclpy without the experimental executor gives it too.
+    """
+    if kind == 'events':
+        try:
+            from rclpy.experimental import EventsExecutor
+            return EventsExecutor(context=context)
+        except ImportError:
+            pass
+    from rclpy.executors import SingleThreadedExecutor
+    return SingleThreadedExecutor(context=context)
+
+
+def set_fifo_priority(priority: int) -> Optional[str]:
+    """
+    Run every thread of this process under SCHED_FIFO at ``priority``; return the error, if any.
+
+    Threads started later (the sim's physics thread) inherit it from their creator.
+    """
+    try:
+        param = os.sched_param(priority)
+        for tid in sorted(os.listdir('/proc/self/task')):
+            try:
+                os.sched_setscheduler(int(tid), os.SCHED_FIFO, param)
+            except ProcessLookupError:
+                continue  # the thread ended meanwhile
+    except (OSError, AttributeError, ValueError) as error:
+        return str(error)
+    return None
+
+
+def run_node(factory: Callable[[], Any], name: str, args=None, **defaults) -> int:
+    """
+    Run a node in the canonical main() style: init, build, spin, clean up; return the exit code.
+
+    A ParameterError while the node is built is logged as one line and gives 2. The
+    node may have a ``done`` future (spinning stops when it completes), an
+    ``exit_code``, an ``executor_kind`` ('events' or 'single') and a ``finish(executor)``
+    called once spinning ends (a recorder drains and closes its bag there).
+    ``defaults`` are parameter defaults placed before the user's args.
+    SIGINT and SIGTERM end the spin loop cleanly (our own handlers, not rclpy's,
+    which would shut the context down at once): before the node is destroyed,
+    every publisher waits until its readers (a recorder) acknowledged what it
+    sent, so a clean stop loses nothing.
+    """
+    import rclpy
+    from rclpy.duration import Duration
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
+    rclpy.init(args=default_args(args, **defaults) if defaults else args,
+               signal_handler_options=SignalHandlerOptions.NO)
+    stop = []
+    previous = {s: signal.signal(s, lambda signum, frame: stop.append(signum))
+                for s in (signal.SIGINT, signal.SIGTERM)}
+    node = None
+    try:
+        node = factory()
+        executor = make_executor(kind=getattr(node, 'executor_kind', 'events'))
+        executor.add_node(node)
+        priority = getattr(node, 'realtime_priority', 0)
+        if priority:
+            error = set_fifo_priority(priority)
+            if error:
+                node.get_logger().warning(f'graph.realtime_priority {priority}: SCHED_FIFO '
+                                          f'refused ({error}); the default scheduler runs on')
+            else:
+                node.get_logger().info(f'SCHED_FIFO priority {priority} for every thread')
+        done = getattr(node, 'done', None)
+        # spin_once in a loop: EventsExecutor.spin() of rclpy 7.1.6 stalls timers here.
+        while rclpy.ok() and not stop and not (done is not None and done.done()):
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT)
+    except ParameterError as error:
+        rclpy.logging.get_logger(name).error(str(error))
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            finish = getattr(node, 'finish', None)
+            if finish is not None:
+                finish(executor)
+            for publisher in node.publishers:
+                try:
+                    publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT))
+                except Exception:  # noqa: B902 (a context already shut down: nothing to wait for)
+                    break
+            node.destroy_node()
+        rclpy.try_shutdown()
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    return getattr(node, 'exit_code', 0)

@@ -1,0 +1,46 @@
+"""
+Scenario files: YAML with one optional section per parameter group, and a name.
+
+``vehicle``, ``sim``, ``disturbance``, ``controller``, ``trajectory`` (each a mapping
+of field: value) and ``name``, as :meth:`Scenario.as_dict` writes them. Errors are
+one line that names the file.
+"""
+
+from typing import Any, Dict
+
+from quad_smc_nn.core.params import ParameterError
+from quad_smc_nn.core.scenario import Scenario
+import yaml
+
+
+def read_sections(path: str) -> Dict[str, Any]:
+    """Return the sections a scenario file sets (validated against the defaults)."""
+    try:
+        with open(path, encoding='utf-8') as stream:
+            values = yaml.safe_load(stream)
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as err:
+        raise ParameterError(f'{path}: cannot read the scenario ({err})'.splitlines()[0])
+    if values is None:
+        return {}
+    try:
+        Scenario().with_(**_mapping(values))
+    except ParameterError as err:
+        raise ParameterError(f'{path}: {err}') from None
+    return dict(values)
+
+
+def _mapping(values: Any) -> Dict[str, Any]:
+    if not isinstance(values, dict) or not all(isinstance(k, str) for k in values):
+        raise ParameterError(f'a scenario file is a mapping of sections, got {values!r}'[:120])
+    return values
+
+
+def load(path: str) -> Scenario:
+    """Return the Scenario of a file: the defaults with its sections."""
+    return Scenario().with_(**read_sections(path))
+
+
+def write(scenario: Scenario, path: str) -> None:
+    """Write a scenario as YAML (every field, so the file alone says what flew)."""
+    with open(path, 'w', encoding='utf-8') as stream:
+        yaml.safe_dump(scenario.as_dict(), stream, sort_keys=False)
