@@ -18,6 +18,7 @@ from concurrent.futures import as_completed, ProcessPoolExecutor
 import json
 import multiprocessing
 import os
+import signal
 import sys
 import time
 
@@ -203,6 +204,11 @@ def evaluate_bags(bags, out_dir, plots=True, names=None, title='Evaluation of re
     return results
 
 
+def _leave_signals_to_the_parent():
+    """Ignore Ctrl-C in a worker: the orchestrator gets it too and shuts the pool down."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def _timed_evaluation(bag, name, args):
     start = time.perf_counter()
     try:
@@ -226,7 +232,8 @@ class Evaluation:
     def __init__(self, args, jobs=None):
         self.args = args
         self.pool = ProcessPoolExecutor(max_workers=jobs or os.cpu_count() or 1,
-                                        mp_context=multiprocessing.get_context('forkserver'))
+                                        mp_context=multiprocessing.get_context('forkserver'),
+                                        initializer=_leave_signals_to_the_parent)
         self.futures, self.names, self.outcomes, self.reported = [], [], [], set()
 
     def add(self, bag: str, name: str) -> None:

@@ -18,7 +18,9 @@ import time
 from typing import Dict, List, Optional
 
 from bringup_scripts.bag_check import check_samples, MissingSamples
+from quad_smc_nn import scenario_file
 from quad_smc_nn.bag import reader, schema
+from quad_smc_nn.bag.flight_log import SCENARIO_FILE
 from quad_smc_nn.core.scenario import Scenario
 from quad_smc_nn.progress import Progress
 from quad_smc_nn.ros import dds, topics, wire
@@ -272,8 +274,8 @@ class Run:
         """Check that the bag is finalized and, after a full flight, holds every sample."""
         if not os.path.isdir(self.bag_dir):
             raise RunError(f'no bag was written in {self.bag_dir}')
-        with open(os.path.join(self.bag_dir, 'scenario.yaml'), 'w') as f:
-            yaml.safe_dump(self.scenario.as_dict(), f, sort_keys=False)
+        scenario_file.write(self.scenario, os.path.join(self.bag_dir, SCENARIO_FILE),
+                            topics.CONVENTIONS)
         info = reader.summary(self.bag_dir)
         if not info.get('finalized'):
             raise RunError(f'{self.bag_dir} was not finalized (a crashed recorder); its '

@@ -1,7 +1,7 @@
 /**:
   ros__parameters:
     graph:
-      time_mode: 'lockstep'  # lockstep: the sim steps once the command for the current state arrives; realtime: physics paced by the wall clock; one of lockstep, realtime
+      time_mode: 'realtime'  # realtime: physics paced by the wall clock (nodes run by hand); lockstep: the sim steps once the command for the current state arrives (quad_bringup and the studies set it); sim and controller must agree; one of lockstep, realtime
       realtime_priority: 0  # SCHED_FIFO priority (1-98) of every thread of the node, as real-time control loops run; 0: the default scheduler. Needs CAP_SYS_NICE or root: refused, the node warns once and runs on; range [0, 98]
     sim_node:
       lockstep_timeout: 1.0  # lockstep: warn (once per stall) when the command for the current state is this late [s (wall)]; range [0.01, 3600.0]; settable at runtime
@@ -56,3 +56,5 @@
       noise_angle: 0.0  # std of noise on the measured angles [rad]; range [0.0, 1.0]
       noise_rate: 0.0  # std of noise on the measured body rates [rad/s]; range [0.0, 10.0]
       seed: 0  # seed of the gust and noise generators; range [0, 2147483647]
+    viz:
+      marker_rate: 20.0  # rate of /quad/markers in wall time (a viewer takes 10-30 Hz); 0: no markers [Hz (wall)]; range [0.0, 100.0]; settable at runtime

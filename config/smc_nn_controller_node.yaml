@@ -1,7 +1,7 @@
 /**:
   ros__parameters:
     graph:
-      time_mode: 'lockstep'  # lockstep: the sim steps once the command for the current state arrives; realtime: physics paced by the wall clock; one of lockstep, realtime
+      time_mode: 'realtime'  # realtime: physics paced by the wall clock (nodes run by hand); lockstep: the sim steps once the command for the current state arrives (quad_bringup and the studies set it); sim and controller must agree; one of lockstep, realtime
       realtime_priority: 0  # SCHED_FIFO priority (1-98) of every thread of the node, as real-time control loops run; 0: the default scheduler. Needs CAP_SYS_NICE or root: refused, the node warns once and runs on; range [0, 98]
     controller_node:
       reference_timeout: 0.1  # realtime: a reference older than this than the state is stale (hold position) [s (sim)]; range [0.0, 3600.0]; settable at runtime

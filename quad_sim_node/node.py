@@ -26,53 +26,24 @@ from nav_msgs.msg import Odometry, Path
 from quad_smc_nn.core.params import DisturbanceParams, SimParams, VehicleParams
 from quad_smc_nn.core.plant import Quadrotor
 from quad_smc_nn.ros import messages, topics, wire
+from quad_smc_nn.ros.latency import LatencyHistogram
+from quad_smc_nn.ros.markers import vehicle_markers
 from quad_smc_nn.ros.parameters import LiveParameters, NODE_PARAMETERS
+from quad_smc_nn.ros.peers import PeerParameter
 from quad_smc_nn.ros.runtime import run_node
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMessage
 from sensor_msgs.msg import JointState
+from visualization_msgs.msg import MarkerArray
 
 PARAMETERS = NODE_PARAMETERS['quad_sim_node']
 RECORDER = 'mcap_recorder_node'  # sim_node.wait_for_recorder waits for this node by name
 RESEND_PERIOD = 0.1  # s wall: lockstep republishes the awaited state this often
 HOLD_GRACE = 0.01  # s wall: lockstep 'hold', once timed out, waits this long per sample
 MAX_LAG = 0.2  # s wall: realtime re-anchors its clock when this far behind
-
-
-class LatencyHistogram:
-    """State-to-command latencies of a whole flight in constant memory (10 us bins)."""
-
-    BIN = 1e-5  # s
-    BINS = 10_000  # up to 0.1 s; the last bin holds everything above
-
-    def __init__(self):
-        self.counts = [0] * (self.BINS + 1)
-        self.n, self.max = 0, 0.0
-
-    def add(self, latency: float) -> None:
-        """Count one latency (s)."""
-        self.counts[min(int(latency / self.BIN), self.BINS)] += 1
-        self.n += 1
-        self.max = max(self.max, latency)
-
-    def quantile(self, q: float) -> float:
-        """Return the upper edge (s) of the bin holding quantile q (0 < q <= 1)."""
-        need, seen = q * self.n, 0
-        for i, count in enumerate(self.counts):
-            seen += count
-            if seen >= need:
-                return self.max if i == self.BINS else min((i + 1) * self.BIN, self.max)
-        return self.max
-
-    def describe(self) -> str:
-        """Return 'state-to-command latency p50 X us, p99 Y us, max Z us over N states'."""
-        if not self.n:
-            return 'no state-to-command latency measured'
-        return (f'state-to-command latency p50 {self.quantile(0.5) * 1e6:.0f} us, p99 '
-                f'{self.quantile(0.99) * 1e6:.0f} us, max {self.max * 1e6:.0f} us over '
-                f'{self.n} states')
+FIRST_COMMAND_RESEND = 0.02  # s wall: realtime resends the first state this often until answered
 
 
 class QuadSimNode(Node):
@@ -80,7 +51,8 @@ class QuadSimNode(Node):
 
     def __init__(self):
         super().__init__('quad_sim_node')
-        self.params = LiveParameters(self, PARAMETERS, {'disturbance': self._retune})
+        self.params = LiveParameters(self, PARAMETERS, {'disturbance': self._retune,
+                                                        'viz': self._set_viz})
         self.realtime_priority = self.params['graph'].realtime_priority  # run_node applies it
         self.sim: SimParams = self.params['sim']
         self.vehicle: VehicleParams = self.params['vehicle']
@@ -90,6 +62,7 @@ class QuadSimNode(Node):
         plant_vehicle = self.vehicle.scaled(1.0 + disturbance.mass_mismatch,
                                             1.0 + disturbance.inertia_mismatch)
         self.inertia = (plant_vehicle.ixx, plant_vehicle.iyy, plant_vehicle.izz)
+        self.arm = self.vehicle.arm_length  # U2, U3 -> moments d U2, d U3 (N m)
         self.speed_max = max(self.vehicle.rotor_speed_max,
                              self.plant.coefficients.rotor_speed_max) * (1.0 + 1e-9)
         self.samples = int(round(self.sim.duration * self.sim.control_rate))  # 0: unbounded
@@ -103,6 +76,7 @@ class QuadSimNode(Node):
         self.inputs_pub = pub(WrenchStamped, topics.CONTROL_INPUTS)
         self.disturbance_pub = pub(WrenchStamped, topics.DISTURBANCE)
         self.path_pub = pub(Path, topics.PATH)
+        self.markers_pub = pub(MarkerArray, topics.MARKERS)
         self.diagnostics_pub = pub(DiagnosticArray, topics.DIAGNOSTICS)
         # The per-sample messages travel as CDR bytes: quad_smc_nn/ros/wire.py.
         self.command_sub = self.create_subscription(JointState, topics.COMMAND, self._on_command,
@@ -130,6 +104,10 @@ class QuadSimNode(Node):
         self.latest = None
         self.thread = None
         self.stop = threading.Event()
+        self.peer_modes = {}  # command publisher -> PeerParameter of its graph.time_mode
+        self.next_markers = 0.0  # wall time of the next /quad/markers
+        self.marker_rate = self.params['viz'].marker_rate
+        self.weight = self.vehicle.mass * self.vehicle.gravity
 
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         # (Not cancelled once started: cancelling a timer in its callback hangs the
@@ -161,7 +139,7 @@ class QuadSimNode(Node):
             # By name too: another odom subscriber (a viewer) must not stand in for it.
             ready = all(RECORDER in {i.node_name for i in self.get_subscriptions_info_by_topic(t)}
                         for t in (topics.ODOM, topics.CONTROL_INPUTS, topics.DISTURBANCE))
-        if not ready:
+        if not ready or not self._time_modes_agree():
             return
         self.running = True
         self.wall_start = time.monotonic()
@@ -171,6 +149,26 @@ class QuadSimNode(Node):
         else:
             self.thread = threading.Thread(target=self._run_realtime, daemon=True)
             self.thread.start()
+
+    def _time_modes_agree(self) -> bool:
+        """Ask every command publisher its graph.time_mode; a different one ends the sim (2)."""
+        mode = self.params['graph'].time_mode
+        for info in self.get_publishers_info_by_topic(topics.COMMAND):
+            peer = f'{info.node_namespace.rstrip("/")}/{info.node_name}'
+            if peer not in self.peer_modes:
+                self.peer_modes[peer] = PeerParameter(self, peer, 'graph.time_mode')
+        if not all(q.poll() for q in self.peer_modes.values()):
+            return False
+        for peer, question in self.peer_modes.items():
+            if question.value and question.value != mode:
+                self.get_logger().error(
+                    f'time mode mismatch: quad_sim_node is {mode} but {peer} is '
+                    f'{question.value}; give both the same graph.time_mode')
+                self.exit_code = 2
+                self.finished = True
+                self.done.set_result(True)
+                return False
+        return True
 
     def _finish(self):
         self.finished = True
@@ -261,7 +259,7 @@ class QuadSimNode(Node):
         now = time.monotonic()
         self.sent_at = {ns: now}
         if inputs is not None:
-            self.inputs_pub.publish(wire.inputs_to_wrench_cdr(inputs, inputs_time))
+            self.inputs_pub.publish(wire.inputs_to_wrench_cdr(inputs, self.arm, inputs_time))
         self._publish_extras(t)
         if self.samples and self.sample >= self.samples:
             self._finish()
@@ -272,7 +270,13 @@ class QuadSimNode(Node):
 
     def _publish_extras(self, t):
         self.disturbance_pub.publish(wire.disturbance_to_wrench_cdr(
-            self.plant.disturbance(), self.plant.mass_at(t), self.inertia, t))
+            self.plant.disturbance(), self.plant.mass_at(t), self.inertia, self.plant.state, t))
+        now = time.monotonic()
+        if self.marker_rate and now >= self.next_markers:
+            self.next_markers = now + 1.0 / self.marker_rate
+            self.markers_pub.publish(vehicle_markers(
+                self.plant.state, self.plant.rotor_speeds, self.speed_max,
+                self.plant.inputs[0], self.weight, self.arm, t))
         if t >= self.next_path_time - 1e-9:
             period = 1.0 / self.params['sim_node'].path_rate
             self.next_path_time += period
@@ -319,8 +323,16 @@ class QuadSimNode(Node):
     def _run_realtime(self):
         steps = self.sim.steps_per_control
         dt = self.plant.dt
+        # Time starts with the first command: discovery (seconds without this package's DDS
+        # profile) must not leave the motors idle at t = 0. The state of t = 0 is resent.
         self._publish_realtime(True)
-        anchor, n = time.monotonic(), 0
+        while not self.stop.wait(FIRST_COMMAND_RESEND):
+            with self.lock:
+                if self.latest is not None:
+                    break
+            self._publish_realtime(True)
+        self.wall_start = anchor = time.monotonic()
+        n = 0
         while not self.stop.is_set():
             n += 1
             delay = anchor + n * dt - time.monotonic()
@@ -354,10 +366,13 @@ class QuadSimNode(Node):
         sent[ns] = time.monotonic()
         if len(sent) > 100:
             sent.pop(next(iter(sent)))
-        self.inputs_pub.publish(wire.inputs_to_wrench_cdr(self.plant.inputs, t))
+        self.inputs_pub.publish(wire.inputs_to_wrench_cdr(self.plant.inputs, self.arm, t))
         self._publish_extras(t)
 
     # Parameters, diagnostics -------------------------------------------------------------------
+
+    def _set_viz(self, viz):
+        self.marker_rate = viz.marker_rate
 
     def _retune(self, disturbance: DisturbanceParams):
         """Apply the runtime-settable disturbance parameters to the running plant."""

@@ -2,8 +2,9 @@
 Scenario files: YAML with one optional section per parameter group, and a name.
 
 ``vehicle``, ``sim``, ``disturbance``, ``controller``, ``trajectory`` (each a mapping
-of field: value) and ``name``, as :meth:`Scenario.as_dict` writes them. Errors are
-one line that names the file.
+of field: value) and ``name``, as :meth:`Scenario.as_dict` writes them. A bag's
+``scenario.yaml`` also says which ``conventions`` its streams follow
+(:data:`quad_smc_nn.ros.topics.CONVENTIONS`). Errors are one line that names the file.
 """
 
 from typing import Any, Dict
@@ -11,6 +12,8 @@ from typing import Any, Dict
 from quad_smc_nn.core.params import ParameterError
 from quad_smc_nn.core.scenario import Scenario
 import yaml
+
+CONVENTIONS_KEY = 'conventions'
 
 
 def read_sections(path: str) -> Dict[str, Any]:
@@ -22,11 +25,26 @@ def read_sections(path: str) -> Dict[str, Any]:
         raise ParameterError(f'{path}: cannot read the scenario ({err})'.splitlines()[0])
     if values is None:
         return {}
+    values = dict(_mapping(values))
+    values.pop(CONVENTIONS_KEY, None)
     try:
-        Scenario().with_(**_mapping(values))
+        Scenario().with_(**values)
     except ParameterError as err:
         raise ParameterError(f'{path}: {err}') from None
-    return dict(values)
+    return values
+
+
+def conventions(path: str, default: int = 1) -> int:
+    """Return the stream conventions a bag's scenario file records (``default`` if none)."""
+    try:
+        with open(path, encoding='utf-8') as stream:
+            values = yaml.safe_load(stream)
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as err:
+        raise ParameterError(f'{path}: cannot read the scenario ({err})'.splitlines()[0])
+    found = values.get(CONVENTIONS_KEY, default) if isinstance(values, dict) else default
+    if found not in (1, 2):
+        raise ParameterError(f'{path}: conventions {found!r} are not known (1 or 2)')
+    return found
 
 
 def _mapping(values: Any) -> Dict[str, Any]:
@@ -40,7 +58,8 @@ def load(path: str) -> Scenario:
     return Scenario().with_(**read_sections(path))
 
 
-def write(scenario: Scenario, path: str) -> None:
+def write(scenario: Scenario, path: str, conventions: int) -> None:
     """Write a scenario as YAML (every field, so the file alone says what flew)."""
     with open(path, 'w', encoding='utf-8') as stream:
-        yaml.safe_dump(scenario.as_dict(), stream, sort_keys=False)
+        yaml.safe_dump({CONVENTIONS_KEY: conventions, **scenario.as_dict()}, stream,
+                       sort_keys=False)

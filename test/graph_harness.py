@@ -129,8 +129,12 @@ class Observer:
         self.records = {}
         self.lock = threading.Lock()
         for topic in names or self.types:
-            qos = (topics.qos(topic) if topic in (topics.CLOCK, topics.PATH)
-                   else QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE))
+            if topic == topics.CLOCK:
+                qos = topics.clock_subscription_qos()
+            elif topic == topics.PATH:
+                qos = topics.qos(topic)
+            else:
+                qos = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
             self.records[topic] = []
             self.node.create_subscription(self.types[topic], topic, self._recorder(topic), qos,
                                           raw=True)

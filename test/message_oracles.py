@@ -5,7 +5,8 @@ No production code builds these objects (the nodes send CDR bytes, quad_smc_nn.r
 the tests serialize them with rclpy and compare the bytes, and read them back.
 """
 
-from typing import Dict, Mapping, Sequence, Tuple
+import math
+from typing import Dict, Mapping, Sequence
 
 from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import Transform, Twist, WrenchStamped
@@ -20,8 +21,19 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
 
+def euler_rate_matrix(phi: float, theta: float):
+    """Return W with omega_body = W (phi', theta', psi') for ZYX angles, written out here."""
+    return ((1.0, 0.0, -math.sin(theta)),
+            (0.0, math.cos(phi), math.sin(phi) * math.cos(theta)),
+            (0.0, -math.sin(phi), math.cos(phi) * math.cos(theta)))
+
+
+def _times(matrix, vector):
+    return tuple(sum(m * v for m, v in zip(row, vector)) for row in matrix)
+
+
 def state_to_odometry(state: Sequence[float], t: float) -> Odometry:
-    """Return the Odometry of the 12-state at sim time t (see the module conventions)."""
+    """Return the Odometry (REP 105: body velocity and body rates in base_link) of a state."""
     phi, phi_dot, theta, theta_dot, psi, psi_dot, x, vx, y, vy, z, vz = (float(v) for v in state)
     msg = Odometry()
     msg.header.stamp = stamp(t)
@@ -33,7 +45,8 @@ def state_to_odometry(state: Sequence[float], t: float) -> Odometry:
     r = rotation(phi, theta, psi)
     linear, angular = msg.twist.twist.linear, msg.twist.twist.angular
     linear.x, linear.y, linear.z = (r[0][i] * vx + r[1][i] * vy + r[2][i] * vz for i in range(3))
-    angular.x, angular.y, angular.z = phi_dot, theta_dot, psi_dot
+    angular.x, angular.y, angular.z = _times(euler_rate_matrix(phi, theta),
+                                             (phi_dot, theta_dot, psi_dot))
     return msg
 
 
@@ -69,41 +82,37 @@ def rotor_speeds_to_joint_state(speeds: Sequence[float], time_msg: Time) -> Join
     return msg
 
 
-def inputs_to_wrench(inputs: Sequence[float], t: float) -> WrenchStamped:
-    """Return the WrenchStamped of the applied (U1, U2, U3, U4[, Omega_bar]) at sim time t."""
+def inputs_to_wrench(inputs: Sequence[float], arm: float, t: float) -> WrenchStamped:
+    """Return the WrenchStamped (base_link, N, N m) of the applied U1..U4 at sim time t."""
     msg = WrenchStamped()
     msg.header.stamp = stamp(t)
     msg.header.frame_id = BODY_FRAME
     msg.wrench.force.z = float(inputs[0])
     torque = msg.wrench.torque
-    torque.x, torque.y, torque.z = float(inputs[1]), float(inputs[2]), float(inputs[3])
+    torque.x, torque.y, torque.z = arm * inputs[1], arm * inputs[2], float(inputs[3])
     return msg
 
 
 def disturbance_to_wrench(disturbance: Sequence[float], mass: float,
-                          inertia: Sequence[float], t: float) -> WrenchStamped:
+                          inertia: Sequence[float], state: Sequence[float],
+                          t: float) -> WrenchStamped:
     """
-    Return the disturbance (fs1..fs4, Fx, Fy, Fz) as a world-frame WrenchStamped.
+    Return the disturbance (fs1..fs4, Fx, Fy, Fz) as a base_link WrenchStamped.
 
-    ``mass`` and ``inertia`` (Ix, Iy, Iz) are the plant's, which turn the paper's
-    accelerations into a force (m fs1 along z) and moments (I fs2..fs4).
+    Force: R^T (Fx, Fy, Fz + m fs1); torque: I W fs (fs2..fs4 are Euler accelerations).
     """
     fs1, fs2, fs3, fs4, fx, fy, fz = (float(v) for v in disturbance)
+    phi, theta, psi = float(state[0]), float(state[2]), float(state[4])
+    r = rotation(phi, theta, psi)
+    world = (fx, fy, fz + mass * fs1)
     msg = WrenchStamped()
     msg.header.stamp = stamp(t)
-    msg.header.frame_id = WORLD_FRAME
+    msg.header.frame_id = BODY_FRAME
     f, tq = msg.wrench.force, msg.wrench.torque
-    f.x, f.y, f.z = fx, fy, fz + mass * fs1
-    tq.x, tq.y, tq.z = inertia[0] * fs2, inertia[1] * fs3, inertia[2] * fs4
+    f.x, f.y, f.z = (sum(r[j][i] * world[j] for j in range(3)) for i in range(3))
+    alpha = _times(euler_rate_matrix(phi, theta), (fs2, fs3, fs4))
+    tq.x, tq.y, tq.z = (i * a for i, a in zip(inertia, alpha))
     return msg
-
-
-def wrench_to_disturbance(msg: WrenchStamped, mass: float, inertia: Sequence[float],
-                          wind_z: float = 0.0) -> Tuple[float, ...]:
-    """Return (fs1..fs4, Fx, Fy, Fz) of a disturbance wrench whose wind has ``wind_z``."""
-    f, tq = msg.wrench.force, msg.wrench.torque
-    return ((f.z - wind_z) / mass, tq.x / inertia[0], tq.y / inertia[1], tq.z / inertia[2],
-            f.x, f.y, wind_z)
 
 
 def telemetry_to_array(telemetry: Mapping[str, Sequence[float]], t: float,

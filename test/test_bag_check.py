@@ -17,8 +17,9 @@ TYPES = {topics.ODOM: 'nav_msgs/msg/Odometry', topics.CLOCK: 'rosgraph_msgs/msg/
 ENCODE = {
     topics.ODOM: lambda t: wire.state_to_odometry_cdr([0.0] * 12, t)[0],
     topics.CLOCK: wire.clock_cdr,
-    topics.DISTURBANCE: lambda t: wire.disturbance_to_wrench_cdr((0.0,) * 7, 2.0, (1.0,) * 3, t),
-    topics.CONTROL_INPUTS: lambda t: wire.inputs_to_wrench_cdr((0.0,) * 4, t),
+    topics.DISTURBANCE: lambda t: wire.disturbance_to_wrench_cdr((0.0,) * 7, 2.0, (1.0,) * 3,
+                                                                 [0.0] * 12, t),
+    topics.CONTROL_INPUTS: lambda t: wire.inputs_to_wrench_cdr((0.0,) * 4, 0.45, t),
     topics.REFERENCE: lambda t: wire.reference_to_trajectory_cdr(Hover().sample(t), t),
     topics.COMMAND: lambda t: wire.rotor_speeds_to_joint_state_cdr(
         (1.0,) * 4, int(round(t * 1e9))),

@@ -84,15 +84,42 @@ def test_rotor_command_round_trip_and_validation():
             messages.joint_state_to_rotor_speeds(msg, 1200.0)
 
 
-def test_wrenches():
+def test_applied_wrench_is_in_newtons_and_newton_metres():
     inputs = (19.62, 0.3, -0.2, 0.01, 5.0)
-    assert messages.wrench_to_inputs(oracles.inputs_to_wrench(inputs, 1.0)) == inputs[:4]
+    force, torque = attitude.applied_wrench(inputs, 0.45)
+    assert force == (0.0, 0.0, 19.62)
+    assert torque == (0.45 * 0.3, 0.45 * -0.2, 0.01)  # d U2, d U3 (N m); U4 already N m
+    values = messages.wrench_values(oracles.inputs_to_wrench(inputs, 0.45, 1.0))
+    assert values == force + torque
+
+
+def test_disturbance_wrench_level_and_yawed():
     disturbance = (0.1, -0.2, 0.3, -0.4, 1.0, 2.0, 3.0)
-    inertia = (0.0119, 0.0119, 0.0223)
-    msg = oracles.disturbance_to_wrench(disturbance, 2.0, inertia, 1.0)
-    assert abs(msg.wrench.force.z - (3.0 + 0.2)) < TOL
-    back = oracles.wrench_to_disturbance(msg, 2.0, inertia, wind_z=3.0)
-    assert max(abs(a - b) for a, b in zip(back, disturbance)) < TOL
+    inertia = (0.0119, 0.0121, 0.0223)
+    level = [0.0] * 12
+    force, torque = attitude.disturbance_wrench(disturbance, 2.0, inertia, level)
+    assert max(abs(a - b) for a, b in zip(force, (1.0, 2.0, 3.0 + 2.0 * 0.1))) < TOL
+    # Level: W is the identity, so the moments are I fs2..fs4.
+    assert max(abs(a - b) for a, b in zip(torque, (0.0119 * -0.2, 0.0121 * 0.3,
+                                                   0.0223 * -0.4))) < TOL
+    yawed = list(level)
+    yawed[4] = math.pi / 2  # body x is world y: the world force (1, 2, .) is (2, -1, .)
+    force, _ = attitude.disturbance_wrench(disturbance, 2.0, inertia, yawed)
+    assert max(abs(a - b) for a, b in zip(force, (2.0, -1.0, 3.2))) < TOL
+
+
+@pytest.mark.parametrize('seed', range(200))
+def test_body_rates_and_euler_rates_are_inverses(seed):
+    """Over random attitudes up to 80 deg of tilt (the 35 deg command limit and well past)."""
+    rng = __import__('numpy').random.default_rng(seed)
+    phi, theta = rng.uniform(-1.4, 1.4, 2)
+    rates = tuple(rng.normal(0.0, 2.0, 3))
+    body = attitude.body_rates(phi, theta, *rates)
+    oracle = oracles._times(oracles.euler_rate_matrix(phi, theta), rates)
+    assert max(abs(a - b) for a, b in zip(body, oracle)) < 1e-12
+    back = attitude.euler_rates(phi, theta, *body)
+    assert max(abs(a - b) for a, b in zip(back, rates)) < 1e-12 * max(1.0, abs(
+        1.0 / math.cos(theta)))
 
 
 def test_telemetry_layout():

@@ -11,12 +11,12 @@ import bag_harness as bh
 import graph_harness as gh
 import numpy as np
 import pytest
+from quad_smc_nn import scenario_file
 from quad_smc_nn.analysis.study import evaluate_run
 from quad_smc_nn.bag.flight_log import flight_log, SCENARIO_FILE
 from quad_smc_nn.core.offline import fly
 from quad_smc_nn.core.scenario import Scenario
 from quad_smc_nn.ros import messages, topics
-import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 DURATION = 14.0
@@ -78,8 +78,7 @@ def record_flight(bag_dir: Path, scenario: Scenario) -> Path:
         output = bh.stop_recorder(recorder)  # after the graph: SIGINT finalizes the bag
     assert ready, 'the recorder did not subscribe to ' + ', '.join(EARLY_TOPICS)
     assert recorder.returncode == 0, output
-    with open(bag_dir / SCENARIO_FILE, 'w', encoding='utf-8') as stream:
-        yaml.safe_dump(scenario.as_dict(), stream, sort_keys=False)
+    scenario_file.write(scenario, str(bag_dir / SCENARIO_FILE), topics.CONVENTIONS)
     return bag_dir
 
 

@@ -19,7 +19,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 # Not sources: the venv and colcon's output folders (dot folders are skipped by ament_flake8).
-EXCLUDES = [str(ROOT / name) for name in ('.venv', 'build', 'install', 'log')]
+EXCLUDES = [str(ROOT / name) for name in ('.venv', 'build', 'install', 'log', 'mutants')]
 
 
 @pytest.mark.flake8

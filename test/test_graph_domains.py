@@ -10,7 +10,8 @@ def test_three_domains_do_not_interfere():
         for kind in ('circle', 'spiral', 'lemniscate'):
             domain = gh.next_domain()
             observer = gh.Observer(domain, [topics.ODOM, topics.REFERENCE])
-            graph = gh.Graph(domain, {'sim.duration': duration, 'trajectory.kind': kind,
+            graph = gh.Graph(domain, {'graph.time_mode': 'lockstep', 'sim.duration': duration,
+                                      'trajectory.kind': kind,
                                       'sim_node.wait_for_subscribers': 2},
                              before_sim=lambda o=observer: o.matched([topics.REFERENCE]))
             graphs.append((kind, observer, graph))

@@ -4,6 +4,7 @@ import math
 
 import graph_harness as gh
 import message_oracles as oracles
+import numpy as np
 import pytest
 from quad_smc_nn.ros import messages, topics
 
@@ -19,6 +20,13 @@ def test_bad_value_at_start_exits_2_with_one_line(node):
     lines = [line for line in err.splitlines() if 'RTPS_TRANSPORT_SHM' not in line]
     assert code == 2, (out, err)
     assert len(lines) == 1 and name in lines[0] and 'Traceback' not in err, err
+
+
+def _rotation_matrix(x, y, z, w):
+    """Return the body-to-world rotation of a unit quaternion (the standard formula)."""
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
 
 
 @pytest.fixture
@@ -58,7 +66,13 @@ def test_runtime_parameters_and_faults(running_graph):
     changed = _sim_time(observer)
     gh.wait_for(lambda: _sim_time(observer) > changed + 0.5, 30, 'flight to go on')
     after = observer.last(topics.DISTURBANCE)
-    assert after.wrench.force.x == 1.5 and after.wrench.force.z != 0.0
+    # The wrench is in base_link: the state of the same stamp turns it back into world.
+    same = [m for m in observer.messages(topics.ODOM) if m.header.stamp == after.header.stamp]
+    q = same[-1].pose.pose.orientation
+    body = np.array([after.wrench.force.x, after.wrench.force.y, after.wrench.force.z])
+    world = _rotation_matrix(q.x, q.y, q.z, q.w) @ body
+    assert world[0] == pytest.approx(1.5, abs=1e-9) and world[1] == pytest.approx(0.0, abs=1e-9)
+    assert world[2] != 0.0  # m fs1 = m A phi sin t
     # A runtime change of the trajectory takes effect.
     assert observer.set_parameters('trajectory_node', {'trajectory.kind': 'hover'})[0].successful
     changed = _sim_time(observer)

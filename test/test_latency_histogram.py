@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from quad_sim_node.node import LatencyHistogram
+from quad_smc_nn.ros.latency import LatencyHistogram
 
 
 @pytest.mark.parametrize('seed', range(5))

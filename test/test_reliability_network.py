@@ -102,7 +102,8 @@ def capture_allowed() -> bool:
 def _fly(domain: int, duration: float):
     observer = gh.Observer(domain, [topics.ODOM])
     try:
-        with gh.Graph(domain, {'sim.duration': duration, 'sim_node.on_finish': 'exit',
+        with gh.Graph(domain, {'graph.time_mode': 'lockstep', 'sim.duration': duration,
+                               'sim_node.on_finish': 'exit',
                                'sim_node.wait_for_subscribers': 2}) as graph:
             gh.wait_for(lambda: graph.processes['quad_sim_node'].poll() is not None, 120,
                         'the flight to finish')

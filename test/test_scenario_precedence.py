@@ -37,7 +37,7 @@ def load(path):
 
 
 def without_name(parameters):
-    return {k: v for k, v in parameters.items() if k != 'name'}
+    return {k: v for k, v in parameters.items() if k not in ('name', 'conventions')}
 
 
 @pytest.fixture
@@ -63,6 +63,7 @@ def test_one_scenario_file_flies_the_same_through_every_command(tmp_path, scenar
     }
     assert without_name(flown['run']) == without_name(flown['study']) == without_name(
         flown['offline'])
+    assert flown['run']['conventions'] == flown['study']['conventions'] == 2  # what the bag holds
     for section, values in SCENARIO.items():  # the file's values, not the defaults (60 s)
         for field, value in values.items():
             assert flown['run'][section][field] == value, (section, field)

@@ -88,12 +88,15 @@ def test_wrench_bytes_equal_rclpy_serialization(seed):
     rng = np.random.default_rng(seed)
     t = random_time(rng)
     inputs = tuple(rng.normal(0.0, 10.0, 5))
-    same_message(wire.inputs_to_wrench_cdr(inputs, t), oracles.inputs_to_wrench(inputs, t))
+    arm = float(rng.uniform(0.1, 1.0))
+    same_message(wire.inputs_to_wrench_cdr(inputs, arm, t),
+                 oracles.inputs_to_wrench(inputs, arm, t))
     disturbance = tuple(rng.normal(0.0, 1.0, 7))
     inertia = tuple(rng.uniform(0.01, 0.05, 3))
     mass = float(rng.uniform(1.0, 3.0))
-    data = wire.disturbance_to_wrench_cdr(disturbance, mass, inertia, t)
-    same_message(data, oracles.disturbance_to_wrench(disturbance, mass, inertia, t))
+    state = list(rng.uniform(-1.0, 1.0, 12))
+    data = wire.disturbance_to_wrench_cdr(disturbance, mass, inertia, state, t)
+    same_message(data, oracles.disturbance_to_wrench(disturbance, mass, inertia, state, t))
     assert isinstance(deserialize_message(data, WrenchStamped), WrenchStamped)
 
 
@@ -157,9 +160,9 @@ def test_wrench_walker_reads_any_frame(seed):
     values = rng.normal(size=6)
     (msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z, msg.wrench.torque.x,
      msg.wrench.torque.y, msg.wrench.torque.z) = (float(v) for v in values)
-    ns, inputs = wire.wrench_cdr_to_inputs(serialize_message(msg))
+    ns, wrench = wire.wrench_cdr(serialize_message(msg))
     assert ns == messages.nanoseconds(msg.header.stamp)
-    assert inputs == messages.wrench_to_inputs(msg)
+    assert wrench == messages.wrench_values(msg) == tuple(float(v) for v in values)
 
 
 @pytest.mark.parametrize('seed', SEEDS)
@@ -192,8 +195,8 @@ def test_float64_array_walker_reads_any_layout(seed):
 
 
 def test_walkers_refuse_truncated_and_big_endian_data():
-    data = wire.inputs_to_wrench_cdr((1.0, 2.0, 3.0, 4.0), 1.5)
+    data = wire.inputs_to_wrench_cdr((1.0, 2.0, 3.0, 4.0), 0.45, 1.5)
     with pytest.raises(struct.error):
-        wire.wrench_cdr_to_inputs(data[:-8])
+        wire.wrench_cdr(data[:-8])
     with pytest.raises(ValueError):
-        wire.wrench_cdr_to_inputs(b'\x00\x00' + data[2:])
+        wire.wrench_cdr(b'\x00\x00' + data[2:])

@@ -12,14 +12,18 @@ it publish the current and next samples again, so a lost reference cannot stall 
 graph.
 """
 
+import time
+
 from quad_smc_nn.core.params import SimParams, TrajectoryParams
 from quad_smc_nn.core.trajectories import make_trajectory
 from quad_smc_nn.ros import topics, wire
+from quad_smc_nn.ros.markers import reference_markers
 from quad_smc_nn.ros.parameters import LiveParameters, NODE_PARAMETERS
 from quad_smc_nn.ros.runtime import run_node
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMessage
 from trajectory_msgs.msg import MultiDOFJointTrajectory
+from visualization_msgs.msg import MarkerArray
 
 PARAMETERS = NODE_PARAMETERS['trajectory_node']
 LEAD = 1  # control periods published ahead of /clock
@@ -33,7 +37,8 @@ class TrajectoryNode(Node):
 
     def __init__(self):
         super().__init__('trajectory_node')
-        self.params = LiveParameters(self, PARAMETERS, {'trajectory': self._rebuild})
+        self.params = LiveParameters(self, PARAMETERS, {'trajectory': self._rebuild,
+                                                        'viz': self._set_viz})
         self.realtime_priority = self.params['graph'].realtime_priority  # run_node applies it
         sim: SimParams = self.params['sim']
         self.period, self.rate = sim.control_period, sim.control_rate
@@ -42,7 +47,11 @@ class TrajectoryNode(Node):
                                                topics.qos(topics.REFERENCE))
         # CDR bytes in and out: quad_smc_nn/ros/wire.py.
         self.create_subscription(ClockMessage, topics.CLOCK, self._on_clock,
-                                 topics.qos(topics.CLOCK), raw=True)
+                                 topics.clock_subscription_qos(), raw=True)
+        self.markers_pub = self.create_publisher(MarkerArray, topics.MARKERS,
+                                                 topics.qos(topics.MARKERS))
+        self.marker_rate = self.params['viz'].marker_rate
+        self.next_markers = 0.0  # wall time of the next reference markers
         self.published = -1  # last sample index published
         self.last_clock = None
 
@@ -62,9 +71,18 @@ class TrajectoryNode(Node):
             t = k * self.period
             self.publisher.publish(wire.reference_to_trajectory_cdr(self.trajectory.sample(t), t))
         self.published = max(self.published, current + LEAD)
+        now = time.monotonic()
+        if self.marker_rate and now >= self.next_markers:
+            self.next_markers = now + 1.0 / self.marker_rate
+            t = current * self.period
+            ref = self.trajectory.sample(t)
+            self.markers_pub.publish(reference_markers(ref.position, ref.yaw, t))
 
     def _rebuild(self, params: TrajectoryParams):
         self.trajectory = make_trajectory(params)
+
+    def _set_viz(self, viz):
+        self.marker_rate = viz.marker_rate
 
 
 def main(args=None):

@@ -84,6 +84,22 @@ def bag_scenario(bag_path: str, override: Optional[str] = None) -> Tuple[Scenari
     return Scenario(name=name or 'flight'), 'defaults'
 
 
+def bag_conventions(bag_path: str) -> int:
+    """
+    Return the conventions of a bag's streams (:data:`quad_smc_nn.ros.topics.CONVENTIONS`).
+
+    As its ``scenario.yaml`` records them; one without the key is of conventions 1 (the
+    graph before REP 105); a bag without a scenario file is read as standard (the current).
+    """
+    found = scenario_path(bag_path)
+    if found is None:
+        return topics.CONVENTIONS
+    try:
+        return scenario_file.conventions(found)
+    except ParameterError as exc:
+        raise EvaluationError(str(exc)) from None
+
+
 def plant_rotor_speed_max(scenario: Scenario) -> float:
     """Return the plant's w_max (rad/s): the vehicle with the scenario's mass/inertia mismatch."""
     d = scenario.disturbance
@@ -104,24 +120,37 @@ def _ns(msg) -> int:
     return messages.nanoseconds(msg.header.stamp)
 
 
-# topic -> (raw little-endian CDR -> (key, value), message object -> (key, value)). The key is
-# the stamp in ns, for the telemetry its label (its stamp is a field).
-_DECODERS = {
-    topics.ODOM: (wire.odometry_cdr_to_state,
-                  lambda m: (_ns(m), messages.odometry_to_state(m))),
-    topics.REFERENCE: (lambda d: wire.trajectory_cdr_to_reference(d, MultiDOFJointTrajectory),
-                       lambda m: (_ns(m), messages.trajectory_to_reference(m))),
-    topics.CONTROL_INPUTS: (wire.wrench_cdr_to_inputs,
-                            lambda m: (_ns(m), messages.wrench_to_inputs(m))),
-    topics.COMMAND: (wire.joint_state_cdr_velocities,
-                     lambda m: (_ns(m), tuple(m.velocity))),
-    topics.TELEMETRY: (_telemetry_fast, _telemetry_slow),
-}
+def _decoders(conventions: int):
+    """
+    Return topic -> (raw little-endian CDR -> (key, value), message -> (key, value)).
+
+    The key is the stamp in ns, for the telemetry its label (its stamp is a field). The
+    odometry's angular twist is the body rates in conventions 2, Euler rates in 1.
+    """
+    body = conventions >= 2
+    return {
+        topics.ODOM: (lambda d: wire.odometry_cdr_to_state(d, body),
+                      lambda m: (_ns(m), messages.odometry_to_state(m, body))),
+        topics.REFERENCE: (lambda d: wire.trajectory_cdr_to_reference(d, MultiDOFJointTrajectory),
+                           lambda m: (_ns(m), messages.trajectory_to_reference(m))),
+        topics.CONTROL_INPUTS: (wire.wrench_cdr, lambda m: (_ns(m), messages.wrench_values(m))),
+        topics.COMMAND: (wire.joint_state_cdr_velocities,
+                         lambda m: (_ns(m), tuple(m.velocity))),
+        topics.TELEMETRY: (_telemetry_fast, _telemetry_slow),
+    }
 
 
-def _decode(topic: str, type_name: str, data: bytes):
+def paper_inputs(wrench, arm: float, conventions: int):
+    """Return the paper's (U1, U2, U3, U4) of an applied wrench (fx, fy, fz, tx, ty, tz)."""
+    _, _, fz, tx, ty, tz = wrench
+    if conventions >= 2:  # moments d U2, d U3 in N m
+        return fz, tx / arm, ty / arm, tz
+    return fz, tx, ty, tz
+
+
+def _decode(decoders, topic: str, type_name: str, data: bytes):
     """Return (key, value) of a raw message: our CDR walkers, else rclpy's deserializer."""
-    fast, slow = _DECODERS[topic]
+    fast, slow = decoders[topic]
     if data[:2] == b'\x00\x01':
         try:
             return fast(data)
@@ -131,8 +160,9 @@ def _decode(topic: str, type_name: str, data: bytes):
     return slow(deserialize_message(data, message_class(type_name)))
 
 
-def _read(bag_path: str):
+def _read(bag_path: str, conventions: int):
     """Return {topic: {stamp ns: decoded value}} (first per stamp), counts and labels."""
+    decoders = _decoders(conventions)
     wanted = {**REQUIRED, **OPTIONAL}
     by_stamp: Dict[str, Dict[int, Any]] = {t: {} for t in wanted}
     counts = dict.fromkeys(wanted, 0)
@@ -145,7 +175,7 @@ def _read(bag_path: str):
                 raise EvaluationError(f'{bag_path}: {topic} has type {raw.type_name}, '
                                       f'expected {wanted[topic]}')
             counts[topic] += 1
-            key, value = _decode(topic, raw.type_name, raw.data)
+            key, value = _decode(decoders, topic, raw.type_name, raw.data)
             if topic == topics.TELEMETRY:
                 if not key:
                     continue
@@ -184,7 +214,8 @@ def flight_log(bag_path: str, scenario: Optional[Scenario] = None,
     source = 'argument'
     if scenario is None:
         scenario, source = bag_scenario(bag_path, scenario_file)
-    by_stamp, counts, labels = _read(bag_path)
+    conventions = bag_conventions(bag_path)
+    by_stamp, counts, labels = _read(bag_path, conventions)
     for topic in REQUIRED:
         if not counts[topic]:
             raise EvaluationError(f'{bag_path}: no {topic} messages in the bag '
@@ -205,6 +236,7 @@ def flight_log(bag_path: str, scenario: Optional[Scenario] = None,
         raise EvaluationError(f'{bag_path}: no /quad/odom stamp has all of '
                               f'{", ".join(need[1:])}')
     w_max = plant_rotor_speed_max(scenario)
+    arm = scenario.vehicle.arm_length
     rows = {k: [] for k in ('state', 'position_ref', 'velocity_ref', 'yaw_ref',
                             'thrust_torques', 'rotor_speeds')}
     rows.update({name: [] for name, _ in sections})
@@ -215,7 +247,8 @@ def flight_log(bag_path: str, scenario: Optional[Scenario] = None,
         rows['position_ref'].append(ref.position)
         rows['velocity_ref'].append(ref.velocity)
         rows['yaw_ref'].append(ref.yaw)
-        rows['thrust_torques'].append(by_stamp[topics.CONTROL_INPUTS][ns])
+        rows['thrust_torques'].append(paper_inputs(by_stamp[topics.CONTROL_INPUTS][ns], arm,
+                                                   conventions))
         command = tuple(float(w) for w in by_stamp[topics.COMMAND][ns])
         speeds = tuple(min(max(w, 0.0), w_max) if math.isfinite(w) else 0.0 for w in command)
         clipped += speeds != command
@@ -247,5 +280,6 @@ def flight_log(bag_path: str, scenario: Optional[Scenario] = None,
         'telemetry_sections': [name for name, _ in sections],
         'has_gains': 'gains' in log,
         'scenario_source': source,
+        'conventions': conventions,
     }
     return log, info

@@ -17,9 +17,10 @@ class GraphParams(ParamGroup):
     """What every node of one graph must agree on."""
 
     GROUP = 'graph'
-    time_mode: str = spec('lockstep', '', 'lockstep: the sim steps once the command for the '
-                          'current state arrives; realtime: physics paced by the wall clock',
-                          choices=TIME_MODES)
+    time_mode: str = spec('realtime', '', 'realtime: physics paced by the wall clock (nodes '
+                          'run by hand); lockstep: the sim steps once the command for the '
+                          'current state arrives (quad_bringup and the studies set it); sim and '
+                          'controller must agree', choices=TIME_MODES)
     realtime_priority: int = spec(0, '', 'SCHED_FIFO priority (1-98) of every thread of the '
                                   'node, as real-time control loops run; 0: the default '
                                   'scheduler. Needs CAP_SYS_NICE or root: refused, the node '
@@ -63,6 +64,15 @@ class ControllerNodeParams(ParamGroup):
                                 'stale: no command, and say so', 0.0, 3600.0)
 
 
+@dataclass(frozen=True)
+class VizParams(ParamGroup):
+    """What the nodes show a viewer (the MarkerArray on /quad/markers)."""
+
+    GROUP = 'viz'
+    marker_rate: float = spec(20.0, 'Hz (wall)', 'rate of /quad/markers in wall time (a viewer '
+                              'takes 10-30 Hz); 0: no markers', 0.0, 100.0)
+
+
 COMPRESSIONS = ('none', 'zstd', 'lz4')
 EXECUTORS = ('single', 'events')
 
@@ -85,4 +95,4 @@ class RecorderParams(ParamGroup):
                          'time', choices=EXECUTORS)
 
 
-NODE_GROUPS = (GraphParams, SimNodeParams, ControllerNodeParams, RecorderParams)
+NODE_GROUPS = (GraphParams, SimNodeParams, ControllerNodeParams, VizParams, RecorderParams)

@@ -12,7 +12,8 @@ from typing import Sequence, Tuple
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry, Path
-from quad_smc_nn.core.attitude import euler_to_quaternion, quaternion_to_euler, rotation
+from quad_smc_nn.core import attitude
+from quad_smc_nn.core.attitude import euler_to_quaternion, quaternion_to_euler
 from quad_smc_nn.core.state import PHI, PSI, THETA, X, Y, Z
 from quad_smc_nn.core.trajectories import Reference
 from quad_smc_nn.ros.topics import ROTOR_NAMES, WORLD_FRAME
@@ -36,20 +37,12 @@ def seconds(time_msg) -> float:
     return nanoseconds(time_msg) * 1e-9
 
 
-def odometry_to_state(msg: Odometry) -> list:
-    """Return the 12-state of an Odometry (inverse of :func:`state_to_odometry`)."""
+def odometry_to_state(msg: Odometry, angular_is_body: bool = True) -> list:
+    """Return the 12-state of an Odometry (REP 105: twist in the child frame, body rates)."""
     q = msg.pose.pose.orientation
     p, lin, ang = msg.pose.pose.position, msg.twist.twist.linear, msg.twist.twist.angular
-    return pose_twist_to_state(p.x, p.y, p.z, q.x, q.y, q.z, q.w, lin.x, lin.y, lin.z,
-                               ang.x, ang.y, ang.z)
-
-
-def pose_twist_to_state(px, py, pz, qx, qy, qz, qw, lx, ly, lz, ax, ay, az) -> list:
-    """Return the 12-state of a pose in ``world`` and a twist in ``base_link``."""
-    phi, theta, psi = quaternion_to_euler(qx, qy, qz, qw)
-    r = rotation(phi, theta, psi)
-    vx, vy, vz = (row[0] * lx + row[1] * ly + row[2] * lz for row in r)
-    return [phi, ax, theta, ay, psi, az, px, vx, py, vy, pz, vz]
+    return attitude.pose_twist_to_state(p.x, p.y, p.z, q.x, q.y, q.z, q.w, lin.x, lin.y, lin.z,
+                                        ang.x, ang.y, ang.z, angular_is_body=angular_is_body)
 
 
 def trajectory_to_reference(msg: MultiDOFJointTrajectory) -> Reference:
@@ -106,10 +99,10 @@ def check_rotor_speeds(speeds: Tuple[float, ...], speed_max: float) -> Tuple[flo
     return speeds
 
 
-def wrench_to_inputs(msg: WrenchStamped) -> Tuple[float, float, float, float]:
-    """Return (U1, U2, U3, U4) of an applied-input WrenchStamped."""
-    w = msg.wrench
-    return (w.force.z, w.torque.x, w.torque.y, w.torque.z)
+def wrench_values(msg: WrenchStamped) -> Tuple[float, ...]:
+    """Return (fx, fy, fz, tx, ty, tz) of a WrenchStamped."""
+    f, t = msg.wrench.force, msg.wrench.torque
+    return (f.x, f.y, f.z, t.x, t.y, t.z)
 
 
 def pose_stamped(state: Sequence[float], t: float) -> PoseStamped:

@@ -15,7 +15,7 @@ import math
 from typing import Any, Callable, Dict, Iterable, Mapping, NamedTuple, Optional, Sequence, Tuple
 
 from quad_smc_nn.core.node_params import (ControllerNodeParams, GraphParams, RecorderParams,
-                                          SimNodeParams)
+                                          SimNodeParams, VizParams)
 from quad_smc_nn.core.params import (check_value, ControllerParams, DisturbanceParams,
                                      ParameterError, ParamGroup, SimParams, TrajectoryParams,
                                      VehicleParams)
@@ -55,12 +55,14 @@ NODE_PARAMETERS: Dict[str, Tuple[GroupSpec, ...]] = {
         GroupSpec(VehicleParams),
         GroupSpec(DisturbanceParams, runtime=('gain_a', 'gain_b', 'gain_c', 'gain_d',
                                               'wind_x', 'wind_y', 'wind_z')),
+        GroupSpec(VizParams, runtime=('marker_rate',)),
     ),
     'trajectory_node': (
         GroupSpec(TrajectoryParams, runtime=('kind', 'hover_x', 'hover_y', 'hover_z',
                                              'hover_yaw', 'time_offset')),
         GroupSpec(SimParams, names=('physics_rate', 'control_rate')),
         GroupSpec(GraphParams, names=('realtime_priority',)),
+        GroupSpec(VizParams, runtime=('marker_rate',)),
     ),
     'smc_nn_controller_node': (
         GroupSpec(GraphParams),

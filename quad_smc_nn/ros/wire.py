@@ -15,7 +15,8 @@ bag's 75,000 samples with them, 20x faster than rclpy).
 import struct
 from typing import Mapping, Sequence, Tuple
 
-from quad_smc_nn.core.attitude import euler_to_quaternion, quaternion_to_euler, rotation
+from quad_smc_nn.core import attitude
+from quad_smc_nn.core.attitude import euler_to_quaternion, quaternion_to_euler
 from quad_smc_nn.core.controllers import TELEMETRY_SECTIONS
 from quad_smc_nn.core.trajectories import Reference
 from quad_smc_nn.ros import messages
@@ -61,24 +62,27 @@ _POSE_TWIST = struct.Struct('<7d288x6d')
 
 
 def state_to_odometry_cdr(state: Sequence[float], t: float) -> Tuple[bytes, int]:
-    """Return (serialized :func:`state_to_odometry`, stamp in ns) of a 12-state at sim time t."""
-    phi, phi_dot, theta, theta_dot, psi, psi_dot, x, vx, y, vy, z, vz = (float(v) for v in state)
+    """
+    Return (serialized Odometry, stamp in ns) of a 12-state at sim time t.
+
+    REP 105: pose of base_link in world; twist in base_link, linear = the body velocity,
+    angular = the body rates (p, q, r) (:func:`quad_smc_nn.core.attitude.state_to_pose_twist`).
+    """
     ns = int(round(t * 1e9))
-    qx, qy, qz, qw = euler_to_quaternion(phi, theta, psi)
-    r = rotation(phi, theta, psi)
-    lx, ly, lz = (r[0][i] * vx + r[1][i] * vy + r[2][i] * vz for i in range(3))
+    position, quaternion, linear, angular = attitude.state_to_pose_twist(
+        [float(v) for v in state])
     return _ODOM.pack(_CDR_HEADER, ns // 1_000_000_000, ns % 1_000_000_000, _ODOM_PREFIX,
-                      x, y, z, qx, qy, qz, qw, lx, ly, lz, phi_dot, theta_dot,
-                      psi_dot), ns
+                      *position, *quaternion, *linear, *angular), ns
 
 
-def odometry_cdr_to_state(data: bytes) -> Tuple[int, list]:
-    """Return (stamp in ns, :func:`odometry_to_state`) of a serialized Odometry."""
+def odometry_cdr_to_state(data: bytes, angular_is_body: bool = True) -> Tuple[int, list]:
+    """Return (stamp in ns, the 12-state) of a serialized Odometry (any frame ids)."""
     sec, nanosec = struct.unpack_from('<iI', data, 4)
     offset = _cdr_skip_string(data, _cdr_skip_string(data, 8))
     offset += -offset % 8
     return (sec * 1_000_000_000 + nanosec,
-            messages.pose_twist_to_state(*_POSE_TWIST.unpack_from(data, 4 + offset)))
+            attitude.pose_twist_to_state(*_POSE_TWIST.unpack_from(data, 4 + offset),
+                                         angular_is_body=angular_is_body))
 
 
 # Clock: stamp only.
@@ -177,26 +181,26 @@ def _wrench_struct(frame_id: str) -> Tuple[struct.Struct, bytes]:
     return struct.Struct(f'<4siI{len(prefix)}s{_pad8(8 + len(prefix))}6d'), prefix
 
 
-_BODY_WRENCH, _WORLD_WRENCH = _wrench_struct(BODY_FRAME), _wrench_struct(WORLD_FRAME)
+_BODY_WRENCH = _wrench_struct(BODY_FRAME)
 
 
-def inputs_to_wrench_cdr(inputs: Sequence[float], t: float) -> bytes:
-    """Return the serialized :func:`inputs_to_wrench`."""
+def _body_wrench_cdr(force, torque, t: float) -> bytes:
     ns = int(round(t * 1e9))
     layout, prefix = _BODY_WRENCH
-    return layout.pack(_CDR_HEADER, ns // 1_000_000_000, ns % 1_000_000_000, prefix, 0.0, 0.0,
-                       float(inputs[0]), float(inputs[1]), float(inputs[2]), float(inputs[3]))
+    return layout.pack(_CDR_HEADER, ns // 1_000_000_000, ns % 1_000_000_000, prefix,
+                       *(float(v) for v in force), *(float(v) for v in torque))
+
+
+def inputs_to_wrench_cdr(inputs: Sequence[float], arm: float, t: float) -> bytes:
+    """Return the serialized WrenchStamped (base_link, N and N m) of the applied U1..U4."""
+    return _body_wrench_cdr(*attitude.applied_wrench(inputs, arm), t)
 
 
 def disturbance_to_wrench_cdr(disturbance: Sequence[float], mass: float,
-                              inertia: Sequence[float], t: float) -> bytes:
-    """Return the serialized :func:`disturbance_to_wrench`."""
-    fs1, fs2, fs3, fs4, fx, fy, fz = (float(v) for v in disturbance)
-    ns = int(round(t * 1e9))
-    layout, prefix = _WORLD_WRENCH
-    return layout.pack(_CDR_HEADER, ns // 1_000_000_000, ns % 1_000_000_000, prefix,
-                       fx, fy, fz + mass * fs1, inertia[0] * fs2, inertia[1] * fs3,
-                       inertia[2] * fs4)
+                              inertia: Sequence[float], state: Sequence[float],
+                              t: float) -> bytes:
+    """Return the serialized WrenchStamped (base_link, N and N m) of the disturbance."""
+    return _body_wrench_cdr(*attitude.disturbance_wrench(disturbance, mass, inertia, state), t)
 
 
 # Generic little-endian CDR walkers of the recorded types (any frame ids or joint names):
@@ -225,12 +229,11 @@ def _cdr_doubles(data: bytes, offset: int) -> Tuple[int, Tuple[float, ...]]:
     return offset + 8 * count, values
 
 
-def wrench_cdr_to_inputs(data: bytes) -> Tuple[int, Tuple[float, float, float, float]]:
-    """Return (stamp in ns, :func:`wrench_to_inputs`) of a serialized WrenchStamped."""
+def wrench_cdr(data: bytes) -> Tuple[int, Tuple[float, ...]]:
+    """Return (stamp in ns, (fx, fy, fz, tx, ty, tz)) of a serialized WrenchStamped."""
     ns = header_stamp_ns(data)
     offset = _cdr_align(_cdr_skip_string(data, 8), 8)
-    _, _, fz, tx, ty, tz = struct.unpack_from('<6d', data, 4 + offset)
-    return ns, (fz, tx, ty, tz)
+    return ns, struct.unpack_from('<6d', data, 4 + offset)
 
 
 def joint_state_cdr_velocities(data: bytes) -> Tuple[int, Tuple[float, ...]]:

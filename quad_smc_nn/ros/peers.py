@@ -1,0 +1,41 @@
+"""
+What a node learns about the other nodes of its graph: a peer's parameter, asked once.
+
+The sim asks each command publisher for its ``graph.time_mode`` before it flies, so
+that a lockstep sim and a realtime controller (or the reverse) never meet silently.
+A publisher without the parameter (a plain rclpy node commanding rotor speeds) or
+without a parameter service answers nothing, and is flown with.
+"""
+
+import time
+from typing import Optional
+
+
+class PeerParameter:
+    """One parameter of another node, asked through its parameter service (non-blocking)."""
+
+    def __init__(self, node, peer: str, name: str, timeout: float = 5.0):
+        from rclpy.parameter_client import AsyncParameterClient
+        self.peer, self.name = peer, name
+        self._client = AsyncParameterClient(node, peer)
+        self._future = None
+        self._deadline = time.monotonic() + timeout
+        self.value: Optional[str] = None
+        self.done = False
+
+    def poll(self) -> bool:
+        """Advance the question; return True once answered or given up (see ``value``)."""
+        if self.done:
+            return True
+        if self._future is None:
+            if self._client.services_are_ready():
+                self._future = self._client.get_parameters([self.name])
+        elif self._future.done():
+            result = self._future.result()
+            values = result.values if result is not None else []
+            # A string parameter's value; NOT_SET (type 0) and others give ''.
+            self.value = values[0].string_value if values and values[0].type == 4 else ''
+            self.done = True
+        if not self.done and time.monotonic() > self._deadline:
+            self.value, self.done = '', True
+        return self.done
