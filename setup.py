@@ -19,6 +19,7 @@ setup(
         # Relative paths (setuptools requires them); an empty glob installs nothing.
         ('share/' + package_name + '/config',
          sorted(os.path.relpath(p, here) for p in glob(os.path.join(here, 'config', '*.yaml')))
+         + ['config/sros2_policy.xml']
          + ['quad_smc_nn/ros/fastdds_profile.xml']),
     ],
     package_data={'quad_smc_nn.ros': ['fastdds_profile.xml']},

@@ -11,11 +11,14 @@ and the controller answers the states it gets, as on a robot: there only the
 sim's own reliable streams must be complete, 0..N.
 """
 
-from typing import Dict, List, Set
+import struct
+from typing import Dict, List, Optional, Set
 
 from quad_smc_nn.bag import reader
 from quad_smc_nn.core.params import SimParams
+from quad_smc_nn.core.state import X, Y, Z
 from quad_smc_nn.ros import topics, wire
+from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 # topic -> the last required sample, relative to N
 LOCKSTEP = {topics.ODOM: 0, topics.CLOCK: 0, topics.DISTURBANCE: 0, topics.REFERENCE: 0,
@@ -62,3 +65,24 @@ def check_samples(bag_dir: str, sim: SimParams, time_mode: str) -> Dict[str, int
     if gaps:
         raise MissingSamples('the bag lacks samples: ' + '; '.join(gaps))
     return {t: len(v) for t, v in found.items()}
+
+
+def judge_flight(bag_dir: str, scenario) -> Optional[str]:
+    """Return the one-line verdict of a recorded flight's failure, or None (a flight)."""
+    from quad_smc_nn.core.flight_check import verdict
+    states, references = {}, {}
+    for message in reader.iter_raw(bag_dir, topics=(topics.ODOM, topics.REFERENCE),
+                                   ordered=False):
+        try:
+            if message.topic == topics.ODOM:
+                ns, state = wire.odometry_cdr_to_state(message.data)
+                states.setdefault(ns, (state[X], state[Y], state[Z]))
+            else:
+                ns, reference = wire.trajectory_cdr_to_reference(message.data,
+                                                                 MultiDOFJointTrajectory)
+                references.setdefault(ns, reference.position)
+        except (ValueError, struct.error):
+            continue
+    stamps = sorted(ns for ns in states if ns in references)
+    return verdict([ns * 1e-9 for ns in stamps], [states[ns] for ns in stamps],
+                   [references[ns] for ns in stamps], scenario.check)

@@ -150,6 +150,7 @@ def run_study(args) -> int:
     # next one flies: the flights leave about a third of the two cores idle.
     pipeline = None if args.no_eval else evaluation.evaluation_for(
         os.path.join(args.out, 'report'), plots=not args.no_plots)
+    crashed: List[str] = []
     try:
         for i, scenario in enumerate(scenarios, start=1):
             say(f'[{i}/{len(scenarios)}] {scenario.name}')
@@ -159,13 +160,17 @@ def run_study(args) -> int:
                          realtime_priority=args.realtime_priority).execute()
             say(f'[{i}/{len(scenarios)}] {scenario.name}: {result["wall_time"]:.1f} s wall, '
                 f'{result["bag_check"]["samples"][topics.ODOM]} states recorded')
+            if result['flight']:
+                crashed.append(scenario.name)
+                print(f'quad_bringup: [{i}/{len(scenarios)}] {scenario.name}: flight failed: '
+                      f'{result["flight"]}', file=sys.stderr, flush=True)
             if pipeline is not None:
                 pipeline.report_ready()
                 pipeline.add(result['bag'], scenario.name)
         flown = time.monotonic() - start
         if pipeline is None:
             say(f'study: {len(scenarios)} runs flown in {flown:.1f} s; evaluation skipped')
-            return 0
+            return _failed_flights(crashed, len(scenarios))
         results, failed = pipeline.finish(
             title=f"Graph study ({args.time_mode}): the paper's Table 4 beside ours",
             extra={'time_mode': args.time_mode, 'flight_wall_time': flown})
@@ -179,7 +184,16 @@ def run_study(args) -> int:
     print(text_table(results))
     say(f'study: {len(scenarios)} runs in {time.monotonic() - start:.1f} s wall '
         f'({flown:.1f} s flying); report in {os.path.join(args.out, "report")}')
-    return 0
+    return _failed_flights(crashed, len(scenarios))
+
+
+def _failed_flights(crashed: List[str], total: int) -> int:
+    """Say how many flights failed (the table marks them); return the exit code."""
+    if not crashed:
+        return 0
+    print(f'quad_bringup: study: {len(crashed)} of {total} flights failed: '
+          f'{", ".join(crashed)}', file=sys.stderr)
+    return 1
 
 
 def main(argv=None) -> int:
@@ -195,6 +209,10 @@ def main(argv=None) -> int:
             from quad_smc_nn.analysis.study import text_table
             print()
             print(text_table([result['metrics']]))
+        if result['flight']:
+            print(f'quad_bringup: flight failed: {result["flight"]}; bag and logs in {out_dir}',
+                  file=sys.stderr)
+            return 1
         say(f'done: {out_dir}')
         return 0
     except (ParameterError, LaunchError) as err:

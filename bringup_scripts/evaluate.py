@@ -20,6 +20,7 @@ import multiprocessing
 import os
 import signal
 import sys
+import threading
 import time
 
 from bringup_scripts import cli
@@ -204,9 +205,25 @@ def evaluate_bags(bags, out_dir, plots=True, names=None, title='Evaluation of re
     return results
 
 
-def _leave_signals_to_the_parent():
-    """Ignore Ctrl-C in a worker: the orchestrator gets it too and shuts the pool down."""
+def _leave_signals_to_the_parent(parent: int):
+    """
+    Ignore Ctrl-C in a worker; end it when the orchestrator is gone.
+
+    The orchestrator gets Ctrl-C too and shuts the pool down. Killed, it leaves the
+    worker's result undeliverable: the worker would block forever writing it, and keep
+    the forkserver alive.
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_exit_with, args=(parent,), daemon=True).start()
+
+
+def _exit_with(parent: int, period: float = 0.5):
+    while True:
+        time.sleep(period)  # polling a process that is not ours: no event to wait on
+        try:
+            os.kill(parent, 0)
+        except ProcessLookupError:
+            os._exit(1)
 
 
 def _timed_evaluation(bag, name, args):
@@ -233,7 +250,8 @@ class Evaluation:
         self.args = args
         self.pool = ProcessPoolExecutor(max_workers=jobs or os.cpu_count() or 1,
                                         mp_context=multiprocessing.get_context('forkserver'),
-                                        initializer=_leave_signals_to_the_parent)
+                                        initializer=_leave_signals_to_the_parent,
+                                        initargs=(os.getpid(),))
         self.futures, self.names, self.outcomes, self.reported = [], [], [], set()
 
     def add(self, bag: str, name: str) -> None:

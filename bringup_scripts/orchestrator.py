@@ -17,13 +17,14 @@ import sys
 import time
 from typing import Dict, List, Optional
 
-from bringup_scripts.bag_check import check_samples, MissingSamples
+from bringup_scripts.bag_check import check_samples, judge_flight, MissingSamples
 from quad_smc_nn import scenario_file
 from quad_smc_nn.bag import reader, schema
 from quad_smc_nn.bag.flight_log import SCENARIO_FILE
 from quad_smc_nn.core.scenario import Scenario
 from quad_smc_nn.progress import Progress
-from quad_smc_nn.ros import dds, topics, wire
+from quad_smc_nn.ros import dds, topics
+from quad_smc_nn.ros.clock_reader import ClockReader
 from quad_smc_nn.supervisor import LaunchError, Supervisor
 import yaml
 
@@ -87,12 +88,13 @@ def node_parameters(scenario: Scenario, time_mode: str,
         SIM: {'graph': graph, 'sim': sim, 'vehicle': scenario.vehicle.as_dict(),
               'disturbance': scenario.disturbance.as_dict(),
               'sim_node': {'on_finish': 'exit', 'wait_for_subscribers': 2,
-                           'wait_for_recorder': True}},
+                           'wait_for_recorder': True, 'command_source': CONTROLLER}},
         TRAJECTORY: {'use_sim_time': True, 'trajectory': scenario.trajectory.as_dict(),
                      'sim': sim, 'graph': {'realtime_priority': realtime_priority}},
         CONTROLLER: {'use_sim_time': True, 'graph': graph, 'sim': sim,
                      'vehicle': scenario.vehicle.as_dict(),
-                     'controller': scenario.controller.as_dict()},
+                     'controller': scenario.controller.as_dict(),
+                     'controller_node': {'reference_source': TRAJECTORY}},
     }
 
 
@@ -108,27 +110,17 @@ class Observer:
 
     def __init__(self, domain: int):
         import rclpy
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
-        from rosgraph_msgs.msg import Clock
-        self._rclpy, self._clock_type = rclpy, Clock
+        self._rclpy = rclpy
         dds.use_profile(os.environ)  # this process's participant too (before its first init)
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain)
-        self.node = rclpy.create_node('quad_bringup_observer', context=self.context,
-                                      start_parameter_services=False)
-        self._sim_time = 0.0
-        self._clock = self.node.create_subscription(
-            Clock, '/clock', lambda data: None,
-            QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT), raw=True)
+        self._clock = ClockReader(self.context, 'quad_bringup_observer')
+        self.node = self._clock.node
 
     @property
     def sim_time(self) -> float:
         """Return the latest /clock time received (s), 0 before the first."""
-        with self._clock.handle:
-            taken = self._clock.handle.take_message(self._clock_type, True)
-        if taken is not None:
-            self._sim_time = wire.clock_cdr_nanoseconds(taken[0]) * 1e-9
-        return self._sim_time
+        return self._clock.now() * 1e-9
 
     def subscribers(self, topic: str) -> List[str]:
         """Return the node names subscribed to ``topic``."""
@@ -234,6 +226,7 @@ class Run:
                   'exit_codes': codes, 'logs': self.log_dir}
         if failure is None:
             result['bag_check'] = self.check_bag(complete=True)
+            result['flight'] = judge_flight(self.bag_dir, self.scenario)  # None: it flew
             return self._recorder_ok(supervisor, codes, result)
         try:
             self.check_bag(complete=False)

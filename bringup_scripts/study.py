@@ -146,6 +146,11 @@ def main(argv=None):
     print(text_table(results))
     print(f'\nquad_study: {len(results)} runs in {wall:.1f} s; wrote {paths["markdown"]} and '
           f'{paths["json"]}')
+    failed = [f'{r["scenario"]["name"]} ({r["flight"]})' for r in results if r['flight']]
+    if failed:
+        print(f'quad_study: {len(failed)} of {len(results)} flights failed: {"; ".join(failed)}',
+              file=sys.stderr)
+        return 1
     return 0
 
 

@@ -13,6 +13,7 @@
       path_rate: 10.0  # rate of /quad/path [Hz (sim)]; range [0.1, 100.0]
       path_length: 300  # poses kept in /quad/path (oldest dropped); range [1, 100000]
       on_finish: 'stay'  # at sim.duration: stay alive (stopped) or exit with code 0; one of stay, exit
+      command_source: ''  # the node whose /quad/rotor_command the sim follows (one source at a time); empty: the first publisher
     sim:
       physics_rate: 1000.0  # RK4 physics rate [Hz]; range [10.0, 20000.0]
       control_rate: 250.0  # control rate; must divide the physics rate [Hz]; range [1.0, 20000.0]

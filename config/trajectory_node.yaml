@@ -12,5 +12,8 @@
       control_rate: 250.0  # control rate; must divide the physics rate [Hz]; range [1.0, 20000.0]
     graph:
       realtime_priority: 0  # SCHED_FIFO priority (1-98) of every thread of the node, as real-time control loops run; 0: the default scheduler. Needs CAP_SYS_NICE or root: refused, the node warns once and runs on; range [0, 98]
+    trajectory_node:
+      lead: 0.04  # publish each reference this long before its sample time (at least one control period): a late or starved trajectory node still finds the controller covered [s (sim)]; range [0.0, 0.25]
+      backlog: 0.1  # after a /clock gap (the node was busy or frozen), the references missed in the last this long are still published: the controller answers states up to controller_node.state_timeout old (older ones are never replayed) [s (sim)]; range [0.0, 1.0]
     viz:
       marker_rate: 20.0  # rate of /quad/markers in wall time (a viewer takes 10-30 Hz); 0: no markers [Hz (wall)]; range [0.0, 100.0]; settable at runtime

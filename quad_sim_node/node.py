@@ -19,6 +19,7 @@ Both modes start once a controller is matched (/quad/odom has a subscriber and
 import collections
 import threading
 import time
+import traceback
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
@@ -26,10 +27,11 @@ from nav_msgs.msg import Odometry, Path
 from quad_smc_nn.core.params import DisturbanceParams, SimParams, VehicleParams
 from quad_smc_nn.core.plant import Quadrotor
 from quad_smc_nn.ros import messages, topics, wire
-from quad_smc_nn.ros.latency import LatencyHistogram
+from quad_smc_nn.ros.arbitration import ArbitratedSubscription
+from quad_smc_nn.ros.latency import LatencyMeter
 from quad_smc_nn.ros.markers import vehicle_markers
 from quad_smc_nn.ros.parameters import LiveParameters, NODE_PARAMETERS
-from quad_smc_nn.ros.peers import PeerParameter
+from quad_smc_nn.ros.peers import PeerParameter, SingleClock
 from quad_smc_nn.ros.runtime import run_node
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -43,6 +45,7 @@ RECORDER = 'mcap_recorder_node'  # sim_node.wait_for_recorder waits for this nod
 RESEND_PERIOD = 0.1  # s wall: lockstep republishes the awaited state this often
 HOLD_GRACE = 0.01  # s wall: lockstep 'hold', once timed out, waits this long per sample
 MAX_LAG = 0.2  # s wall: realtime re-anchors its clock when this far behind
+COMMAND_DEPTH = 4  # commands queued at most
 FIRST_COMMAND_RESEND = 0.02  # s wall: realtime resends the first state this often until answered
 
 
@@ -79,8 +82,12 @@ class QuadSimNode(Node):
         self.markers_pub = pub(MarkerArray, topics.MARKERS)
         self.diagnostics_pub = pub(DiagnosticArray, topics.DIAGNOSTICS)
         # The per-sample messages travel as CDR bytes: quad_smc_nn/ros/wire.py.
-        self.command_sub = self.create_subscription(JointState, topics.COMMAND, self._on_command,
-                                                    topics.qos(topics.COMMAND), raw=True)
+        # One command source at a time (quad_smc_nn/ros/arbitration.py); the newest command
+        # wins: a few queued at most (realtime applies the latest).
+        self.command_sub = ArbitratedSubscription(
+            self, JointState, topics.COMMAND, COMMAND_DEPTH, self._on_command,
+            preferred=self.params['sim_node'].command_source)
+        self.single_clock = SingleClock(self)
 
         self.counters = collections.Counter()
         self.last_rejection = ''
@@ -90,9 +97,7 @@ class QuadSimNode(Node):
         self.running = self.finished = False
         self.poses = collections.deque(maxlen=self.params['sim_node'].path_length)
         self.next_path_time, self.path_sent = 0.0, -1e9
-        self.latencies = collections.deque(maxlen=5000)  # the last ones, for /diagnostics
-        self.latency_histogram = LatencyHistogram()  # the whole flight, for the final line
-        self.sent_at = {}  # stamp ns -> wall time of the odom publish (latency measurement)
+        self.latency = LatencyMeter()  # state publish to command arrival, wall
         self.wall_start = None
         # lockstep wait state
         self.awaiting = None  # stamp ns of the state whose command we wait for
@@ -115,6 +120,7 @@ class QuadSimNode(Node):
         self.create_timer(0.02, self._try_start, clock=steady)
         self.create_timer(0.05 if self.lockstep else 0.1, self._watchdog, clock=steady)
         self.create_timer(1.0, self._publish_diagnostics, clock=steady)
+        self.create_timer(1.0, self.single_clock.check, clock=steady)
         self.get_logger().info(
             f'{self.params["graph"].time_mode}: {self.sim.physics_rate:g} Hz physics, '
             f'{self.sim.control_rate:g} Hz control, duration {self.sim.duration:g} s; '
@@ -147,7 +153,7 @@ class QuadSimNode(Node):
         if self.lockstep:
             self._publish_sample()
         else:
-            self.thread = threading.Thread(target=self._run_realtime, daemon=True)
+            self.thread = threading.Thread(target=self._physics, daemon=True)
             self.thread.start()
 
     def _time_modes_agree(self) -> bool:
@@ -179,7 +185,9 @@ class QuadSimNode(Node):
             f'(real-time factor {self.plant.time / max(wall, 1e-9):.2f}); commands '
             f'{c["received"]}, rejected {c["rejected"]}, ignored {c["ignored"]}, '
             f'command timeouts {c["command_timeouts"]}, lockstep waits {c["lockstep_waits"]}, '
-            f'overruns {c["overruns"]}; {self.latency_histogram.describe()}')
+            f'overruns {c["overruns"]}; {self.latency.histogram.describe()}; command source '
+            f'{self.command_sub.arbiter.followed_name() or "none"}, '
+            f'{self.command_sub.arbiter.summary()}')
         self._publish_diagnostics()
 
     def destroy_node(self):
@@ -187,11 +195,12 @@ class QuadSimNode(Node):
         self.stop.set()
         if self.thread is not None:
             self.thread.join(timeout=2.0)
+        self.command_sub.destroy()
         return super().destroy_node()
 
     # Commands -----------------------------------------------------------------------------
 
-    def _on_command(self, data: bytes):
+    def _on_command(self, data: bytes, source: bytes):
         try:
             ns, speeds = wire.joint_state_cdr_to_rotor_speeds(data, self.speed_max, JointState)
         except ValueError as error:
@@ -201,11 +210,9 @@ class QuadSimNode(Node):
                                       f'far): {error}; holding the last valid one',
                                       throttle_duration_sec=1.0)
             return
-        sent = self.sent_at.pop(ns, None)
-        if sent is not None:
-            latency = time.monotonic() - sent
-            self.latencies.append(latency)
-            self.latency_histogram.add(latency)
+        if not self.command_sub.admit(source):
+            return  # another publisher than the followed one: refused and counted
+        self.latency.answered(ns, time.monotonic())
         if not self.lockstep:
             self.counters['received'] += 1
             with self.lock:
@@ -257,7 +264,7 @@ class QuadSimNode(Node):
         self.odom_pub.publish(odom)  # first: the controller answers it at once
         self.clock_pub.publish(clock)
         now = time.monotonic()
-        self.sent_at = {ns: now}
+        self.latency.sent(ns, now)
         if inputs is not None:
             self.inputs_pub.publish(wire.inputs_to_wrench_cdr(inputs, self.arm, inputs_time))
         self._publish_extras(t)
@@ -320,6 +327,16 @@ class QuadSimNode(Node):
 
     # Realtime --------------------------------------------------------------------------------
 
+    def _physics(self):
+        """Run the realtime physics thread: a failure in it ends the node (exit 1), no hang."""
+        try:
+            self._run_realtime()
+        except Exception as error:  # noqa: B902 - reported, and the node exits 1
+            self.get_logger().fatal(f'the physics thread failed at t = {self.plant.time:.3f} s: '
+                                    f'{error!r}\n{traceback.format_exc()}')
+            self.exit_code, self.finished = 1, True
+            self.done.set_result(True)
+
     def _run_realtime(self):
         steps = self.sim.steps_per_control
         dt = self.plant.dt
@@ -362,10 +379,7 @@ class QuadSimNode(Node):
             return
         odom, ns = wire.state_to_odometry_cdr(self.plant.measure(), t)
         self.odom_pub.publish(odom)
-        sent = self.sent_at
-        sent[ns] = time.monotonic()
-        if len(sent) > 100:
-            sent.pop(next(iter(sent)))
+        self.latency.sent(ns, time.monotonic())  # thread-safe: _on_command answers it
         self.inputs_pub.publish(wire.inputs_to_wrench_cdr(self.plant.inputs, self.arm, t))
         self._publish_extras(t)
 
@@ -381,8 +395,6 @@ class QuadSimNode(Node):
     def _publish_diagnostics(self):
         c = self.counters
         wall = time.monotonic() - self.wall_start if self.wall_start else 0.0
-        ordered = sorted(self.latencies)
-        pick = lambda q: ordered[min(len(ordered) - 1, int(q * len(ordered)))] * 1e6  # noqa
         values = {
             'time_mode': self.params['graph'].time_mode,
             'state': ('finished' if self.finished else 'running' if self.running
@@ -395,12 +407,13 @@ class QuadSimNode(Node):
             'command_timeouts': str(c['command_timeouts']), 'motors_idle': str(self.idle),
             'lockstep_waits': str(c['lockstep_waits']),
             'lockstep_resends': str(c['lockstep_resends']), 'overruns': str(c['overruns']),
-            'latency_samples': str(len(ordered)),
-            'latency_p50_us': f'{pick(0.5):.1f}' if ordered else '',
-            'latency_p99_us': f'{pick(0.99):.1f}' if ordered else '',
-            'latency_max_us': f'{ordered[-1] * 1e6:.1f}' if ordered else '',
+            **self.latency.diagnostics(),
+            'command_source': self.command_sub.arbiter.followed_name(),
+            'commands_refused': str(self.command_sub.arbiter.refused_total),
+            'refused_sources': self.command_sub.arbiter.summary(),
         }
-        warn = self.idle or c['rejected'] or (self.lockstep and self.timed_out)
+        warn = (self.idle or c['rejected'] or (self.lockstep and self.timed_out)
+                or self.command_sub.arbiter.refused)
         status = DiagnosticStatus(
             level=DiagnosticStatus.WARN if warn else DiagnosticStatus.OK,
             name='quad_sim_node: simulation', hardware_id='quad_sim',

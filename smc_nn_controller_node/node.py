@@ -21,9 +21,12 @@ from nav_msgs.msg import Odometry
 from quad_smc_nn.core.controllers import make_controller, telemetry_labels
 from quad_smc_nn.core.params import ControllerParams, SimParams, VehicleParams
 from quad_smc_nn.core.state import PSI, X, Y, Z
-from quad_smc_nn.core.trajectories import Hover
+from quad_smc_nn.core.trajectories import extrapolate, Hover
 from quad_smc_nn.ros import messages, topics, wire
+from quad_smc_nn.ros.arbitration import ArbitratedSubscription
+from quad_smc_nn.ros.clock_reader import ClockReader, NodeClockFeed
 from quad_smc_nn.ros.parameters import LiveParameters, NODE_PARAMETERS
+from quad_smc_nn.ros.peers import SingleClock
 from quad_smc_nn.ros.runtime import run_node
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -33,7 +36,8 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 PARAMETERS = NODE_PARAMETERS['smc_nn_controller_node']
 CARRIED = ('roll_filter', 'pitch_filter', 'omega_bar', 'integral')  # controller state kept
-KEPT_REFERENCES = 64
+KEPT_REFERENCES = 512  # references kept by sample (trajectory_node.lead: up to 0.25 s ahead)
+REFERENCE_DEPTH = 256  # queued references at most (a burst at the start: the lead's samples)
 
 
 class ControllerNode(Node):
@@ -56,14 +60,23 @@ class ControllerNode(Node):
                                                    topics.qos(topics.TELEMETRY))
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                                      topics.qos(topics.DIAGNOSTICS))
-        # The per-sample messages travel as CDR bytes: quad_smc_nn/ros/wire.py.
-        self.create_subscription(MultiDOFJointTrajectory, topics.REFERENCE, self._on_reference,
-                                 topics.qos(topics.REFERENCE), raw=True)
-        self.create_subscription(Odometry, topics.ODOM, self._on_state, topics.qos(topics.ODOM),
+        # The per-sample messages travel as CDR bytes: quad_smc_nn/ros/wire.py. The newest
+        # state wins (keep last 1): fallen behind, the controller answers the newest state
+        # and skips the superseded ones; references are kept by sample (a few queued).
+        self.reference_sub = ArbitratedSubscription(
+            self, MultiDOFJointTrajectory, topics.REFERENCE, REFERENCE_DEPTH, self._on_reference,
+            preferred=self.params['controller_node'].reference_source)  # one source at a time
+        self.single_clock = SingleClock(self)
+        self.create_subscription(Odometry, topics.ODOM, self._on_state, topics.latest_qos(1),
                                  raw=True)
+        # A state's age against the newest /clock, taken when it is judged (no callback per
+        # tick: the node's own clock is fed from these reads, not by rclpy's TimeSource).
+        self.clock_reader = ClockReader(self.context, f'_{self.get_name()}_clock')
+        self.node_clock = NodeClockFeed(self)
         self.references = collections.OrderedDict()  # sample index -> Reference
         self.pending = None  # lockstep: (index, (stamp ns, state), wall time) awaiting its ref.
         self.answered, self.command = -1, None
+        self.newest = -1  # newest sample index taken (the superseded ones between are skipped)
         self.hold = None  # the Reference held while no usable reference comes
         self.last_state_time = None
         self.state_missing = False
@@ -71,11 +84,12 @@ class ControllerNode(Node):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.05, self._watchdog, clock=steady)
         self.create_timer(1.0, self._publish_diagnostics, clock=steady)
+        self.create_timer(1.0, self.single_clock.check, clock=steady)
         self.get_logger().info(
             f'{self.params["controller"].kind} controller, {self.rate:g} Hz, '
             f'{self.params["graph"].time_mode}')
 
-    def _on_reference(self, data: bytes):
+    def _on_reference(self, data: bytes, source: bytes):
         try:
             ns, reference = wire.trajectory_cdr_to_reference(data, MultiDOFJointTrajectory)
             messages.check_reference(reference)
@@ -84,6 +98,8 @@ class ControllerNode(Node):
             self.get_logger().warning(f'reference rejected ({self.counters["references_rejected"]}'
                                       f' so far): {error}', throttle_duration_sec=1.0)
             return
+        if not self.reference_sub.admit(source):
+            return  # another publisher than the followed one: refused and counted
         index = topics.sample_index(ns, self.rate)
         self.references[index] = reference
         while len(self.references) > KEPT_REFERENCES:
@@ -104,7 +120,8 @@ class ControllerNode(Node):
             self.counters['old_states'] += 1
             return
         stamp = odom[0] * 1e-9
-        age = self.get_clock().now().nanoseconds * 1e-9 - stamp
+        now = self._sim_now()
+        age = now * 1e-9 - stamp
         limit = self.params['controller_node'].state_timeout
         if age < -(limit + 2.0 * self.period):
             # Ahead of /clock (normally by one period at most): answering it would make
@@ -113,6 +130,9 @@ class ControllerNode(Node):
             self.get_logger().warning(f'state of t = {stamp:.3f} s is {-age:.3f} s ahead of '
                                       '/clock: not answered', throttle_duration_sec=1.0)
             return
+        if self.newest >= 0 and index > self.newest + 1:
+            self.counters['superseded_states'] += index - self.newest - 1
+        self.newest = max(self.newest, index)
         self.counters['states'] += 1
         self.last_state_time = stamp
         if age > limit:
@@ -126,10 +146,15 @@ class ControllerNode(Node):
             self.counters['reference_waits'] += 1
             return
         if reference is None:
+            self.reference_sub.take_pending()  # references queued behind this state
+            reference = self.references.get(index)
+        if reference is None:
             older = [k for k in self.references if k <= index]
             limit = self.params['controller_node'].reference_timeout
             if older and (index - max(older)) * self.period <= limit:
-                reference = self.references[max(older)]
+                self.counters['extrapolated_references'] += 1
+                reference = extrapolate(self.references[max(older)],
+                                        (index - max(older)) * self.period)
         self._answer(index, odom, reference)
 
     def _answer(self, index, odom, reference):
@@ -154,6 +179,12 @@ class ControllerNode(Node):
         self.counters['commands'] += 1
         self.telemetry_pub.publish(self.encode_telemetry(self.controller.telemetry(), t))
 
+    def _sim_now(self) -> int:
+        """Return the newest /clock time (ns); the node's clock says it from now on."""
+        ns = self.clock_reader.now()
+        self.node_clock.set_time(ns)
+        return ns
+
     def _watchdog(self):
         options = self.params['controller_node']
         waited = time.monotonic() - self.pending[2] if self.pending is not None else 0.0
@@ -164,7 +195,7 @@ class ControllerNode(Node):
             self._answer(index, odom, None)
         if self.last_state_time is None:
             return
-        behind = self.get_clock().now().nanoseconds * 1e-9 - self.last_state_time
+        behind = self._sim_now() * 1e-9 - self.last_state_time
         if behind > options.state_timeout and not self.state_missing:
             self.state_missing = True
             self.counters['state_timeouts'] += 1
@@ -193,15 +224,34 @@ class ControllerNode(Node):
             new.slope = keep(('w_z', 'w_phi', 'w_theta', 'w_psi'), old.slope, new.slope)
         self.controller = new
 
+    def finish(self, executor):
+        """Say what the flight was (run_node calls this once spinning ends)."""
+        c = self.counters
+        self.get_logger().info(
+            f'states answered {c["commands"]}, skipped {c["superseded_states"]} (superseded by '
+            f'a newer one), stale {c["stale_states"]}, future {c["future_states"]}, repeated '
+            f'{c["repeated_states"]}; references extrapolated {c["extrapolated_references"]}, '
+            f'position holds {c["holds"]}, references rejected '
+            f'{c["references_rejected"]}; reference source '
+            f'{self.reference_sub.arbiter.followed_name() or "none"}, '
+            f'{self.reference_sub.arbiter.summary()}')
+        self._publish_diagnostics()
+        if self.clock_reader is not None:
+            self.clock_reader.destroy()
+        self.reference_sub.destroy()
+
     def _publish_diagnostics(self):
         c = self.counters
         values = {'time_mode': self.params['graph'].time_mode,
                   'holding_position': str(self.hold is not None),
                   'state_missing': str(self.state_missing)}
         values.update({k: str(c[k]) for k in (
-            'states', 'commands', 'repeated_states', 'old_states', 'stale_states',
-            'future_states', 'references_rejected',
-            'reference_waits', 'reference_timeouts', 'holds', 'state_timeouts')})
+            'states', 'commands', 'superseded_states', 'repeated_states', 'old_states',
+            'stale_states', 'future_states', 'references_rejected',
+            'reference_waits', 'reference_timeouts', 'extrapolated_references', 'holds',
+            'state_timeouts')})
+        values.update(reference_source=self.reference_sub.arbiter.followed_name(),
+                      references_refused=str(self.reference_sub.arbiter.refused_total))
         if self.controller.gains():
             values.update({n: f'{v:.6g}' for n, v in zip(
                 self.labels[1:], self.controller.gains())})

@@ -20,6 +20,8 @@ import subprocess
 import sys
 import time
 
+from domains import next_domain
+
 ROOT = Path(__file__).resolve().parents[1]
 BIN = os.path.dirname(sys.executable)  # the venv's console scripts
 VENV = ROOT / '.venv'
@@ -39,8 +41,7 @@ def ros_env(slot: int) -> dict:
     """Return the environment of one test's processes: loopback only, its own domain."""
     env = dict(os.environ)
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    # 60-89, shifted by the pid so parallel runs (and other people's tests) differ.
-    env['ROS_DOMAIN_ID'] = str(60 + (os.getpid() + slot) % 30)
+    env['ROS_DOMAIN_ID'] = str(next_domain())  # its own, within this run's range
     env['AMENT_PREFIX_PATH'] = str(VENV)
     env['PYTHONPATH'] = os.pathsep.join(filter(None, [str(ROOT), env.get('PYTHONPATH')]))
     env['PYTHONUNBUFFERED'] = '1'

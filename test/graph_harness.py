@@ -6,7 +6,6 @@ ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a domain of its own (:func:`next_dom
 and each node's environment has AMENT_PREFIX_PATH set to the venv prefix.
 """
 
-import itertools
 import math
 import os
 from pathlib import Path
@@ -17,6 +16,7 @@ import tempfile
 import threading
 import time
 
+from domains import next_domain  # noqa: F401 (the tests take it from here)
 import numpy as np
 from quad_smc_nn.ros import dds
 from quad_smc_nn.ros.parameters import ros_args
@@ -26,20 +26,6 @@ VENV = Path(sys.prefix)
 NODES = ('trajectory_node', 'smc_nn_controller_node', 'quad_sim_node')
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'  # this process's observer too
 dds.use_profile(os.environ)
-_domains = itertools.count()
-
-
-def next_domain() -> int:
-    """
-    Return a domain ID (1-101) for one test: a counter plus a pid-based offset.
-
-    The run's own ROS_DOMAIN_ID (run_tests.sh sets one) is skipped.
-    """
-    taken = os.environ.get('ROS_DOMAIN_ID', '')
-    while True:
-        domain = 1 + (os.getpid() * 7 + next(_domains)) % 101
-        if str(domain) != taken:
-            return domain
 
 
 def node_env(domain: int) -> dict:
@@ -101,21 +87,27 @@ class Graph:
         self.stop()
 
 
-def wait_for(condition, timeout: float, what: str, poll: float = 0.05):
-    """Poll ``condition()`` until it is true; raise AssertionError after ``timeout`` s."""
+def wait_for(condition, timeout: float, what, poll: float = 0.05):
+    """
+    Poll ``condition()`` until it is true; raise AssertionError after ``timeout`` s.
+
+    ``what`` names the awaited condition: a string, or a callable returning one, called
+    at the timeout (so the message shows the state then, not at the start).
+    """
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         value = condition()
         if value:
             return value
         time.sleep(poll)
+    what = what() if callable(what) else what
     raise AssertionError(f'timed out after {timeout:g} s waiting for {what}')
 
 
 class Observer:
     """An rclpy node in this process (own context, own domain) that records topics raw."""
 
-    def __init__(self, domain: int, names=None):
+    def __init__(self, domain: int, names=None, sources: bool = False):
         import rclpy
         from rclpy.qos import QoSProfile, ReliabilityPolicy
         from rclpy.signals import SignalHandlerOptions
@@ -127,6 +119,10 @@ class Observer:
                    signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node('graph_observer', context=self.context)
         self.records = {}
+        self.failure = ''  # the traceback that stopped the spin thread, if any
+        # sources: also keep each record's source timestamp (the writer's system clock, ns)
+        # in self.published; this takes the SingleThreadedExecutor (message info).
+        self.sources, self.published = sources, {}
         self.lock = threading.Lock()
         for topic in names or self.types:
             if topic == topics.CLOCK:
@@ -135,10 +131,10 @@ class Observer:
                 qos = topics.qos(topic)
             else:
                 qos = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
-            self.records[topic] = []
+            self.records[topic], self.published[topic] = [], []
             self.node.create_subscription(self.types[topic], topic, self._recorder(topic), qos,
                                           raw=True)
-        self.executor = make_executor(self.context)
+        self.executor = make_executor(self.context, 'single' if sources else 'events')
         self.executor.add_node(self.node)
         self.thread = threading.Thread(target=self._spin, daemon=True)
         self.thread.start()
@@ -159,19 +155,28 @@ class Observer:
                 topics.PATH: Path, topics.DIAGNOSTICS: DiagnosticArray, topics.CLOCK: Clock}
 
     def _recorder(self, topic):
-        store = self.records[topic]
+        store, published = self.records[topic], self.published[topic]
 
         def record(data):
             store.append((time.monotonic(), data))
-        return record
+
+        def record_with_source(data, info):
+            published.append(info['source_timestamp'])
+            store.append((time.monotonic(), data))
+        return record_with_source if self.sources else record
 
     def _spin(self):
+        import traceback
         from rclpy.executors import ExternalShutdownException
         try:
             while self.context.ok():
                 self.executor.spin_once(timeout_sec=0.1)
-        except (ExternalShutdownException, Exception):  # noqa: B902 - shutting down
+        except ExternalShutdownException:
             pass
+        except Exception:  # noqa: B902 - say it: a silent stop looks like a silent graph
+            if self.context.ok():
+                self.failure = traceback.format_exc()
+                print(f'graph_observer stopped spinning:\n{self.failure}', file=sys.stderr)
 
     def matched(self, topics, timeout: float = 30.0):
         """Wait until each topic's subscription of the observer has a matched publisher."""
@@ -185,6 +190,7 @@ class Observer:
 
     def messages(self, topic: str):
         """Return the deserialized messages of a topic, in arrival order."""
+        assert not self.failure, f'the observer stopped spinning: {self.failure}'
         from rclpy.serialization import deserialize_message
         kind = self.types[topic]
         return [deserialize_message(data, kind) for _, data in list(self.records[topic])]

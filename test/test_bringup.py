@@ -7,20 +7,19 @@ import sys
 import time
 
 from bringup_scripts.orchestrator import executable
+from domains import next_domain
 import pytest
 from quad_smc_nn import procs
 from quad_smc_nn.bag import reader
 from quad_smc_nn.supervisor import LaunchError
 
 BIN = os.path.dirname(sys.executable)
-_domain = iter(range(20, 40))
 
 
 def env(domain=None):
     e = dict(os.environ)
     e.update(ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', AMENT_PREFIX_PATH=sys.prefix,
-             ROS_DOMAIN_ID=str(domain if domain is not None else
-                               20 + (os.getpid() + next(_domain)) % 20))
+             ROS_DOMAIN_ID=str(domain if domain is not None else next_domain()))
     return e
 
 

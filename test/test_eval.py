@@ -1,6 +1,5 @@
 """Offline evaluation of recorded bags: the bag's metrics equal the in-memory flight's."""
 
-import itertools
 import json
 import os
 from pathlib import Path
@@ -8,6 +7,7 @@ import subprocess
 import sys
 
 import bag_harness as bh
+from domains import next_domain
 import graph_harness as gh
 import numpy as np
 import pytest
@@ -24,16 +24,11 @@ GAINS = {f'gain_{k}': 0.8 for k in 'abcd'}
 # Topics the controller and the trajectory node publish: the recorder must have them
 # before the flight starts (the sim itself waits for the recorder's /quad/odom).
 EARLY_TOPICS = (topics.REFERENCE, topics.COMMAND, topics.TELEMETRY)
-_slots = itertools.count()
 
 
 def _domain() -> int:
-    """Return a domain in 40-59 for one process: a counter plus a pid-based offset."""
-    taken = os.environ.get('ROS_DOMAIN_ID', '')
-    while True:
-        domain = 40 + (os.getpid() * 3 + next(_slots)) % 20
-        if str(domain) != taken:
-            return domain
+    """Return a domain of this run's range for one process."""
+    return next_domain()
 
 
 def _scenario(name: str, controller: str) -> Scenario:

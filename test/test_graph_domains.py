@@ -18,7 +18,8 @@ def test_three_domains_do_not_interfere():
         for kind, observer, graph in graphs:
             gh.wait_for(lambda o=observer: o.last_stamp(topics.ODOM) >= duration - 1e-6, 120,
                         f'the {kind} flight')
-            names = set(observer.node.get_node_names()) - {'graph_observer'}
+            names = {n for n in observer.node.get_node_names()  # as `ros2 node list`:
+                     if not n.startswith('_')} - {'graph_observer'}  # hidden ones out
             assert names == set(gh.NODES), names
             publishers = observer.node.get_publishers_info_by_topic(topics.ODOM)
             assert len(publishers) == 1

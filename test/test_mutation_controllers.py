@@ -163,20 +163,18 @@ def test_the_second_sample_uses_the_filtered_angles(kind):
         u2 = acc_roll + kp * (roll[0] - phi) + kd * (roll[1] - p) + cancel2
         u3 = acc_pitch + kp * (pitch[0] - theta) + kd * (pitch[1] - q) + cancel3
     else:
-        sigma = math.tanh if kind == 'smc_nn' else np.sign
-        eps2, eps3 = (params.eps_phi, params.eps_theta) if kind == 'smc' else (
-            controller.gains()[1], controller.gains()[2])
         # The surfaces use the slopes before this sample's adaptation step.
         w2, w3 = slopes[1], slopes[2]
         s2 = (roll[1] - p) + w2 * (roll[0] - phi)
         s3 = (pitch[1] - q) + w3 * (pitch[0] - theta)
         assert tele['surfaces'][1] == pytest.approx(s2, rel=1e-12)
         assert tele['surfaces'][2] == pytest.approx(s3, rel=1e-12)
-        if kind == 'smc':
-            u2 = eps2 * sigma(s2) + params.k1 * s2 + cancel2 + acc_roll + w2 * (roll[1] - p)
-            u3 = eps3 * sigma(s3) + params.k2 * s3 + cancel3 + acc_pitch + w3 * (pitch[1] - q)
-        else:
-            return  # the adaptive eps of this sample is pinned in test_controller_laws
+        if kind == 'smc_nn':
+            return  # U2, U3 with the adapted eps: pinned for one sample in test_controller_laws
+        u2 = (params.eps_phi * np.sign(s2) + params.k1 * s2 + cancel2 + acc_roll
+              + w2 * (roll[1] - p))
+        u3 = (params.eps_theta * np.sign(s3) + params.k2 * s3 + cancel3 + acc_pitch
+              + w3 * (pitch[1] - q))
     assert tele['demand'][1] == pytest.approx(u2 / c['b1'], rel=1e-9)
     assert tele['demand'][2] == pytest.approx(u3 / c['b2'], rel=1e-9)
 

@@ -2,9 +2,11 @@
 Reliability: bad messages published into a running graph (lockstep and realtime).
 
 Commands that are non-finite, negative, above w_max, of the wrong length or with wrong
-names; references with NaN or a wrong number of points; states and commands stamped for
-another sample. Each is handled as docs/graph.md says: counted on the sim's or the
-controller's /diagnostics, the flight goes on and tracks, and no node raises.
+names (rejected, whoever sends them); well-formed commands from a publisher other than
+the controller (refused: one commander); references with NaN or a wrong number of
+points; states stamped for another sample. Each is handled as docs/graph.md says:
+counted on the sim's or the controller's /diagnostics, the flight goes on and tracks,
+and no node raises.
 """
 
 import math
@@ -55,17 +57,41 @@ def _references(t):
 
 
 def _sim_time(observer):
-    """Return the stamp of the newest real state (the test's own fake ones are far off)."""
+    """Return the stamp of the newest real state (the test's fake ones: at 0 s and 1000 s)."""
     from rclpy.serialization import deserialize_message
     for _, data in reversed(list(observer.records[topics.ODOM])):
         t = messages.seconds(deserialize_message(data, Odometry).header.stamp)
-        if t < 500.0:
+        if 0.0 < t < 500.0:
             return t
     return -1.0
 
 
+def _paced(observer, publisher, msg):
+    """
+    Publish one message, then await two more samples of flight.
+
+    The sim keeps the newest few commands and the controller the newest few references
+    (a burst beyond that depth is dropped by DDS, uncounted); two samples later the
+    node has taken this one.
+    """
+    sent = _sim_time(observer)
+    publisher.publish(msg)
+    gh.wait_for(lambda: _sim_time(observer) >= sent + 2.0 / 250.0, 30, 'two more samples')
+
+
 def _counter(observer, node, key):
     return int(observer.diagnostics(node).get(key, 0) or 0)
+
+
+SIM, CTL = 'quad_sim_node', 'smc_nn_controller_node'
+
+
+def _counts(observer):
+    """Return the bad-message counters on the newest diagnostics, keyed like ``sent``."""
+    return {'rejected': _counter(observer, SIM, 'commands_rejected'),
+            'refused': _counter(observer, SIM, 'commands_refused'),
+            'references': _counter(observer, CTL, 'references_rejected'),
+            'future': _counter(observer, CTL, 'future_states')}
 
 
 def _usable(ref_msg):
@@ -90,36 +116,39 @@ def test_bad_messages_are_counted_and_the_flight_goes_on(mode):
         gh.wait_for(lambda: _sim_time(observer) > 3.0, 90, 'the flight to reach t = 3 s')
         start = _sim_time(observer)
         period = 1.0 / 250.0
-        sent = {'rejected': 0, 'ignored': 0, 'references': 0, 'future': 0}
+        sent = {'rejected': 0, 'refused': 0, 'references': 0, 'future': 0}
         for _ in range(REPEAT):
             now = _sim_time(observer)
             for _, speeds, names in BAD_COMMANDS:
-                commands.publish(_command(speeds, now, names))
+                _paced(observer, commands, _command(speeds, now, names))
                 sent['rejected'] += 1
-            if mode == 'lockstep':  # valid speeds for another sample: ignored
-                for t in (1000.0, 0.0, now - 1.0):
-                    commands.publish(_command((HOVER,) * 4, t))
-                    sent['ignored'] += 1
+            for t in (1000.0, 0.0, now - 1.0, now):  # well formed, from another source
+                _paced(observer, commands, _command((HOVER,) * 4, t))
+                sent['refused'] += 1
             for k in (1, 2, 3):
                 for msg in _references(now + k * period):
-                    references.publish(msg)
+                    _paced(observer, references, msg)
                     sent['references'] += 1
-            states.publish(oracles.state_to_odometry([0.0] * 12, 1000.0))  # from the future
-            states.publish(oracles.state_to_odometry([0.0] * 12, 0.0))  # from the past
+            _paced(observer, states, oracles.state_to_odometry([0.0] * 12, 1000.0))  # future
+            _paced(observer, states, oracles.state_to_odometry([0.0] * 12, 0.0))  # past
             sent['future'] += 1
-        sim, ctl = 'quad_sim_node', 'smc_nn_controller_node'
-        gh.wait_for(lambda: _counter(observer, sim, 'commands_rejected') >= sent['rejected']
-                    and _counter(observer, sim, 'commands_ignored') >= sent['ignored']
-                    and _counter(observer, ctl, 'references_rejected') >= sent['references']
-                    and _counter(observer, ctl, 'future_states') >= sent['future'],
-                    30, f'the counters to reach {sent}')
-        assert _counter(observer, sim, 'commands_rejected') == sent['rejected']
-        assert _counter(observer, ctl, 'references_rejected') == sent['references']
-        assert _counter(observer, ctl, 'future_states') == sent['future']
-        assert observer.diagnostics(sim)['last_rejection'], 'a reason'
+        # A fake state from the future is answered by no command; in realtime the sim's
+        # next state may supersede it before the controller takes it (keep-last: the
+        # newest state wins), so at least one of them is seen there, all in lockstep.
+        need = dict(sent, future=sent['future'] if mode == 'lockstep' else 1)
+        gh.wait_for(lambda: all(v >= need[k] for k, v in _counts(observer).items()), 30,
+                    lambda: f'the counters to reach {need}: {_counts(observer)}')
         injected = _sim_time(observer)
         gh.wait_for(lambda: _sim_time(observer) > injected + 2.0, 60, 'the flight to go on')
         assert graph.alive()
+        counts = _counts(observer)  # two seconds on: every bad message is counted by now
+        assert {k: counts[k] for k in ('rejected', 'refused', 'references')} == \
+            {k: sent[k] for k in ('rejected', 'refused', 'references')}, (counts, sent)
+        assert need['future'] <= counts['future'] <= sent['future'], (counts, sent)
+        # A state from the future is not taken as the newest: no sample counts as skipped
+        # for it (the sim flew this many).
+        assert _counter(observer, CTL, 'superseded_states') <= _counter(observer, SIM, 'samples')
+        assert observer.diagnostics(SIM)['last_rejection'], 'a reason'
         odom = [m for m in gh.unique_by_stamp(observer.messages(topics.ODOM))
                 if messages.seconds(m.header.stamp) < 500.0]
         refs = [m for m in gh.unique_by_stamp(observer.messages(topics.REFERENCE)) if _usable(m)]

@@ -126,3 +126,23 @@ def test_array_times_give_the_same_values(name):
                 want[field], tuple) else np.broadcast_to(got, len(TIMES))[k]
             exp = want[field]
             assert np.allclose(got, exp, rtol=REL, atol=0.0), (name, t, field)
+
+
+def test_extrapolation_is_exact_at_constant_acceleration_and_close_on_the_paths():
+    import numpy as np
+    from quad_smc_nn.core.trajectories import extrapolate, Reference
+    ref = Reference((1.0, -2.0, 3.0), (0.5, 0.25, -1.0), (0.2, -0.4, 0.1), 0.3, 0.05, -0.02)
+    moved = extrapolate(ref, 0.5)
+    for p, v, a, got in zip(ref.position, ref.velocity, ref.acceleration, moved.position):
+        assert got == pytest.approx(p + v * 0.5 + a * 0.125, abs=1e-15)
+    assert moved.velocity == pytest.approx((0.6, 0.05, -0.95), abs=1e-15)
+    assert moved.yaw == pytest.approx(0.3 + 0.025 - 0.0025, abs=1e-15)
+    assert extrapolate(ref, 0.0) == ref
+    for kind in ('circle', 'spiral', 'lemniscate'):
+        trajectory = make_trajectory(TrajectoryParams(kind=kind))
+        for t in np.linspace(0.0, 40.0, 41):
+            for dt in (0.004, 0.04, 0.1):
+                guess = extrapolate(trajectory.sample(t), dt).position
+                true = trajectory.sample(t + dt).position
+                # |jerk| dt^3 / 6 with these paths' jerk (a few m/s^3 at most)
+                assert np.linalg.norm(np.subtract(guess, true)) < 2.0 * dt ** 3 + 1e-12

@@ -2,14 +2,19 @@
 trajectory_node: the reference (:mod:`quad_smc_nn.core.trajectories`) as a ROS 2 node.
 
 It follows /clock: at every /clock message it publishes, once each, the reference
-samples up to one control period ahead of that time, stamped with their own sample
-time, and those that /clock messages it missed (best effort, keep last 1: dropped
-while the node was busy) would have published, at most ``MAX_BACKLOG`` s of them. In
+samples up to ``trajectory_node.lead`` (0.04 s: 10 samples at 250 Hz; one control
+period at least) ahead of that time, stamped with their own sample time, so that a
+trajectory node starved of CPU for a while still finds the controller covered. It
+reads the newest /clock (best effort, keep last 1): after a gap (the node was busy or
+frozen) it publishes for the newest tick and the missed samples of the last
+``trajectory_node.backlog`` (0.1 s: the controller answers states up to
+``controller_node.state_timeout`` old), never a replay of older ones, which the
+controller could not use. In
 lockstep the reference for t_k is therefore on its way while the plant still
 steps towards t_k, and the critical path of a control cycle is the state and
 the command only. A repeated /clock time (the sim republishes while it waits) makes
-it publish the current and next samples again, so a lost reference cannot stall the
-graph.
+it publish the current sample and those ahead again, so a lost reference cannot
+stall the graph.
 """
 
 import time
@@ -17,19 +22,18 @@ import time
 from quad_smc_nn.core.params import SimParams, TrajectoryParams
 from quad_smc_nn.core.trajectories import make_trajectory
 from quad_smc_nn.ros import topics, wire
+from quad_smc_nn.ros.clock_reader import NodeClockFeed
 from quad_smc_nn.ros.markers import reference_markers
 from quad_smc_nn.ros.parameters import LiveParameters, NODE_PARAMETERS
+from quad_smc_nn.ros.peers import SingleClock
 from quad_smc_nn.ros.runtime import run_node
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMessage
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 PARAMETERS = NODE_PARAMETERS['trajectory_node']
-LEAD = 1  # control periods published ahead of /clock
-# s of samples published after a /clock gap (ticks missed while busy); a longer jump is a
-# new start. A 10-minute soak at 1 kHz met one 0.115 s stall (benchmarks/soak_realtime.py).
-MAX_BACKLOG = 0.5
 
 
 class TrajectoryNode(Node):
@@ -42,6 +46,10 @@ class TrajectoryNode(Node):
         self.realtime_priority = self.params['graph'].realtime_priority  # run_node applies it
         sim: SimParams = self.params['sim']
         self.period, self.rate = sim.control_period, sim.control_rate
+        # Samples published ahead of /clock: trajectory_node.lead, one control period at least.
+        self.lead = max(1, int(round(self.params['trajectory_node'].lead * self.rate)))
+        # After a /clock gap: the samples missed in the last trajectory_node.backlog.
+        self.backlog = int(round(self.params['trajectory_node'].backlog * self.rate))
         self.trajectory = make_trajectory(self.params['trajectory'])
         self.publisher = self.create_publisher(MultiDOFJointTrajectory, topics.REFERENCE,
                                                topics.qos(topics.REFERENCE))
@@ -54,23 +62,28 @@ class TrajectoryNode(Node):
         self.next_markers = 0.0  # wall time of the next reference markers
         self.published = -1  # last sample index published
         self.last_clock = None
+        self.single_clock = SingleClock(self)
+        self.node_clock = NodeClockFeed(self)  # fed from _on_clock: no second /clock callback
+        self.create_timer(1.0, self.single_clock.check,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _on_clock(self, data: bytes):
         ns = wire.clock_cdr_nanoseconds(data)
+        self.node_clock.set_time(ns)
         current = topics.sample_index(ns, self.rate)
         if self.last_clock is not None and ns < self.last_clock:
             self.published = -1  # the sim restarted
         if self.published < 0:
             first = current
         else:
-            first = max(self.published + 1, current - int(MAX_BACKLOG * self.rate))
+            first = max(self.published + 1, current - self.backlog)
         if ns == self.last_clock:
             first = current  # a resend: the controller may have missed these
         self.last_clock = ns
-        for k in range(first, current + LEAD + 1):
+        for k in range(first, current + self.lead + 1):
             t = k * self.period
             self.publisher.publish(wire.reference_to_trajectory_cdr(self.trajectory.sample(t), t))
-        self.published = max(self.published, current + LEAD)
+        self.published = max(self.published, current + self.lead)
         now = time.monotonic()
         if self.marker_rate and now >= self.next_markers:
             self.next_markers = now + 1.0 / self.marker_rate

@@ -13,6 +13,7 @@ from typing import Any, Dict, List, Sequence, Tuple
 
 from quad_smc_nn.analysis import metrics
 from quad_smc_nn.core.controllers import CONTROLLERS
+from quad_smc_nn.core.flight_check import verdict
 from quad_smc_nn.core.scenario import Scenario
 
 PAPER_TRAJECTORIES = ('circle', 'spiral', 'lemniscate')
@@ -71,6 +72,7 @@ def evaluate_run(scenario: Scenario, log, transient: float = 10.0) -> Dict[str, 
                           'trajectory': scenario.trajectory.kind,
                           'gains': [d.gain_a, d.gain_b, d.gain_c, d.gain_d]}
     result['scenario_parameters'] = scenario.as_dict()
+    result['flight'] = verdict(log['t'], log['position'], log['position_ref'], scenario.check)
     return result
 
 
@@ -85,7 +87,7 @@ def _fmt(value, digits=3):
 TABLE_COLUMNS = ('trajectory', 'controller', 'A..D', 'T_osc U1 [s]', 'paper [s]',
                  'T_osc z [s]', 'U1 at theta x0.5/1/2 [s]', 'RMSE 3D >10s [m]',
                  'max 3D >10s [m]', 'TV U1 [N/s]', 'saturated [s]', 'eps_z final',
-                 'w_z final')
+                 'w_z final', 'flight')
 
 
 def table_rows(results: Sequence[Dict[str, Any]]) -> List[List[str]]:
@@ -107,6 +109,7 @@ def table_rows(results: Sequence[Dict[str, Any]]) -> List[List[str]]:
             _fmt(after.get('rmse_3d')), _fmt(after.get('max_3d')),
             _fmt(r['chattering']['u1']), _fmt((r.get('saturation') or {}).get('any')),
             _fmt(gains.get('eps_z', {}).get('final')), _fmt(gains.get('w_z', {}).get('final')),
+            'ok' if not r.get('flight') else 'FAILED',
         ])
     return rows
 
@@ -132,7 +135,9 @@ NOTES = (
     'T_osc: 1 s windows of the linearly detrended signal whose RMS exceeds theta '
     '(U1: 0.025 m g; z error: 5 mm) with at least 4 zero crossings (SPEC 8). '
     'paper: Table 4 of the source paper (A = B = C = D = 0.8 only). '
-    'TV U1: total variation of U1 per second (chattering).')
+    'TV U1: total variation of U1 per second (chattering). '
+    'flight: ok, or FAILED when the vehicle fell or was lost (the check section, '
+    'quad_smc_nn/core/flight_check.py; the reason is listed below the table).')
 
 
 def write_report(results: Sequence[Dict[str, Any]], out_dir: str, title: str,
@@ -143,6 +148,9 @@ def write_report(results: Sequence[Dict[str, Any]], out_dir: str, title: str,
              'markdown': os.path.join(out_dir, 'study.md')}
     with open(paths['json'], 'w') as f:
         json.dump({'title': title, **extra, 'runs': list(results)}, f, indent=2)
+    failed = [f'- {r["scenario"]["name"]}: {r["flight"]}' for r in results if r.get('flight')]
     with open(paths['markdown'], 'w') as f:
         f.write(f'# {title}\n\n{markdown_table(results)}\n\n{NOTES}\n')
+        if failed:
+            f.write('\nFailed flights:\n\n' + '\n'.join(failed) + '\n')
     return paths

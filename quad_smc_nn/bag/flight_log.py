@@ -181,6 +181,10 @@ def _read(bag_path: str, conventions: int):
                     continue
                 if labels is None:
                     labels = key.split(',')
+                elif key.split(',') != labels:
+                    counts['telemetry_other_layouts'] = counts.get(
+                        'telemetry_other_layouts', 0) + 1
+                    continue  # another controller's layout on the topic: not this flight's
                 value = dict(zip(key.split(','), value))
                 if 'stamp' not in value:
                     continue

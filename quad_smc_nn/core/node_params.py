@@ -49,6 +49,8 @@ class SimNodeParams(ParamGroup):
     path_length: int = spec(300, '', 'poses kept in /quad/path (oldest dropped)', 1, 100000)
     on_finish: str = spec('stay', '', 'at sim.duration: stay alive (stopped) or exit with code 0',
                           choices=('stay', 'exit'))
+    command_source: str = spec('', '', 'the node whose /quad/rotor_command the sim follows (one '
+                               'source at a time); empty: the first publisher')
 
 
 @dataclass(frozen=True)
@@ -62,6 +64,22 @@ class ControllerNodeParams(ParamGroup):
                                  'of the state, then hold position', 0.01, 3600.0)
     state_timeout: float = spec(0.1, 's (sim)', 'a state older than this (against /clock) is '
                                 'stale: no command, and say so', 0.0, 3600.0)
+    reference_source: str = spec('', '', 'the node whose /quad/reference the controller follows '
+                                 '(one source at a time); empty: the first publisher')
+
+
+@dataclass(frozen=True)
+class TrajectoryNodeParams(ParamGroup):
+    """trajectory_node's timing."""
+
+    GROUP = 'trajectory_node'
+    lead: float = spec(0.04, 's (sim)', 'publish each reference this long before its sample '
+                       'time (at least one control period): a late or starved trajectory node '
+                       'still finds the controller covered', 0.0, 0.25)
+    backlog: float = spec(0.1, 's (sim)', 'after a /clock gap (the node was busy or frozen), '
+                          'the references missed in the last this long are still published: '
+                          'the controller answers states up to controller_node.state_timeout '
+                          'old (older ones are never replayed)', 0.0, 1.0)
 
 
 @dataclass(frozen=True)
@@ -95,4 +113,5 @@ class RecorderParams(ParamGroup):
                          'time', choices=EXECUTORS)
 
 
-NODE_GROUPS = (GraphParams, SimNodeParams, ControllerNodeParams, VizParams, RecorderParams)
+NODE_GROUPS = (GraphParams, SimNodeParams, ControllerNodeParams, TrajectoryNodeParams, VizParams,
+               RecorderParams)

@@ -312,7 +312,27 @@ class TrajectoryParams(ParamGroup):
     time_offset: float = spec(0.0, 's', 'reference time = sim time + this', -1e4, 1e4)
 
 
-GROUPS = (VehicleParams, SimParams, DisturbanceParams, ControllerParams, TrajectoryParams)
+@dataclass(frozen=True)
+class CheckParams(ParamGroup):
+    """When a flight counts as failed (quad_smc_nn.core.flight_check), judged on the bag."""
+
+    GROUP = 'check'
+    enabled: bool = spec(True, '', 'judge the flight: a fall or a lost vehicle fails the run')
+    airborne_height: float = spec(0.5, 'm', 'the vehicle has flown once above this height',
+                                  0.0, 1e4)
+    ground_height: float = spec(0.05, 'm', 'below this height the vehicle is on the ground',
+                                0.0, 100.0)
+    ground_time: float = spec(0.5, 's', 'on the ground this long after it had flown: it fell',
+                              0.0, 3600.0)
+    transient: float = spec(10.0, 's', 'the tracking rule starts after this (the take-off)',
+                            0.0, 36000.0)
+    error_bound: float = spec(1.0, 'm', '3D error above this ...', 0.0, 1e4)
+    error_time: float = spec(2.0, 's', '... for this long without a break: the vehicle is lost',
+                             0.0, 3600.0)
+
+
+GROUPS = (VehicleParams, SimParams, DisturbanceParams, ControllerParams, TrajectoryParams,
+          CheckParams)
 
 
 def markdown_table(group) -> str:

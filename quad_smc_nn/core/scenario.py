@@ -10,11 +10,12 @@ of its range is a :class:`ParameterError` with a one-line message.
 from dataclasses import dataclass, field, replace
 from typing import Any, Dict, Mapping
 
-from quad_smc_nn.core.params import (ControllerParams, DisturbanceParams, ParameterError, short,
-                                     SimParams, TrajectoryParams, VehicleParams)
+from quad_smc_nn.core.params import (CheckParams, ControllerParams, DisturbanceParams,
+                                     ParameterError, short, SimParams, TrajectoryParams,
+                                     VehicleParams)
 
 SECTIONS = {'vehicle': VehicleParams, 'sim': SimParams, 'disturbance': DisturbanceParams,
-            'controller': ControllerParams, 'trajectory': TrajectoryParams}
+            'controller': ControllerParams, 'trajectory': TrajectoryParams, 'check': CheckParams}
 
 
 @dataclass(frozen=True)
@@ -27,6 +28,7 @@ class Scenario:
     disturbance: DisturbanceParams = field(default_factory=DisturbanceParams)
     controller: ControllerParams = field(default_factory=ControllerParams)
     trajectory: TrajectoryParams = field(default_factory=TrajectoryParams)
+    check: CheckParams = field(default_factory=CheckParams)
 
     def __post_init__(self):
         d = self.disturbance

@@ -24,6 +24,24 @@ class Reference(NamedTuple):
     yaw_acceleration: object
 
 
+def extrapolate(ref: Reference, dt: float) -> Reference:
+    """
+    Return ``ref`` carried ``dt`` seconds on at its constant acceleration (a second-order hold).
+
+    The controller's stand-in for a reference that has not arrived (realtime, within
+    ``controller_node.reference_timeout``): exact for a straight line at constant
+    acceleration, and within ``|jerk| dt^3 / 6`` of any smooth path.
+    """
+    half = 0.5 * dt * dt
+    return Reference(
+        tuple(p + v * dt + a * half for p, v, a in zip(ref.position, ref.velocity,
+                                                       ref.acceleration)),
+        tuple(v + a * dt for v, a in zip(ref.velocity, ref.acceleration)),
+        tuple(ref.acceleration),
+        ref.yaw + ref.yaw_rate * dt + ref.yaw_acceleration * half,
+        ref.yaw_rate + ref.yaw_acceleration * dt, ref.yaw_acceleration)
+
+
 class Trajectory:
     """Base class: subclasses set ``name`` and ``doc`` and implement :meth:`sample`."""
 

@@ -15,7 +15,7 @@ import math
 from typing import Any, Callable, Dict, Iterable, Mapping, NamedTuple, Optional, Sequence, Tuple
 
 from quad_smc_nn.core.node_params import (ControllerNodeParams, GraphParams, RecorderParams,
-                                          SimNodeParams, VizParams)
+                                          SimNodeParams, TrajectoryNodeParams, VizParams)
 from quad_smc_nn.core.params import (check_value, ControllerParams, DisturbanceParams,
                                      ParameterError, ParamGroup, SimParams, TrajectoryParams,
                                      VehicleParams)
@@ -62,6 +62,7 @@ NODE_PARAMETERS: Dict[str, Tuple[GroupSpec, ...]] = {
                                              'hover_yaw', 'time_offset')),
         GroupSpec(SimParams, names=('physics_rate', 'control_rate')),
         GroupSpec(GraphParams, names=('realtime_priority',)),
+        GroupSpec(TrajectoryNodeParams),
         GroupSpec(VizParams, runtime=('marker_rate',)),
     ),
     'smc_nn_controller_node': (

@@ -39,3 +39,24 @@ class PeerParameter:
         if not self.done and time.monotonic() > self._deadline:
             self.value, self.done = '', True
         return self.done
+
+
+class SingleClock:
+    """Say once, in one line, when /clock has more than one publisher (two sims)."""
+
+    def __init__(self, node):
+        self.node, self.reported = node, False
+
+    def check(self) -> None:
+        """Look at /clock's publishers (call from a timer)."""
+        from quad_smc_nn.ros.topics import CLOCK
+        names = sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+                       for i in self.node.get_publishers_info_by_topic(CLOCK))
+        if len(names) > 1 and not self.reported:
+            self.reported = True
+            self.node.get_logger().error(
+                f'{len(names)} publishers of /clock on this domain ({", ".join(names)}): two '
+                'sims on one domain is a configuration error; give each graph its own '
+                'ROS_DOMAIN_ID')
+        elif len(names) <= 1:
+            self.reported = False

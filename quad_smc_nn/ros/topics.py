@@ -44,6 +44,18 @@ def qos(topic: str):
                       reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 
 
+def latest_qos(depth: int = 1):
+    """
+    Return the QoS of a control-path reader: reliable, keep last ``depth`` (newest wins).
+
+    A controller that falls behind takes the newest state and skips the superseded ones
+    (SPEC 9); the writers stay keep-all, so the recorder still gets every sample.
+    """
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+                      history=HistoryPolicy.KEEP_LAST)
+
+
 def clock_subscription_qos():
     """Return ROS's clock QoS for a /clock reader: best effort, keep last 1 (the newest)."""
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy

@@ -1,0 +1,43 @@
+"""An evaluation worker does not outlive a killed orchestrator (no orphan blocked forever)."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import graph_harness as gh
+
+DRIVER = r"""
+import multiprocessing, os, sys, time
+from concurrent.futures import ProcessPoolExecutor
+from bringup_scripts.evaluate import _leave_signals_to_the_parent
+pool = ProcessPoolExecutor(max_workers=2, mp_context=multiprocessing.get_context('forkserver'),
+                           initializer=_leave_signals_to_the_parent, initargs=(os.getpid(),))
+futures = [pool.submit(time.sleep, 120) for _ in range(2)]
+time.sleep(0.5)
+print(' '.join(str(p) for p in pool._processes), flush=True)
+time.sleep(120)
+"""
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f'/proc/{pid}/stat') as stream:
+            return stream.read().split()[2] != 'Z'
+    except FileNotFoundError:
+        return False
+
+
+def test_workers_exit_when_the_orchestrator_is_killed():
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    driver = subprocess.Popen([sys.executable, '-c', DRIVER], stdout=subprocess.PIPE, text=True,
+                              cwd=root, env={**os.environ, 'PYTHONPATH': root})
+    workers = [int(p) for p in driver.stdout.readline().split()]
+    assert len(workers) == 2 and all(_alive(p) for p in workers)
+    driver.send_signal(signal.SIGKILL)
+    driver.wait()
+    start = time.monotonic()
+    gh.wait_for(lambda: not any(_alive(p) for p in workers), 10,
+                'the workers to notice their orchestrator is gone')
+    assert time.monotonic() - start < 10

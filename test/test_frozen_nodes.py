@@ -1,0 +1,86 @@
+"""
+A frozen node recovers at once: SIGSTOP for 0.3 s in a realtime flight, then SIGCONT.
+
+Real nodes over DDS. The sim holds the last command meanwhile (its command timeout
+is 0.5 s: the motors do not idle), and once the node runs again it answers the
+newest state (the controller) or the newest /clock (the trajectory node) within a
+few messages: no backlog of the 75 states or references of the frozen 0.3 s is
+answered late, and the flight goes on. Judged by each message's publish time (the
+writer's source timestamp), not by when this test's observer got to it.
+"""
+
+import os
+import signal
+import time
+
+import graph_harness as gh
+import pytest
+from quad_smc_nn.ros import topics
+
+FREEZE = 0.3  # s wall (and sim: realtime)
+PERIOD = 0.004  # s, 250 Hz
+
+
+def _published(observer, topic):
+    """Return (publish time by the writer's clock ns, header stamp s) of a topic's messages."""
+    sources = list(observer.published[topic])
+    return [(src, msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+            for src, msg in zip(sources, observer.messages(topic)[:len(sources)])]
+
+
+def _newest_before(records, wall_ns):
+    """Return the newest stamp published before ``wall_ns`` (the sim's time then)."""
+    return max(stamp for src, stamp in records if src <= wall_ns)
+
+
+# What a node may still send of the frozen window once it runs again: the controller a
+# few states in flight (up to 0.05 s old on a busy machine); the trajectory node also
+# the references of the last trajectory_node.backlog (0.1 s: 25 samples), which a
+# lagging controller can still use.
+ALLOWED = {'smc_nn_controller_node': (4, 0.05), 'trajectory_node': (4 + 25, 0.1)}
+
+
+@pytest.mark.parametrize('node, topic', [('smc_nn_controller_node', topics.COMMAND),
+                                         ('trajectory_node', topics.REFERENCE)])
+def test_a_frozen_node_answers_the_newest_at_once(node, topic):
+    domain = gh.next_domain()
+    observer = gh.Observer(domain, [topics.ODOM, topics.COMMAND, topics.REFERENCE], sources=True)
+    graph = gh.Graph(domain, {'graph.time_mode': 'realtime', 'sim.duration': 0.0,
+                              'trajectory.kind': 'hover', 'sim_node.wait_for_subscribers': 2},
+                     before_sim=lambda: observer.matched([topics.REFERENCE]))
+    try:
+        gh.wait_for(lambda: observer.last_stamp(topics.ODOM) > 4.0, 90, 'four seconds of flight')
+        pid = graph.processes[node].pid
+        stopped_wall = time.time_ns()  # the writers' source timestamps are system time
+        os.kill(pid, signal.SIGSTOP)
+        time.sleep(FREEZE)  # the fault itself: the node is frozen this long
+        resumed_wall = time.time_ns()
+        os.kill(pid, signal.SIGCONT)
+        seen = observer.last_stamp(topics.ODOM)
+        gh.wait_for(lambda: observer.last_stamp(topics.ODOM) > seen + 2.0, 30,
+                    'two more seconds of flight')
+        assert graph.alive()
+        # Judged by when each message was published (the writer's source timestamp), not
+        # by when this observer got to it: the observer may lag on a busy machine.
+        states = _published(observer, topics.ODOM)
+        stopped_at = _newest_before(states, stopped_wall)
+        resumed_at = _newest_before(states, resumed_wall)
+        late = [stamp for src, stamp in sorted(_published(observer, topic)) if src >= resumed_wall]
+        assert resumed_at - stopped_at > 0.8 * FREEZE  # the sim flew on meanwhile
+        # What the node published after it resumed, in order: at most a few of the frozen
+        # window (those its DDS threads delivered before the newer ones: on a busy machine
+        # they drain the frozen backlog while the node already runs), then the newest on.
+        allowed, backlog = ALLOWED[node]
+        frozen = [s for s in late if stopped_at + 2 * PERIOD < s < resumed_at - 2 * PERIOD]
+        evidence = (len(frozen), stopped_at, resumed_at, late[:12])
+        assert len(frozen) <= allowed, evidence  # not the 75 samples of the frozen 0.3 s
+        assert all(s >= resumed_at - backlog - 4 * PERIOD for s in late), evidence
+        assert all(s >= resumed_at - 4 * PERIOD for s in late[allowed:]), evidence
+        sim_output = graph.output('quad_sim_node')
+        assert 'motors idle' not in sim_output, sim_output[-2000:]
+        # And it flies on: hovering at 1 m within 0.15 m.
+        z = observer.last(topics.ODOM).pose.pose.position.z
+        assert abs(z - 1.0) < 0.15, z
+    finally:
+        graph.stop()
+        observer.close()
