@@ -10,6 +10,10 @@ Benchmark of the graph in lockstep (SPEC 11); prints one JSON document.
   Odometry out and a JointState back, measured in the same run: the physical bound
   of one lockstep cycle (state out, command back); ``ping_pong_cdr_bytes``: the same
   with the bytes codec the graph uses (``quad_smc_nn/ros/wire.py``);
+- ``lockstep_rtf_recorded`` (unless ``--no-recorder``): the same flights with
+  ``mcap_recorder_node`` recording every topic, flown right after each one without
+  (side by side), every bag checked to hold every sample of every per-sample stream;
+  ``ratio_of_medians`` is the recorded factor over the unrecorded one;
 - ``budget``: per control cycle, the wall time a real-time factor of ``--target``
   allows, and what remains of it after the measured round trip (p50);
 - ``realtime`` (``--realtime S``, 0 to skip): the sim's state-to-command latency
@@ -27,10 +31,13 @@ import json
 import os
 from pathlib import Path
 import re
+import signal
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
+from typing import Optional
 
 from common import env, PAPER, stop
 from quad_smc_nn.ros.parameters import ros_args
@@ -47,26 +54,70 @@ def spread(values) -> dict:
             'max': round(max(values), 3), 'runs': [round(v, 3) for v in values]}
 
 
-def flight(domain: int, params: dict, timeout: float) -> str:
-    """Run the three nodes until the sim exits; return the sim's output."""
+def flight(domain: int, params: dict, timeout: float, bag: Optional[str] = None) -> str:
+    """
+    Run the three nodes until the sim exits; return the sim's output.
+
+    With ``bag`` a recorder (``mcap_recorder_node``, as the orchestrator starts it) records
+    every topic to that folder, and the sim waits for it before it flies; it is stopped
+    (SIGINT: it finalizes the bag) after the others.
+    """
     merged = {'sim_node.on_finish': 'exit', **PAPER, **params}
+    recorder = None
+    if bag is not None:
+        merged['sim_node.wait_for_recorder'] = 'true'
+        recorder = subprocess.Popen(
+            [str(VENV / 'bin' / 'mcap_recorder_node'), '--ros-args', '-p', f'output:={bag}',
+             '-p', 'discovery_period:=0.05'], env=env(domain),
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     others = [subprocess.Popen([str(VENV / 'bin' / node), *ros_args(merged)], env=env(domain),
                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
               for node in NODES[:2]]
     try:
+        if recorder is not None:  # as the orchestrator: the recorder hears the controller first
+            _await_recorder(domain)
         sim = subprocess.run([str(VENV / 'bin' / NODES[2]), *ros_args(merged)], env=env(domain),
                              capture_output=True, text=True, timeout=timeout)
     finally:
         stop(others)
+        if recorder is not None:
+            recorder.send_signal(signal.SIGINT)
+            recorder.wait(timeout=60)
     return sim.stdout + sim.stderr
 
 
-def lockstep_rtf(domain: int, rate: float, duration: float) -> float:
-    """Return the real-time factor of one lockstep flight at a control rate."""
+def _await_recorder(domain: int, timeout: float = 60.0):
+    """Wait until the recorder subscribes the controller's and the reference's topics."""
+    from bringup_scripts.orchestrator import EARLY_TOPICS, Observer, RECORDER
+    observer = Observer(domain)
+    try:
+        deadline = time.monotonic() + timeout
+        while not all(RECORDER in observer.subscribers(t) for t in EARLY_TOPICS):
+            if time.monotonic() > deadline:
+                raise RuntimeError(f'the recorder did not subscribe {EARLY_TOPICS}')
+            time.sleep(0.02)
+    finally:
+        observer.close()
+
+
+def lockstep_rtf(domain: int, rate: float, duration: float, recorded: bool = False) -> float:
+    """
+    Return the real-time factor of one lockstep flight at a control rate.
+
+    ``recorded``: with the recorder on; the bag must then hold every sample of every
+    per-sample stream (checked as the orchestrator checks it), or this raises.
+    """
     params = {'graph.time_mode': 'lockstep', 'sim.duration': f'{duration:.1f}',
               'sim.control_rate': f'{rate:.1f}',
               'sim.physics_rate': f'{max(1000.0, rate):.1f}'}
-    out = flight(domain, params, duration * 5 + 60)
+    with tempfile.TemporaryDirectory(prefix='bench_lockstep_') as folder:
+        bag = os.path.join(folder, 'bag') if recorded else None
+        out = flight(domain, params, duration * 5 + 60, bag)
+        if recorded:
+            from bringup_scripts.bag_check import check_samples
+            from quad_smc_nn.core.params import SimParams
+            check_samples(bag, SimParams(duration=duration, control_rate=rate,
+                                         physics_rate=max(1000.0, rate)), 'lockstep')
     found = RTF.findall(out)
     if not found:
         raise RuntimeError(f'no real-time factor in the sim output:\n{out[-2000:]}')
@@ -236,6 +287,8 @@ def main():
     parser.add_argument('--realtime', type=float, default=10.0)
     parser.add_argument('--target', type=float, default=8.0)
     parser.add_argument('--domain', type=int, default=90)
+    parser.add_argument('--recorder', action=argparse.BooleanOptionalAction, default=True,
+                        help='also fly each run with the recorder on (default)')
     parser.add_argument('--role', choices=('pong', 'ping', 'diagnostics'))
     parser.add_argument('--count', type=int, default=3000)
     parser.add_argument('--raw', action='store_true')
@@ -251,17 +304,26 @@ def main():
               'duration_s': args.duration, 'repeat': args.repeat}
     rtts, raw_rtts = [], []
     raw_codec = True  # the graph's per-sample messages are CDR bytes (quad_smc_nn.ros.wire)
-    lockstep = {}
+    lockstep, recorded = {}, {}
     for rate in args.rates:
-        runs = []
+        runs, with_recorder = [], []
         for i in range(args.repeat):
             runs.append(lockstep_rtf(args.domain, rate, args.duration))
+            if args.recorder:  # side by side: each flight without, then with the recorder
+                with_recorder.append(lockstep_rtf(args.domain, rate, args.duration, True))
             if i % 2 == 0:  # round trips interleaved with the flights (the machine is shared)
                 rtts.append(ping_pong(args.domain + 1, args.pings // 2))
                 if raw_codec:
                     raw_rtts.append(ping_pong(args.domain + 1, args.pings // 2, raw=True))
         lockstep[f'{rate:g}_hz'] = spread(runs)
+        if with_recorder:
+            recorded[f'{rate:g}_hz'] = spread(with_recorder) | {
+                'ratio_of_medians': round(statistics.median(with_recorder)
+                                          / statistics.median(runs), 3),
+                'ratio_per_pair': [round(r / n, 3) for r, n in zip(with_recorder, runs)]}
     result['lockstep_rtf'] = lockstep
+    if recorded:
+        result['lockstep_rtf_recorded'] = recorded
     result['ping_pong'] = {k: round(statistics.median(r[k] for r in rtts), 1)
                            for k in rtts[0]} | {'runs_p50_us': [r['p50_us'] for r in rtts]}
     if raw_rtts:  # the same with the graph's CDR bytes (no rclpy message objects)

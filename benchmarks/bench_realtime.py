@@ -29,13 +29,21 @@ callbacks take about half a core at 1 kHz, on the same 2 cores): the entry then 
 sim's final line and ``latency_us.sim_whole_flight``, the sim's histogram of every
 state-to-command latency of the flight (10 us bins: p50, p99, max, n).
 
+``ping_pong_cdr_bytes`` (``--pings``, 0 to skip): the DDS round trip between two
+processes with the graph's executor, QoS and CDR bytes (``bench_lockstep.ping_pong``),
+measured before and after the flights in the same run; each entry's
+``p99_over_ping_pong_p99`` is its state-to-command p99 (the sim's whole-flight
+histogram without an observer, else its diagnostics) over the ping-pong p99 (the
+median of the two measurements): a state-to-command latency is one round trip plus
+the controller's work.
+
 Every process runs with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and its own
 ROS_DOMAIN_ID ``--domain`` or the next (default 80, alternating per flight). ``--priorities``
 flies each rate once per ``graph.realtime_priority`` (SCHED_FIFO for every thread of
 the three nodes when > 0), one after the other in the same run.
 
 Usage: ``.venv/bin/python benchmarks/bench_realtime.py [--seconds 20] [--rates 250 1000]
-[--domain 80] [--no-observer] [--priorities 0 50]``
+[--domain 80] [--no-observer] [--priorities 0 50] [--pings 2000]``
 """
 
 import argparse
@@ -44,12 +52,14 @@ import os
 from pathlib import Path
 import platform
 import re
+import statistics
 import struct
 import subprocess
 import sys
 import threading
 import time
 
+from bench_lockstep import ping_pong
 from common import env, PAPER, stop
 import numpy as np
 from quad_smc_nn.ros.parameters import ros_args
@@ -269,8 +279,15 @@ def main():
     parser.add_argument('--priorities', type=int, nargs='+', default=[0],
                         help='graph.realtime_priority values flown at each rate, side by side '
                         '(0: the default scheduler; e.g. 0 50)')
+    parser.add_argument('--pings', type=int, default=2000,
+                        help='round trips of the ping-pong, before and after the flights '
+                        '(0: none)')
     args = parser.parse_args()
 
+    pings = []
+    if args.pings:
+        log(f'ping-pong (CDR bytes), {args.pings} round trips')
+        pings.append(ping_pong(args.domain + 2, args.pings, raw=True))
     entries = []
     cases = [(rate, priority) for rate in args.rates for priority in args.priorities]
     for i, (rate, priority) in enumerate(cases):
@@ -279,14 +296,27 @@ def main():
             f'(domain {domain})')
         entries.append(flight(domain, rate, args.seconds, not args.no_observer,
                               timeout=3.0 * args.seconds + 60.0, priority=priority))
-    print(json.dumps({
+    result = {
         'machine': {'cpus': os.cpu_count(), 'python': platform.python_version(),
                     'processor': platform.machine(),
                     'load_avg': [round(x, 2) for x in os.getloadavg()]},
         'target': 'SPEC 11: 1 kHz control, state-to-command latency p99 < 1 ms, no lost '
-                  'messages',
+                  'messages; issue 18: p99 at most 3x the ping-pong p99',
         'realtime': entries,
-    }, indent=2))
+    }
+    if args.pings:
+        log(f'ping-pong (CDR bytes) again, {args.pings} round trips')
+        pings.append(ping_pong(args.domain + 2, args.pings, raw=True))
+        p99 = statistics.median(p['p99_us'] for p in pings)
+        result['ping_pong_cdr_bytes'] = {'runs': pings, 'p99_us_median': p99}
+        for entry in entries:
+            latency = entry.get('latency_us') or {}
+            flight_p99 = (latency.get('sim_whole_flight') or latency.get('sim_diagnostics')
+                          or {}).get('p99')
+            entry['p99_over_ping_pong_p99'] = (round(flight_p99 / p99, 2)
+                                               if flight_p99 and p99 else None)
+    result['machine']['load_avg_after'] = [round(x, 2) for x in os.getloadavg()]
+    print(json.dumps(result, indent=2))
 
 
 if __name__ == '__main__':

@@ -205,15 +205,24 @@ def evaluate_bags(bags, out_dir, plots=True, names=None, title='Evaluation of re
     return results
 
 
+WORKER_NICE = 19  # the evaluation of one bag yields the CPU to the flight of the next
+
+
 def _leave_signals_to_the_parent(parent: int):
     """
-    Ignore Ctrl-C in a worker; end it when the orchestrator is gone.
+    Ignore Ctrl-C in a worker; end it when the orchestrator is gone; yield to the flight.
 
     The orchestrator gets Ctrl-C too and shuts the pool down. Killed, it leaves the
     worker's result undeliverable: the worker would block forever writing it, and keep
-    the forkserver alive.
+    the forkserver alive. A study evaluates each bag while the next flight flies: at
+    the lowest CPU weight (nice 19) the evaluation takes only the CPU the flight's
+    nodes leave, and runs at full speed once they are done.
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        os.nice(WORKER_NICE)
+    except OSError:
+        pass
     threading.Thread(target=_exit_with, args=(parent,), daemon=True).start()
 
 

@@ -24,7 +24,7 @@ from quad_smc_nn.bag.flight_log import SCENARIO_FILE
 from quad_smc_nn.core.scenario import Scenario
 from quad_smc_nn.progress import Progress
 from quad_smc_nn.ros import dds, topics
-from quad_smc_nn.ros.clock_reader import ClockReader
+from quad_smc_nn.ros.clock_reader import DiagnosticsTimeReader
 from quad_smc_nn.supervisor import LaunchError, Supervisor
 import yaml
 
@@ -102,10 +102,11 @@ class Observer:
     """
     An rclpy node in its own context: graph introspection and sim time, never spun.
 
-    The graph queries read the DDS discovery cache, and the sim time is taken from a
-    keep-last-1 /clock reader only when asked: the graph's /clock (1500 messages per
-    wall second in lockstep) costs this process no Python callback (the spinning
-    observer it replaces took a fifth of the graph's CPU).
+    The graph queries read the DDS discovery cache, and the sim time is the stamp of
+    the newest /diagnostics (1 Hz, each stamped in sim time), taken only when asked:
+    the orchestrator reads no /clock (a spinning /clock observer took a fifth of the
+    graph's CPU; a keep-last-1 /clock reader still cost its middleware 30 us and the
+    sim one more send per control cycle in lockstep).
     """
 
     def __init__(self, domain: int):
@@ -114,12 +115,12 @@ class Observer:
         dds.use_profile(os.environ)  # this process's participant too (before its first init)
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain)
-        self._clock = ClockReader(self.context, 'quad_bringup_observer')
+        self._clock = DiagnosticsTimeReader(self.context, 'quad_bringup_observer')
         self.node = self._clock.node
 
     @property
     def sim_time(self) -> float:
-        """Return the latest /clock time received (s), 0 before the first."""
+        """Return the latest sim time reported on /diagnostics (s), 0 before the first."""
         return self._clock.now() * 1e-9
 
     def subscribers(self, topic: str) -> List[str]:

@@ -1,10 +1,14 @@
 """
 Record topics to an MCAP bag in rosbag2's layout (the graph's ``ros2 bag record``).
 
-Subscribes every selected topic with ``raw=True`` (the CDR bytes are written as they
-arrive), with a QoS adapted to the publishers' offers as rosbag2 does, and keeps
-discovering new topics. SIGINT and SIGTERM finalize the bag; a kill -9 loses the
-open chunk and what was still in flight to the recorder.
+Reads every selected topic as CDR bytes, with a QoS adapted to the publishers' offers
+as rosbag2 does, and keeps discovering new topics. The readers are not spun by the
+executor: every ``poll_period`` the recorder takes all that is queued on every reader
+and writes it (one wake-up per period, however many messages: the executor's
+callback per message cost the graph's lockstep flights a third of their speed). The
+log time is the DDS reception time, the publish time the writer's source timestamp.
+SIGINT and SIGTERM finalize the bag; a kill -9 loses the open chunk and what was
+still in flight to the recorder.
 
     mcap_recorder_node --ros-args -p output:=/tmp/run1 -p compression:=zstd
 """
@@ -16,10 +20,12 @@ from quad_smc_nn.bag.schema import BagError, qos_profile_dict
 from quad_smc_nn.bag.writer import BagWriter
 from quad_smc_nn.core.params import ParameterError
 from quad_smc_nn.ros.parameters import LiveParameters, NODE_PARAMETERS
-from quad_smc_nn.ros.runtime import run_node
+from quad_smc_nn.ros.runtime import lower_priority, run_node
 import rclpy
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.type_support import check_is_valid_msg_type
 
 NODE_NAME = 'mcap_recorder_node'
 PARAMETERS = NODE_PARAMETERS[NODE_NAME]
@@ -65,14 +71,18 @@ class McapRecorder(Node):
             raise ParameterError('output: the bag directory is required (-p output:=DIR)')
         self.topics, self.exclude = set(options.topics), set(options.exclude)
         self.executor_kind = options.executor  # run_node builds this executor
-        self.with_info = options.executor == 'single'
+        self.poll_period = options.poll_period
+        error = lower_priority(options.nice) if options.nice else None
+        if error:
+            self.get_logger().warning(f'nice {options.nice}: {error}')
         try:
             self.bag = BagWriter(options.output, compression=options.compression,
                                  chunk_size=options.chunk_size)
         except (BagError, OSError) as exc:
             raise ParameterError(f'output: {exc}') from None
         self.sim_time = self.get_parameter('use_sim_time').value
-        self._recorded = {}
+        self._recorded = {}  # topic -> its reader: an rcl subscription no executor spins
+        self._readers = []  # (topic, subscription handle, message type)
         self._skipped = set()
         self.discover()
         self.create_timer(options.discovery_period, self.discover)
@@ -110,32 +120,45 @@ class McapRecorder(Node):
                 self.get_logger().error(f'not recording {topic}: {exc}')
                 self._skipped.add(topic)
                 continue
-            self._recorded[topic] = self.create_subscription(
-                msg_type, topic, self._writer_for(topic), adapted_qos(offered), raw=True)
+            check_is_valid_msg_type(msg_type)  # loads its type support, as create_subscription
+            with self.handle:
+                reader = _rclpy.Subscription(self.handle, msg_type, topic,
+                                             adapted_qos(offered).get_c_qos_profile())
+            self._recorded[topic] = reader
+            self._readers.append((topic, reader, msg_type))
             self.get_logger().debug(f'recording {topic} ({types[0]})')
 
-    def _writer_for(self, topic: str):
-        """Return the subscription callback that writes one topic's CDR bytes."""
+    def take_all(self) -> int:
+        """Take and write every queued message of every reader; return how many."""
         write = self.bag.write
-        now = self.get_clock().now
-        if not self.with_info:
-            # rclpy 7.1.6's EventsExecutor fails on (message, info) callbacks: no send time.
-            if self.sim_time:
-                def on_message(data):
-                    write(topic, data, now().nanoseconds)
-            else:
-                def on_message(data):
-                    write(topic, data, time.time_ns())
-        elif self.sim_time:
-            def on_message(data, info):
-                write(topic, data, now().nanoseconds, info['source_timestamp'],
+        clock = self.get_clock()
+        taken = 0
+        for topic, reader, msg_type in self._readers:
+            take = reader.take_message
+            while True:
+                got = take(msg_type, True)
+                if got is None:
+                    break
+                data, info = got
+                stamp = clock.now().nanoseconds if self.sim_time else (
+                    info['received_timestamp'] or time.time_ns())
+                write(topic, data, stamp, info['source_timestamp'],
                       (info['publication_sequence_number'] or 0) & 0xFFFFFFFF)
-        else:
-            def on_message(data, info):
-                write(topic, data, info['received_timestamp'] or time.time_ns(),
-                      info['source_timestamp'],
-                      (info['publication_sequence_number'] or 0) & 0xFFFFFFFF)
-        return on_message
+                taken += 1
+        return taken
+
+    def spin_step(self, executor, timeout: float) -> None:
+        """
+        Take everything queued, then serve timers and services (run_node's spin step).
+
+        The executor waits for the rest of ``poll_period`` (the discovery timer and the
+        parameter services are its only entities), then the next step takes what came
+        meanwhile: one wake-up per period, however many messages arrived.
+        """
+        start = time.monotonic()
+        self.take_all()
+        rest = min(timeout, self.poll_period) - (time.monotonic() - start)
+        executor.spin_once(timeout_sec=max(0.0, rest))
 
     def finish(self, executor) -> None:
         """Take what is already queued, then finalize the bag and log each topic's count."""
@@ -143,8 +166,10 @@ class McapRecorder(Node):
             return
         if rclpy.ok():
             self._drain(executor)
-        for subscription in self._recorded.values():
-            self.destroy_subscription(subscription)
+        self.take_all()
+        for reader in self._recorded.values():
+            reader.destroy_when_not_in_use()
+        self._readers.clear()
         self._recorded.clear()
         self.bag.close()
         counts = self.bag.counts
@@ -153,14 +178,15 @@ class McapRecorder(Node):
                                f'{self.bag.mcap_path} ({lines or "no topics"})')
 
     def _drain(self, executor, budget: float = DRAIN_BUDGET) -> None:
-        """Spin until a few idle spins took nothing (bounded in time)."""
+        """Take until a few idle polls took nothing (bounded in time)."""
         deadline = time.monotonic() + budget
         idle = 0
-        # One spin_once may run a timer instead of a message: stop after a few idle ones.
         while idle < DRAIN_IDLE_SPINS and rclpy.ok() and time.monotonic() < deadline:
-            before = sum(self.bag.counts.values())
-            executor.spin_once(timeout_sec=DRAIN_IDLE)
-            idle = idle + 1 if sum(self.bag.counts.values()) == before else 0
+            if self.take_all():
+                idle = 0
+                continue
+            idle += 1
+            executor.spin_once(timeout_sec=DRAIN_IDLE)  # the publishers' last messages arrive
 
 
 def main(args=None) -> int:

@@ -38,6 +38,12 @@ PARAMETERS = NODE_PARAMETERS['smc_nn_controller_node']
 CARRIED = ('roll_filter', 'pitch_filter', 'omega_bar', 'integral')  # controller state kept
 KEPT_REFERENCES = 512  # references kept by sample (trajectory_node.lead: up to 0.25 s ahead)
 REFERENCE_DEPTH = 256  # queued references at most (a burst at the start: the lead's samples)
+# Lockstep, a state whose reference has not come: look again for this long (s, wall), then
+# leave it pending (the watchdog looks every 0.05 s, until controller_node.reference_wait).
+REFERENCE_POLL = 0.005
+# Realtime: after this long (s, wall) without a state, read /clock again for FRESH_CLOCK s
+# before judging the next state's age (_realtime_now).
+STALL, FRESH_CLOCK = 0.05, 0.005
 
 
 class ControllerNode(Node):
@@ -63,9 +69,12 @@ class ControllerNode(Node):
         # The per-sample messages travel as CDR bytes: quad_smc_nn/ros/wire.py. The newest
         # state wins (keep last 1): fallen behind, the controller answers the newest state
         # and skips the superseded ones; references are kept by sample (a few queued).
+        # References are taken at each state (they come trajectory_node.lead ahead): no
+        # doorbell, no executor callback per reference.
         self.reference_sub = ArbitratedSubscription(
             self, MultiDOFJointTrajectory, topics.REFERENCE, REFERENCE_DEPTH, self._on_reference,
-            preferred=self.params['controller_node'].reference_source)  # one source at a time
+            preferred=self.params['controller_node'].reference_source,  # one source at a time
+            doorbell=False)
         self.single_clock = SingleClock(self)
         self.create_subscription(Odometry, topics.ODOM, self._on_state, topics.latest_qos(1),
                                  raw=True)
@@ -73,6 +82,7 @@ class ControllerNode(Node):
         # tick: the node's own clock is fed from these reads, not by rclpy's TimeSource).
         self.clock_reader = ClockReader(self.context, f'_{self.get_name()}_clock')
         self.node_clock = NodeClockFeed(self)
+        self.last_state_wall = None  # realtime: monotonic time of the previous state (s)
         self.references = collections.OrderedDict()  # sample index -> Reference
         self.pending = None  # lockstep: (index, (stamp ns, state), wall time) awaiting its ref.
         self.answered, self.command = -1, None
@@ -121,6 +131,8 @@ class ControllerNode(Node):
             return
         stamp = odom[0] * 1e-9
         now = self._sim_now()
+        if not self.lockstep:
+            now = self._realtime_now(now)
         age = now * 1e-9 - stamp
         limit = self.params['controller_node'].state_timeout
         if age < -(limit + 2.0 * self.period):
@@ -140,14 +152,14 @@ class ControllerNode(Node):
             self.get_logger().warning(f'state of t = {stamp:.3f} s is {age:.3f} s old: '
                                       'not answered', throttle_duration_sec=1.0)
             return
+        self.reference_sub.take_pending()  # every reference queued by now
         reference = self.references.get(index)
         if reference is None and self.lockstep:
-            self.pending = (index, odom, time.monotonic())
+            reference = self._await_reference(index)
+        if reference is None and self.lockstep:
+            self.pending = (index, odom, time.monotonic())  # the watchdog looks again
             self.counters['reference_waits'] += 1
             return
-        if reference is None:
-            self.reference_sub.take_pending()  # references queued behind this state
-            reference = self.references.get(index)
         if reference is None:
             older = [k for k in self.references if k <= index]
             limit = self.params['controller_node'].reference_timeout
@@ -156,6 +168,16 @@ class ControllerNode(Node):
                 reference = extrapolate(self.references[max(older)],
                                         (index - max(older)) * self.period)
         self._answer(index, odom, reference)
+
+    def _await_reference(self, index: int):
+        """Lockstep: look for the reference of sample ``index`` for up to REFERENCE_POLL s."""
+        deadline = time.monotonic() + REFERENCE_POLL
+        while time.monotonic() < deadline:
+            time.sleep(REFERENCE_POLL / 50.0)
+            self.reference_sub.take_pending()
+            if index in self.references:
+                return self.references[index]
+        return None
 
     def _answer(self, index, odom, reference):
         """Compute and publish the command of (stamp ns, state); no reference: hold position."""
@@ -179,6 +201,26 @@ class ControllerNode(Node):
         self.counters['commands'] += 1
         self.telemetry_pub.publish(self.encode_telemetry(self.controller.telemetry(), t))
 
+    def _realtime_now(self, clock_ns: int) -> int:
+        """
+        Realtime: the newest /clock, read again for a moment after this node was stalled.
+
+        After a freeze (SIGSTOP, a starved process), the states and ticks queued in the
+        middleware meanwhile are handed on oldest first: judged against a /clock of the
+        same age, an old state would look fresh and be answered. So when the wall time
+        since the previous state exceeds STALL, the clock is read for up to FRESH_CLOCK
+        s more (ticks come at the physics rate), and the state is judged against that.
+        """
+        wall = time.monotonic()
+        stalled = self.last_state_wall is not None and wall - self.last_state_wall > STALL
+        self.last_state_wall = wall
+        if stalled:
+            deadline = wall + FRESH_CLOCK
+            while time.monotonic() < deadline:
+                time.sleep(FRESH_CLOCK / 10.0)
+                clock_ns = max(clock_ns, self._sim_now())
+        return clock_ns
+
     def _sim_now(self) -> int:
         """Return the newest /clock time (ns); the node's clock says it from now on."""
         ns = self.clock_reader.now()
@@ -187,6 +229,8 @@ class ControllerNode(Node):
 
     def _watchdog(self):
         options = self.params['controller_node']
+        if self.pending is not None:
+            self.reference_sub.take_pending()  # answers the pending state if its reference came
         waited = time.monotonic() - self.pending[2] if self.pending is not None else 0.0
         if waited > options.reference_wait:
             index, odom, _ = self.pending

@@ -37,7 +37,8 @@ def _newest_before(records, wall_ns):
 # few states in flight (up to 0.05 s old on a busy machine); the trajectory node also
 # the references of the last trajectory_node.backlog (0.1 s: 25 samples), which a
 # lagging controller can still use.
-ALLOWED = {'smc_nn_controller_node': (4, 0.05), 'trajectory_node': (4 + 25, 0.1)}
+# (+2: the tick it resumes on may be a sample or two past resumed_at).
+ALLOWED = {'smc_nn_controller_node': (4, 0.05), 'trajectory_node': (4 + 25 + 2, 0.1)}
 
 
 @pytest.mark.parametrize('node, topic', [('smc_nn_controller_node', topics.COMMAND),
@@ -74,7 +75,10 @@ def test_a_frozen_node_answers_the_newest_at_once(node, topic):
         frozen = [s for s in late if stopped_at + 2 * PERIOD < s < resumed_at - 2 * PERIOD]
         evidence = (len(frozen), stopped_at, resumed_at, late[:12])
         assert len(frozen) <= allowed, evidence  # not the 75 samples of the frozen 0.3 s
-        assert all(s >= resumed_at - backlog - 4 * PERIOD for s in late), evidence
+        # The first few may also answer the states in flight when the node was stopped.
+        in_flight = lambda s: stopped_at - 4 * PERIOD <= s <= stopped_at + 2 * PERIOD  # noqa
+        assert all(s >= resumed_at - backlog - 4 * PERIOD or in_flight(s)
+                   for s in late[:allowed]), evidence
         assert all(s >= resumed_at - 4 * PERIOD for s in late[allowed:]), evidence
         sim_output = graph.output('quad_sim_node')
         assert 'motors idle' not in sim_output, sim_output[-2000:]

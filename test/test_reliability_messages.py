@@ -132,10 +132,10 @@ def test_bad_messages_are_counted_and_the_flight_goes_on(mode):
             _paced(observer, states, oracles.state_to_odometry([0.0] * 12, 1000.0))  # future
             _paced(observer, states, oracles.state_to_odometry([0.0] * 12, 0.0))  # past
             sent['future'] += 1
-        # A fake state from the future is answered by no command; in realtime the sim's
-        # next state may supersede it before the controller takes it (keep-last: the
-        # newest state wins), so at least one of them is seen there, all in lockstep.
-        need = dict(sent, future=sent['future'] if mode == 'lockstep' else 1)
+        # A fake state from the future is answered by no command; the sim's next state may
+        # supersede it before the controller takes it (keep-last 1 in both modes: the
+        # newest state wins), so at least one of them is seen.
+        need = dict(sent, future=1)
         gh.wait_for(lambda: all(v >= need[k] for k, v in _counts(observer).items()), 30,
                     lambda: f'the counters to reach {need}: {_counts(observer)}')
         injected = _sim_time(observer)

@@ -34,6 +34,8 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 PARAMETERS = NODE_PARAMETERS['trajectory_node']
+# A /clock that goes back to at most this (ns) is a restarted sim; further back, a late tick.
+RESTART = 500_000_000
 
 
 class TrajectoryNode(Node):
@@ -72,6 +74,8 @@ class TrajectoryNode(Node):
         self.node_clock.set_time(ns)
         current = topics.sample_index(ns, self.rate)
         if self.last_clock is not None and ns < self.last_clock:
+            if ns > RESTART:  # an older tick handed on late (after a freeze): nothing new
+                return
             self.published = -1  # the sim restarted
         if self.published < 0:
             first = current

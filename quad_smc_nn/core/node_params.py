@@ -108,9 +108,15 @@ class RecorderParams(ParamGroup):
     chunk_size: int = spec(1 << 20, 'B', 'MCAP chunk size (a kill -9 loses the open chunk and '
                            'what is in flight)', 256, 1 << 30)
     discovery_period: float = spec(0.5, 's', 'how often to look for new topics', 0.01, 60.0)
-    executor: str = spec('events', '', 'single: SingleThreadedExecutor, publish_time = the send '
-                         'time; events: EventsExecutor (less CPU), publish_time = the receive '
-                         'time', choices=EXECUTORS)
+    executor: str = spec('events', '', 'executor of the timers and parameter services: events '
+                         '(EventsExecutor, less CPU) or single (SingleThreadedExecutor); '
+                         'messages are taken by the recorder itself', choices=EXECUTORS)
+    nice: int = spec(5, '', 'niceness added at start: a CPU weight below the flight nodes (the '
+                     'recorder, with its queues, can wait when the CPU is short); 0: the '
+                     'default weight', 0, 19)
+    poll_period: float = spec(0.01, 's (wall)', 'how often every queued message is taken and '
+                              'written, all at once (a delay into the bag, not a loss: the '
+                              'queues keep them)', 0.0005, 1.0)
 
 
 NODE_GROUPS = (GraphParams, SimNodeParams, ControllerNodeParams, TrajectoryNodeParams, VizParams,

@@ -129,16 +129,20 @@ class ArbitratedSubscription:
     """
     A raw subscription that hands on each message with its publisher's GID.
 
-    The node's executor spins a keep-last-1 "doorbell" reader; its callback takes every
-    queued message with its publisher's GID from a reader on a hidden node of its own
-    (a name starting with '_', which ``ros2 node list`` leaves out) that no executor
-    spins, and hands each on, oldest first, to ``callback(data, gid)``. The callback
+    The messages are taken with their publisher's GID from a reader on a hidden node of
+    its own (a name starting with '_', which ``ros2 node list`` leaves out) that no
+    executor spins, and handed on, oldest first, to ``callback(data, gid)``: at each
+    ring of a keep-last-1 "doorbell" reader the node's executor spins (``doorbell``
+    True: a node woken by the messages, as the sim by the commands), or when the node
+    calls :meth:`take_pending` (``doorbell`` False: a node that needs the messages
+    only when something else wakes it, as the controller its references at each
+    state; one DDS reader fewer, and no executor callback per message). The callback
     checks the message and then asks :meth:`admit` whether its source is followed. A
     timer (and any GID the graph has not named yet) reads the graph.
     """
 
     def __init__(self, node, msg_type, topic: str, depth: int, callback, preferred: str = '',
-                 graph_period: float = 0.25):
+                 graph_period: float = 0.25, doorbell: bool = True):
         import rclpy
         from rclpy.clock import Clock, ClockType
         from quad_smc_nn.ros.take import SourceTaker
@@ -151,15 +155,16 @@ class ArbitratedSubscription:
         reader = self._reader_node.create_subscription(msg_type, topic, lambda data: None,
                                                        latest_qos(depth), raw=True)
         self._taker = SourceTaker(reader)
-        self.doorbell = node.create_subscription(msg_type, topic, self._ring, latest_qos(1),
-                                                 raw=True)
+        self._reader = reader
+        self.doorbell = node.create_subscription(
+            msg_type, topic, self._ring, latest_qos(1), raw=True) if doorbell else None
         self._polled = 0.0
         node.create_timer(graph_period, self.poll_graph,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def get_publisher_count(self) -> int:
         """Return the number of matched publishers."""
-        return self.doorbell.get_publisher_count()
+        return self._reader.get_publisher_count()
 
     def take_pending(self) -> None:
         """Hand on every message queued now (also done at each doorbell)."""

@@ -36,6 +36,46 @@ class ClockReader:
         self.node.destroy_node()
 
 
+class DiagnosticsTimeReader:
+    """
+    Sim time as the sim reports it on /diagnostics (its arrays are stamped in sim time).
+
+    The same interface as :class:`ClockReader` for a follower that needs no more than
+    about one update per wall second (the nodes publish /diagnostics at 1 Hz): the
+    orchestrator's progress bar. It is not one more reader of /clock, so the sim sends
+    each tick to one reader fewer, and this process's middleware receives 1 message a
+    second instead of every tick.
+    """
+
+    def __init__(self, context, name: str, source: str = 'quad_sim_node'):
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.serialization import deserialize_message
+        self._type, self._decode, self._source = DiagnosticArray, deserialize_message, source
+        self.node = rclpy.create_node(name, context=context, start_parameter_services=False)
+        self._subscription = self.node.create_subscription(
+            DiagnosticArray, topics.DIAGNOSTICS, lambda data: None,
+            topics.qos(topics.DIAGNOSTICS), raw=True)
+        self._ns = 0
+
+    def now(self) -> int:
+        """Return the stamp of the sim's latest /diagnostics (ns), 0 before the first."""
+        with self._subscription.handle:
+            while True:
+                taken = self._subscription.handle.take_message(self._type, True)
+                if taken is None:
+                    break
+                msg = self._decode(taken[0], self._type)
+                if any(status.name.startswith(self._source) for status in msg.status):
+                    stamp = msg.header.stamp
+                    self._ns = stamp.sec * 1_000_000_000 + stamp.nanosec  # in order: one writer
+        return self._ns
+
+    def destroy(self):
+        """Destroy the reader's node."""
+        self.node.destroy_node()
+
+
 class NodeClockFeed:
     """
     A node's ROS clock fed by the node itself, not by rclpy's per-tick /clock callback.

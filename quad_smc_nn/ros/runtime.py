@@ -46,14 +46,35 @@ def set_fifo_priority(priority: int) -> Optional[str]:
     return None
 
 
+def lower_priority(niceness: int) -> Optional[str]:
+    """
+    Add ``niceness`` to every thread of this process (the middleware's too); return the error.
+
+    Linux keeps a niceness per thread; threads started later inherit their creator's.
+    """
+    try:
+        for tid in sorted(os.listdir('/proc/self/task')):
+            try:
+                tid = int(tid)
+                os.setpriority(os.PRIO_PROCESS, tid,
+                               min(19, os.getpriority(os.PRIO_PROCESS, tid) + niceness))
+            except ProcessLookupError:
+                continue  # the thread ended meanwhile
+    except (OSError, AttributeError, ValueError) as error:
+        return str(error)
+    return None
+
+
 def run_node(factory: Callable[[], Any], name: str, args=None, **defaults) -> int:
     """
     Run a node in the canonical main() style: init, build, spin, clean up; return the exit code.
 
     A ParameterError while the node is built is logged as one line and gives 2. The
     node may have a ``done`` future (spinning stops when it completes), an
-    ``exit_code``, an ``executor_kind`` ('events' or 'single') and a ``finish(executor)``
-    called once spinning ends (a recorder drains and closes its bag there).
+    ``exit_code``, an ``executor_kind`` ('events' or 'single'), a ``spin_step(executor,
+    timeout)`` run instead of ``executor.spin_once`` (the recorder takes its readers
+    itself) and a ``finish(executor)`` called once spinning ends (a recorder drains and
+    closes its bag there).
     ``defaults`` are parameter defaults placed before the user's args.
     SIGINT and SIGTERM end the spin loop cleanly (our own handlers, not rclpy's,
     which would shut the context down at once): before the node is destroyed,
@@ -83,9 +104,11 @@ def run_node(factory: Callable[[], Any], name: str, args=None, **defaults) -> in
             else:
                 node.get_logger().info(f'SCHED_FIFO priority {priority} for every thread')
         done = getattr(node, 'done', None)
+        step = getattr(node, 'spin_step', None) or (
+            lambda executor, timeout: executor.spin_once(timeout_sec=timeout))
         # spin_once in a loop: EventsExecutor.spin() of rclpy 7.1.6 stalls timers here.
         while rclpy.ok() and not stop and not (done is not None and done.done()):
-            executor.spin_once(timeout_sec=SPIN_TIMEOUT)
+            step(executor, SPIN_TIMEOUT)
     except ParameterError as error:
         rclpy.logging.get_logger(name).error(str(error))
         return 2
