@@ -22,7 +22,10 @@ reports its sim time on /diagnostics (once a wall second; looked for every
   publish: the middleware's synchronous write to every reader), the core's math
   (``quad_smc_nn.core``), the executor (rclpy's C++ EventsExecutor: waiting on the
   wait set, taking, dispatching; a sample whose innermost Python frame is the spin
-  loop), node logic (the node, the rest of ``quad_smc_nn`` and rclpy), other.
+  loop), node logic (the node, the rest of ``quad_smc_nn`` and rclpy), other. py-spy
+  counts a thread while it is runnable (on a CPU or waiting for one), not only while it
+  runs: on a busy machine the executor's share includes the wait for a CPU after each
+  wake-up.
 
 Every process runs with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and ROS_DOMAIN_ID
 ``--domain`` (default 87).
@@ -54,7 +57,7 @@ NODES = ('mcap_recorder_node', 'trajectory_node', 'smc_nn_controller_node', 'qua
 PARTS = (
     ('mcap writing', re.compile(r'bag/writer\.py|mcap/')),
     ('take and deserialize', re.compile(r'cdr_to_\w* \(|ros/take\.py|deserialize_message|'
-                                        r'rclpy/subscription\.py')),
+                                        r'rclpy/subscription\.py|take_all \(')),
     ('serialize and publish', re.compile(r'rclpy/publisher\.py|serialize_message|'
                                          r'ros/wire\.py|ros/markers\.py|_msgs/msg/')),
     ('core math', re.compile(r'quad_smc_nn/core/')),
@@ -137,13 +140,38 @@ def _threads(pid: int) -> dict:
     return found
 
 
+class _DiagnosticsTimeReader:
+    """quad_smc_nn.ros.clock_reader.DiagnosticsTimeReader, for checkouts that lack it."""
+
+    def __init__(self, context, name: str):
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from quad_smc_nn.ros import topics
+        self.node = rclpy.create_node(name, context=context, start_parameter_services=False)
+        self._sub = self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS,
+                                                  lambda m: None, topics.qos(topics.DIAGNOSTICS))
+        self._type, self._ns = DiagnosticArray, 0
+
+    def now(self) -> int:
+        while True:
+            taken = self._sub.handle.take_message(self._type, False)
+            if taken is None:
+                return self._ns
+            msg = taken[0]
+            if any(s.name.startswith('quad_sim_node') for s in msg.status):
+                self._ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
 class Sampler(threading.Thread):
     """Sample every thread's CPU time of a run, with the sim time, every ``period`` s."""
 
     def __init__(self, root: int, domain: int, period: float):
         super().__init__(daemon=True)
         import rclpy
-        from quad_smc_nn.ros.clock_reader import DiagnosticsTimeReader
+        try:
+            from quad_smc_nn.ros.clock_reader import DiagnosticsTimeReader
+        except ImportError:  # an older checkout measured with this benchmark (before/after)
+            DiagnosticsTimeReader = _DiagnosticsTimeReader  # noqa: N806
         self.root, self.period = root, period
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain)

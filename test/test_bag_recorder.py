@@ -7,6 +7,7 @@ import time
 
 from bag_harness import (BIN, check_message, index_of, ROOT, ros_env, run_publisher,
                          start_recorder, stop_recorder, TOPICS, VENV)
+import graph_harness as gh
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 import pytest
@@ -156,6 +157,46 @@ def test_quad_bag_info_and_export(recording, tmp_path):
         assert arrays['quad/rotor_command/velocity[2]'].tolist() == [
             float(i + 2) for i in range(COUNT)]
         assert len(arrays['clock/clock']) == COUNT
+
+
+def test_log_time_is_the_reception_and_publish_time_the_writers_stamp(recording):
+    # The recorder takes its readers itself, every poll_period: the log time is when DDS
+    # received a message, not when the recorder got to it, and the publish time is the
+    # writer's source timestamp (two different instants, the second before the first).
+    out, _, _ = recording
+    gaps = [m.log_time - m.publish_time for m in bag_reader.iter_raw(str(out))
+            if not m.topic.startswith(('/rosout', '/parameter_events'))]
+    assert len(gaps) >= 300
+    assert all(0 <= gap < 1_000_000_000 for gap in gaps), (min(gaps), max(gaps))
+    assert sum(1 for gap in gaps if gap > 0) >= 0.9 * len(gaps), 'times of one instant'
+
+
+def _niceness(pid: int) -> dict:
+    """Return {thread name: niceness} of a process."""
+    found = {}
+    for tid in os.listdir(f'/proc/{pid}/task'):
+        with open(f'/proc/{pid}/task/{tid}/stat') as stream:
+            text = stream.read()
+        name = text[text.index('(') + 1:text.rindex(')')]
+        found[f'{name} {tid}'] = int(text.rsplit(')', 1)[1].split()[16])
+    return found
+
+
+@pytest.mark.parametrize('nice', [None, 0, 12])
+def test_the_recorder_yields_the_cpu_to_the_flight(tmp_path, nice):
+    # Every thread, the middleware's too, gets the recorder's `nice` (default 5) added.
+    own = os.getpriority(os.PRIO_PROCESS, 0)
+    params = [] if nice is None else [f'nice:={nice}']
+    recorder = start_recorder(tmp_path / 'bag', ros_env(5), *params)
+    try:
+        gh.wait_for(lambda: (tmp_path / 'bag').is_dir()
+                    and any(n.startswith('dds') for n in _niceness(recorder.pid)), 30,
+                    'the recorder and its middleware threads')
+        threads = _niceness(recorder.pid)
+    finally:
+        stop_recorder(recorder)
+    want = min(19, own + (5 if nice is None else nice))
+    assert threads and set(threads.values()) == {want}, threads
 
 
 def test_quad_bag_errors_are_one_line_exit_2(tmp_path):

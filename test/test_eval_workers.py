@@ -41,3 +41,16 @@ def test_workers_exit_when_the_orchestrator_is_killed():
     gh.wait_for(lambda: not any(_alive(p) for p in workers), 10,
                 'the workers to notice their orchestrator is gone')
     assert time.monotonic() - start < 10
+
+
+def test_workers_run_at_the_lowest_cpu_weight():
+    # A study evaluates each bag while the next flight flies: the worker yields the CPU.
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+    from bringup_scripts.evaluate import _leave_signals_to_the_parent
+    with ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context('forkserver'),
+                             initializer=_leave_signals_to_the_parent,
+                             initargs=(os.getpid(),)) as pool:
+        niceness = pool.submit(os.getpriority, os.PRIO_PROCESS, 0).result(timeout=60)
+    assert niceness == 19
+    assert os.getpriority(os.PRIO_PROCESS, 0) < 19  # and not this process
