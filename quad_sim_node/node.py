@@ -302,6 +302,8 @@ class QuadSimNode(Node):
         if not (self.lockstep and self.running):
             return
         now = time.monotonic()
+        if now - self.last_send > RESEND_PERIOD / 2 and self.command_sub.take_pending():
+            return  # a command that came without its doorbell
         waited = now - self.wait_start
         options = self.params['sim_node']
         if now - self.last_send > RESEND_PERIOD:

@@ -1,6 +1,7 @@
 """quad_bringup end to end: real children, real DDS, real bags; faults and signals."""
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -11,6 +12,7 @@ from domains import next_domain
 import pytest
 from quad_smc_nn import procs
 from quad_smc_nn.bag import reader
+from quad_smc_nn.ros import wire
 from quad_smc_nn.supervisor import LaunchError
 
 BIN = os.path.dirname(sys.executable)
@@ -62,6 +64,22 @@ def test_a_short_scenario_end_to_end(tmp_path):
     assert (out / 'bag' / 'scenario.yaml').exists()
     assert 'bag finalized' in stdout
     assert not children_of(out)
+
+
+def test_a_recorded_lockstep_flight_answers_every_state_at_once(tmp_path):
+    # With the recorder on, the sim's command doorbell was now and then handed a command
+    # before the sim's reader had it: the command then waited for the sim's 0.1 s resend
+    # (6-10 per 10 s flight, each a stall of 0.1 s). Now none waits.
+    out = tmp_path / 'run'
+    proc = bringup('run', '--duration', '10', '--out', str(out), '--no-eval', '--quiet')
+    _, stderr = proc.communicate(timeout=240)
+    assert proc.returncode == 0, stderr
+    final = (out / 'logs' / 'quad_sim_node.log').read_text().strip().splitlines()[-1]
+    ignored = int(re.search(r'ignored (\d+)', final).group(1))
+    assert ignored <= 2, final  # an answer to a resent state
+    stamps = [wire.header_stamp_ns(m.data) for m in reader.iter_raw(str(out / 'bag'),
+                                                                       topics=['/quad/odom'])]
+    assert len(stamps) - len(set(stamps)) <= 2, 'resent states'
 
 
 def test_a_killed_controller_is_named_and_the_bag_survives(tmp_path):

@@ -59,6 +59,13 @@ def test_lockstep_flight_tracks_at_nominal_rates(flight, kind):
     assert gh.tracking_error(odom, refs, 10.0) < 0.05  # m; offline: about 1 cm
     for msgs in (odom, refs, commands):
         assert abs(gh.rate_in_sim_time(msgs, 1.0, duration - 1.0) - 250.0) <= 0.02 * 250.0
+    # Every state answered at once: the sim resent none (a resend comes after 0.1 s wall
+    # without an answer; a command taken late by the sim cost one about every second).
+    gh.wait_for(lambda: observer.diagnostics('quad_sim_node').get('state') == 'finished', 30,
+                "the sim's final diagnostics")
+    final = observer.diagnostics('quad_sim_node')
+    assert int(final['lockstep_resends']) <= 2, final
+    assert int(final['commands_ignored']) <= 2, final
 
 
 def test_lockstep_reproduces_the_offline_flight(flight):

@@ -125,6 +125,9 @@ class Arbiter:
                                       for g, n in self.refused.items())
 
 
+RING_WAIT = 0.002  # s: how long a doorbell waits for its message at the reader
+
+
 class ArbitratedSubscription:
     """
     A raw subscription that hands on each message with its publisher's GID.
@@ -166,17 +169,33 @@ class ArbitratedSubscription:
         """Return the number of matched publishers."""
         return self._reader.get_publisher_count()
 
-    def take_pending(self) -> None:
-        """Hand on every message queued now (also done at each doorbell)."""
-        self._ring(None)
-
-    def _ring(self, _data):
+    def take_pending(self) -> int:
+        """Hand on every message queued now; return how many (also done at each doorbell)."""
+        count = 0
         while True:
             taken = self._taker.take()
             if taken is None:
-                return
+                return count
             data, gid, _ = taken
             self.callback(data, gid)
+            count += 1
+
+    def _ring(self, _data):
+        """
+        The doorbell rang: take what came, waiting up to RING_WAIT for it.
+
+        The doorbell and the reader receive each message separately; when the doorbell
+        is handed it first, the reader has it a moment later. Not waiting for it left
+        the message unread until the next ring: in lockstep a stall until the sim's
+        resend, 0.1 s, about once a second of flight.
+        """
+        if self.take_pending():
+            return
+        deadline = time.monotonic() + RING_WAIT
+        while time.monotonic() < deadline:
+            time.sleep(RING_WAIT / 50.0)
+            if self.take_pending():
+                return
 
     def admit(self, gid: bytes) -> bool:
         """Return whether a (well-formed) message of this publisher GID is to be used."""
