@@ -77,8 +77,8 @@ def test_a_recorded_lockstep_flight_answers_every_state_at_once(tmp_path):
     final = (out / 'logs' / 'quad_sim_node.log').read_text().strip().splitlines()[-1]
     ignored = int(re.search(r'ignored (\d+)', final).group(1))
     assert ignored <= 2, final  # an answer to a resent state
-    stamps = [wire.header_stamp_ns(m.data) for m in reader.iter_raw(str(out / 'bag'),
-                                                                       topics=['/quad/odom'])]
+    odom = reader.iter_raw(str(out / 'bag'), topics=['/quad/odom'])
+    stamps = [wire.header_stamp_ns(m.data) for m in odom]
     assert len(stamps) - len(set(stamps)) <= 2, 'resent states'
 
 

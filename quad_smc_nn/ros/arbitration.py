@@ -182,7 +182,7 @@ class ArbitratedSubscription:
 
     def _ring(self, _data):
         """
-        The doorbell rang: take what came, waiting up to RING_WAIT for it.
+        Take what came at a ring of the doorbell, waiting up to RING_WAIT for it.
 
         The doorbell and the reader receive each message separately; when the doorbell
         is handed it first, the reader has it a moment later. Not waiting for it left
