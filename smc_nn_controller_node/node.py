@@ -152,8 +152,10 @@ class ControllerNode(Node):
             self.get_logger().warning(f'state of t = {stamp:.3f} s is {age:.3f} s old: '
                                       'not answered', throttle_duration_sec=1.0)
             return
-        self.reference_sub.take_pending()  # every reference queued by now
-        reference = self.references.get(index)
+        reference = self.references.get(index)  # taken after the last answer
+        if reference is None:
+            self.reference_sub.take_pending()  # every reference queued by now
+            reference = self.references.get(index)
         if reference is None and self.lockstep:
             reference = self._await_reference(index)
         if reference is None and self.lockstep:
@@ -168,6 +170,7 @@ class ControllerNode(Node):
                 reference = extrapolate(self.references[max(older)],
                                         (index - max(older)) * self.period)
         self._answer(index, odom, reference)
+        self.reference_sub.take_pending()  # for the next states, after the command went out
 
     def _await_reference(self, index: int):
         """Lockstep: look for the reference of sample ``index`` for up to REFERENCE_POLL s."""
