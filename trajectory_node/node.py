@@ -1,20 +1,20 @@
 """
 trajectory_node: the reference (:mod:`quad_smc_nn.core.trajectories`) as a ROS 2 node.
 
-It follows /clock: at every /clock message it publishes, once each, the reference
-samples up to ``trajectory_node.lead`` (0.04 s: 10 samples at 250 Hz; one control
-period at least) ahead of that time, stamped with their own sample time, so that a
-trajectory node starved of CPU for a while still finds the controller covered. It
-reads the newest /clock (best effort, keep last 1): after a gap (the node was busy or
-frozen) it publishes for the newest tick and the missed samples of the last
-``trajectory_node.backlog`` (0.1 s: the controller answers states up to
-``controller_node.state_timeout`` old), never a replay of older ones, which the
-controller could not use. In
-lockstep the reference for t_k is therefore on its way while the plant still
-steps towards t_k, and the critical path of a control cycle is the state and
-the command only. A repeated /clock time (the sim republishes while it waits) makes
-it publish the current sample and those ahead again, so a lost reference cannot
-stall the graph.
+It follows /clock: every ``trajectory_node.poll_period`` (2 ms wall) it reads the newest
+/clock (best effort, keep last 1, on a reader no executor spins: one wake-up per
+period, not one per tick) and publishes, once each, the reference samples up to
+``trajectory_node.lead`` (0.04 s: 10 samples at 250 Hz; one control period at least)
+ahead of that time, stamped with their own sample time, so that a trajectory node
+late by a poll, or starved of CPU for a while, still finds the controller covered.
+After a gap (the node was busy or frozen) it publishes for the newest tick and the
+missed samples of the last ``trajectory_node.backlog`` (0.1 s: the controller answers
+states up to ``controller_node.state_timeout`` old), never a replay of older ones,
+which the controller could not use. In lockstep the reference for t_k is therefore on
+its way while the plant still steps towards t_k, and the critical path of a control
+cycle is the state and the command only. A /clock that stands still for RESEND s wall
+(the sim waits, and republishes) makes it publish the current sample and those ahead
+again, so a lost reference cannot stall the graph.
 """
 
 import time
@@ -22,20 +22,21 @@ import time
 from quad_smc_nn.core.params import SimParams, TrajectoryParams
 from quad_smc_nn.core.trajectories import make_trajectory
 from quad_smc_nn.ros import topics, wire
-from quad_smc_nn.ros.clock_reader import NodeClockFeed
+from quad_smc_nn.ros.clock_reader import ClockReader, NodeClockFeed
 from quad_smc_nn.ros.markers import reference_markers
 from quad_smc_nn.ros.parameters import LiveParameters, NODE_PARAMETERS
 from quad_smc_nn.ros.peers import SingleClock
 from quad_smc_nn.ros.runtime import run_node
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rosgraph_msgs.msg import Clock as ClockMessage
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 PARAMETERS = NODE_PARAMETERS['trajectory_node']
 # A /clock that goes back to at most this (ns) is a restarted sim; further back, a late tick.
 RESTART = 500_000_000
+# A /clock standing still this long (s wall) is republished by a waiting sim: publish again.
+RESEND = 0.1
 
 
 class TrajectoryNode(Node):
@@ -55,9 +56,8 @@ class TrajectoryNode(Node):
         self.trajectory = make_trajectory(self.params['trajectory'])
         self.publisher = self.create_publisher(MultiDOFJointTrajectory, topics.REFERENCE,
                                                topics.qos(topics.REFERENCE))
-        # CDR bytes in and out: quad_smc_nn/ros/wire.py.
-        self.create_subscription(ClockMessage, topics.CLOCK, self._on_clock,
-                                 topics.clock_subscription_qos(), raw=True)
+        # CDR bytes in and out: quad_smc_nn/ros/wire.py. The newest /clock, read each poll.
+        self.clock_reader = ClockReader(self.context, f'_{self.get_name()}_clock')
         self.markers_pub = self.create_publisher(MarkerArray, topics.MARKERS,
                                                  topics.qos(topics.MARKERS))
         self.marker_rate = self.params['viz'].marker_rate
@@ -65,12 +65,27 @@ class TrajectoryNode(Node):
         self.published = -1  # last sample index published
         self.last_clock = None
         self.single_clock = SingleClock(self)
-        self.node_clock = NodeClockFeed(self)  # fed from _on_clock: no second /clock callback
-        self.create_timer(1.0, self.single_clock.check,
-                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.node_clock = NodeClockFeed(self)  # fed from the polls: no /clock callback
+        self.still_since = time.monotonic()  # when /clock last changed (wall)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(1.0, self.single_clock.check, clock=steady)
+        self.create_timer(self.params['trajectory_node'].poll_period, self._poll, clock=steady)
 
-    def _on_clock(self, data: bytes):
-        ns = wire.clock_cdr_nanoseconds(data)
+    def _poll(self):
+        """Read the newest /clock; publish what it calls for (nothing when it stood still)."""
+        ns = self.clock_reader.now()
+        if not self.clock_reader.seen:
+            return
+        if ns == self.last_clock:
+            wall = time.monotonic()
+            if wall - self.still_since < RESEND:
+                return
+            self.still_since = wall  # the sim waits and republishes: so do we
+        else:
+            self.still_since = time.monotonic()
+        self._on_clock(ns)
+
+    def _on_clock(self, ns: int):
         self.node_clock.set_time(ns)
         current = topics.sample_index(ns, self.rate)
         if self.last_clock is not None and ns < self.last_clock:
@@ -94,6 +109,11 @@ class TrajectoryNode(Node):
             t = current * self.period
             ref = self.trajectory.sample(t)
             self.markers_pub.publish(reference_markers(ref.position, ref.yaw, t))
+
+    def destroy_node(self):
+        """Destroy the /clock reader's node too."""
+        self.clock_reader.destroy()
+        return super().destroy_node()
 
     def _rebuild(self, params: TrajectoryParams):
         self.trajectory = make_trajectory(params)

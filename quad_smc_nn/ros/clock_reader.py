@@ -22,6 +22,7 @@ class ClockReader:
         self._subscription = self.node.create_subscription(
             Clock, topics.CLOCK, lambda data: None, topics.clock_subscription_qos(), raw=True)
         self._ns = 0
+        self.seen = False  # whether a tick has come at all
 
     def now(self) -> int:
         """Return the newest /clock time received (ns)."""
@@ -29,6 +30,7 @@ class ClockReader:
             taken = self._subscription.handle.take_message(self._type, True)
         if taken is not None:
             self._ns = wire.clock_cdr_nanoseconds(taken[0])
+            self.seen = True
         return self._ns
 
     def destroy(self):
