@@ -29,7 +29,7 @@
       gravity: 9.81  # gravitational acceleration g [m/s^2]; range [1.0, 30.0]
       thrust_to_weight: 2.0  # maximum thrust over weight; sets w_max; range [1.05, 10.0]
     controller:
-      kind: 'smc_nn'  # controller: smc (sign, frozen gains), smc_nn (tanh, adaptive gains), pid (cascaded PID baseline); one of smc, smc_nn, pid
+      kind: 'smc_nn'  # controller: smc (sign, frozen gains), smc_nn (tanh, adaptive gains), pid (cascaded PID baseline), ismc_adaptive (beyond the paper: integral SMC, boundary layer, adaptive disturbance estimates and gains that do not wind up); one of smc, smc_nn, pid, ismc_adaptive
       adaptation: 'per_sample'  # SMC-NN law: per control sample or continuous; one of per_sample, continuous
       eps_z: 1.0  # initial switching gain eps1 (altitude); range [0.0, 1000.0]; settable at runtime
       eps_phi: 2.0  # initial switching gain eps2 (roll); range [0.0, 1000.0]; settable at runtime
@@ -66,3 +66,30 @@
       pid_attitude_kp: 400.0  # PID attitude proportional gain [1/s^2]; range [0.0, 100000.0]; settable at runtime
       pid_attitude_kd: 40.0  # PID attitude derivative gain [1/s]; range [0.0, 10000.0]; settable at runtime
       pid_integral_limit: 2.0  # PID position integrator clamp [m s]; range [0.0, 1000.0]; settable at runtime
+      mixer: 'clip'  # mixer: clip (each rotor to [0, w_max], the paper) or attitude_priority (keep the moments, give up collective thrust first); one of clip, attitude_priority; settable at runtime
+      ismc_lambda_z: 3.0  # ISMC-A altitude surface slope [1/s]; range [0.0, 1000.0]; settable at runtime
+      ismc_lambda_xy: 3.0  # ISMC-A x, y surface slope [1/s]; range [0.0, 1000.0]; settable at runtime
+      ismc_lambda_attitude: 3.0  # ISMC-A roll, pitch surface slope [1/s]; range [0.0, 10000.0]; settable at runtime
+      ismc_lambda_yaw: 8.0  # ISMC-A yaw surface slope [1/s]; range [0.0, 10000.0]; settable at runtime
+      ismc_k_z: 4.0  # ISMC-A altitude surface gain [1/s]; range [0.0, 10000.0]; settable at runtime
+      ismc_k_xy: 4.0  # ISMC-A x, y surface gain [1/s]; range [0.0, 10000.0]; settable at runtime
+      ismc_k_attitude: 70.0  # ISMC-A roll, pitch surface gain [1/s]; range [0.0, 10000.0]; settable at runtime
+      ismc_k_yaw: 8.0  # ISMC-A yaw surface gain [1/s]; range [0.0, 10000.0]; settable at runtime
+      ismc_eps_z: 0.5  # ISMC-A initial altitude switching gain [m/s^2]; range [0.0, 1000.0]; settable at runtime
+      ismc_eps_xy: 0.5  # ISMC-A initial x, y switching gain [m/s^2]; range [0.0, 1000.0]; settable at runtime
+      ismc_eps_attitude: 2.0  # ISMC-A initial roll, pitch switching gain [1/s^2]; range [0.0, 10000.0]; settable at runtime
+      ismc_eps_yaw: 1.0  # ISMC-A initial yaw switching gain [1/s^2]; range [0.0, 10000.0]; settable at runtime
+      ismc_boundary_z: 0.2  # ISMC-A altitude boundary layer Phi [m/s]; range [1e-06, 1000.0]; settable at runtime
+      ismc_boundary_xy: 0.2  # ISMC-A x, y boundary layer Phi [m/s]; range [1e-06, 1000.0]; settable at runtime
+      ismc_boundary_attitude: 0.5  # ISMC-A roll, pitch boundary layer Phi [rad/s]; range [1e-06, 1000.0]; settable at runtime
+      ismc_boundary_yaw: 0.5  # ISMC-A yaw boundary layer Phi [rad/s]; range [1e-06, 1000.0]; settable at runtime
+      ismc_gamma_eps: 0.5  # ISMC-A switching-gain rate, per eps0 and per boundary layer of |s| outside it [1/s]; range [0.0, 1000.0]; settable at runtime
+      ismc_leakage_eps: 0.1  # ISMC-A switching-gain leakage to eps0 (sigma-modification) [1/s]; range [0.0, 1000.0]; settable at runtime
+      ismc_eps_ratio_max: 4.0  # ISMC-A switching gains stay in [eps0, this eps0]; range [1.0, 1000.0]; settable at runtime
+      ismc_gamma_z: 30.0  # ISMC-A altitude disturbance-estimate rate [1/s^2]; range [0.0, 10000.0]; settable at runtime
+      ismc_gamma_xy: 30.0  # ISMC-A x, y disturbance-estimate rate [1/s^2]; range [0.0, 10000.0]; settable at runtime
+      ismc_leakage_estimate: 0.0  # ISMC-A disturbance-estimate leakage [1/s]; range [0.0, 1000.0]; settable at runtime
+      ismc_estimate_max: 5.0  # ISMC-A disturbance-estimate bound (projection) [m/s^2]; range [0.0, 1000.0]; settable at runtime
+      ismc_error_limit_z: 1.0  # ISMC-A altitude error limit of the surface (climb rate lambda_z times this) [m]; range [0.001, 10000.0]; settable at runtime
+      ismc_thrust_filter: 0.03  # ISMC-A time constant of the low-pass on the altitude feedback; 0 = none [s]; range [0.0, 10.0]; settable at runtime
+      ismc_error_limit_xy: 1.0  # ISMC-A x, y error limit of the surface [m]; range [0.001, 10000.0]; settable at runtime

@@ -32,7 +32,7 @@ def test_contract_speeds_are_finite_and_within_limits(kind):
         assert len(speeds) == 4
         assert all(math.isfinite(w) and 0.0 <= w <= top for w in speeds)
         tele = controller.telemetry()
-        assert set(tele) == {'gains', 'surfaces', 'errors', 'demand', 'attitude'}
+        assert set(tele) == {'gains', 'surfaces', 'errors', 'demand', 'attitude', 'adaptive'}
         assert all(math.isfinite(v) for group in tele.values() for v in group)
 
 

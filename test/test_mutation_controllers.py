@@ -13,8 +13,9 @@ import math
 
 import numpy as np
 import pytest
-from quad_smc_nn.core.controllers import (ATTITUDE_NAMES, DEMAND_NAMES, ERROR_NAMES, GAIN_NAMES,
-                                          make_controller, SURFACE_NAMES, telemetry_labels)
+from quad_smc_nn.core.controllers import (ADAPTIVE_NAMES, ATTITUDE_NAMES, DEMAND_NAMES,
+                                          ERROR_NAMES, GAIN_NAMES, make_controller,
+                                          SURFACE_NAMES, telemetry_labels)
 from quad_smc_nn.core.params import ControllerParams, VehicleParams
 from quad_smc_nn.core.trajectories import Reference
 
@@ -68,6 +69,18 @@ BATCHES = {
     'pid only': ([VEHICLE, OTHER, HEAVY], [
         ControllerParams(kind='pid'), ControllerParams(kind='pid', pid_position_kp=6.0),
         ControllerParams(kind='pid', pid_attitude_kd=30.0, pid_integral_limit=0.01)]),
+    # ismc_adaptive: saturated and unsaturated worlds, frozen and free adaptation, both mixers
+    # (one per batch), errors beyond and within their limits.
+    'ismc_adaptive only': ([VEHICLE, OTHER, HEAVY], [
+        ControllerParams(kind='ismc_adaptive'),
+        ControllerParams(kind='ismc_adaptive', ismc_k_xy=7.0, ismc_gamma_eps=5.0,
+                         ismc_error_limit_xy=0.2, ismc_thrust_filter=0.0),
+        ControllerParams(kind='ismc_adaptive', ismc_boundary_attitude=0.01, ismc_gamma_z=80.0,
+                         ismc_error_limit_z=0.1, tilt_limit=10.0)]),
+    'ismc_adaptive, attitude-priority mixer': ([VEHICLE, HEAVY], [
+        ControllerParams(kind='ismc_adaptive', mixer='attitude_priority'),
+        ControllerParams(kind='ismc_adaptive', mixer='attitude_priority', ismc_k_attitude=400.0,
+                         ismc_leakage_estimate=0.5)]),
 }
 
 
@@ -91,21 +104,22 @@ def test_a_batch_equals_its_worlds_computed_alone(name):
             assert batch.omega_bar[i] == pytest.approx(single.omega_bar, rel=1e-9, abs=1e-9)
 
 
-@pytest.mark.parametrize('kind', ['smc', 'smc_nn', 'pid'])
+@pytest.mark.parametrize('kind', ['smc', 'smc_nn', 'pid', 'ismc_adaptive'])
 def test_fresh_telemetry_matches_its_labelled_layout(kind):
     sizes = {'surfaces': len(SURFACE_NAMES), 'errors': len(ERROR_NAMES),
              'demand': len(DEMAND_NAMES), 'attitude': len(ATTITUDE_NAMES),
-             'gains': 0 if kind == 'pid' else len(GAIN_NAMES)}
+             'gains': 0 if kind == 'pid' else len(GAIN_NAMES),
+             'adaptive': len(ADAPTIVE_NAMES) if kind == 'ismc_adaptive' else 0}
     params = ControllerParams(kind=kind)
     for vehicles, params_, shape in ((VEHICLE, params, ()),
                                      ([VEHICLE, OTHER], [params, params], (2,))):
         tele = make_controller(vehicles, params_, PERIOD).telemetry()
         assert {k: len(v) for k, v in tele.items()} == sizes
         for section, values in tele.items():
-            if section != 'gains':
+            if section not in ('gains', 'adaptive'):
                 assert all(np.shape(v) == shape and np.all(v == 0.0) for v in values), section
     labels = ('stamp',) + (() if kind == 'pid' else GAIN_NAMES) + SURFACE_NAMES + ERROR_NAMES
-    labels += DEMAND_NAMES + ATTITUDE_NAMES
+    labels += DEMAND_NAMES + ATTITUDE_NAMES + (ADAPTIVE_NAMES if kind == 'ismc_adaptive' else ())
     assert telemetry_labels(make_controller(VEHICLE, params, PERIOD).telemetry()) == labels
 
 
@@ -231,7 +245,7 @@ def test_bad_batches_are_refused_with_a_reason():
                                          'and filter_zeta$'):
         make_controller([VEHICLE] * 2, [ControllerParams(), ControllerParams(filter_zeta=0.7)],
                         PERIOD)
-    with pytest.raises(ValueError, match='^a batch cannot mix PID with SMC worlds: fly them as '
-                                         'two batches$'):
+    with pytest.raises(ValueError, match=r'^a batch cannot mix controller classes \(PID, SMC, '
+                                         r'ISMC-A\): fly them as separate batches$'):
         make_controller([VEHICLE] * 2, [ControllerParams(kind='pid'), ControllerParams()],
                         PERIOD)

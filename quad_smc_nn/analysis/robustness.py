@@ -175,7 +175,7 @@ def chunks(flights: Sequence[Flight], size: int) -> List[List[int]]:
     """Group flight indices that can share a batch (same sim, same controller class)."""
     groups: Dict[Any, List[int]] = {}
     for i, f in enumerate(flights):
-        key = (f.scenario.sim, f.scenario.controller.kind == 'pid')
+        key = (f.scenario.sim, REGISTRY[f.scenario.controller.kind].cls)
         groups.setdefault(key, []).append(i)
     out = []
     for indices in groups.values():

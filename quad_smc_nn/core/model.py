@@ -85,6 +85,33 @@ def unmix(u1, u2, u3, u4, c: Coefficients, ops=SCALAR):
             sqrt(clip(collective + pitch - yaw, 0.0, top)))
 
 
+def unmix_attitude_priority(u1, u2, u3, u4, c: Coefficients, ops=SCALAR):
+    """
+    Return (rotor speeds, saturated) realising the moments U2..U4 first, U1 second.
+
+    The attitude-priority mixer of flight stacks (PX4's ``ControlAllocator``
+    keeps the moments and lets the collective give way): the squared speeds are
+    collective + moment parts; when a rotor would leave [0, w_max^2] the
+    collective is moved just enough to fit; only when the moments' spread alone
+    exceeds the rotor range are the moments scaled down (all by one factor).
+    ``saturated`` is 1 where :func:`unmix` would have clipped a rotor, else 0.
+    """
+    collective = u1 / (4.0 * c.kp)
+    roll, pitch, yaw = u2 / (2.0 * c.kp), u3 / (2.0 * c.kp), u4 / (4.0 * c.kd)
+    top = c.rotor_speed_max * c.rotor_speed_max
+    parts = (-roll + yaw, -pitch - yaw, roll + yaw, pitch - yaw)
+    hi, lo = ops.maximum(ops.maximum(parts[0], parts[1]), ops.maximum(parts[2], parts[3])), \
+        ops.minimum(ops.minimum(parts[0], parts[1]), ops.minimum(parts[2], parts[3]))
+    saturated = ops.where((collective + lo < 0.0) | (collective + hi > top), 1.0, 0.0) if (
+        ops is not SCALAR) else float(collective + lo < 0.0 or collective + hi > top)
+    scale = ops.minimum(1.0, top / ops.maximum(hi - lo, 1e-12))
+    parts = tuple(v * scale for v in parts)
+    hi, lo = hi * scale, lo * scale
+    fitted = ops.clip(collective, -lo, top - hi)
+    clip, sqrt = ops.clip, ops.sqrt
+    return tuple(sqrt(clip(fitted + v, 0.0, top)) for v in parts), saturated
+
+
 def derivative(x, u, c: Coefficients, inv_mass, forcing, external, ops=SCALAR):
     """
     Return dx/dt of eqs. 9-20 as a 12-tuple.

@@ -10,7 +10,7 @@ import math
 from typing import Dict, List, Optional, Sequence
 
 import numpy as np
-from quad_smc_nn.core.controllers import make_controller
+from quad_smc_nn.core.controllers import CONTROLLERS, make_controller
 from quad_smc_nn.core.params import ParameterError, SimParams
 from quad_smc_nn.core.plant import Quadrotor
 from quad_smc_nn.core.scenario import Scenario
@@ -20,7 +20,7 @@ from quad_smc_nn.core.trajectories import make_trajectory
 # Logged per control sample; the metrics read the keys they need.
 LOG_KEYS = ('t', 'state', 'position', 'position_ref', 'velocity_ref', 'yaw', 'yaw_ref',
             'thrust_torques', 'rotor_speeds', 'gains', 'surfaces', 'errors', 'demand',
-            'disturbance')
+            'disturbance', 'adaptive')
 
 
 class FlightDiverged(ArithmeticError):
@@ -56,6 +56,7 @@ _COLUMNS = {
     'errors': lambda t, x, r, p, c: c.errors,
     'demand': lambda t, x, r, p, c: c.demand,
     'disturbance': lambda t, x, r, p, c: p.disturbance(),
+    'adaptive': lambda t, x, r, p, c: c.adaptive_states(),
 }
 _SCALAR_KEYS = ('t', 'yaw', 'yaw_ref')
 
@@ -125,6 +126,8 @@ def _fly(scenarios: Sequence[Scenario], batched: bool,
     keys = LOG_KEYS if keys is None else tuple(keys)
     if not controller.gains():
         keys = tuple(k for k in keys if k != 'gains')
+    if not controller.adaptive_states():
+        keys = tuple(k for k in keys if k != 'adaptive')
     log = _Recorder(keys, batched)
     for k in range(samples):
         t = k * period
@@ -158,14 +161,15 @@ def fly_batch(scenarios: Sequence[Scenario],
     """
     Fly many scenarios at once as arrays; return one log per scenario.
 
-    The worlds must share their sim parameters; PID and SMC worlds are flown as
-    separate batches. The logs equal those of :func:`fly`, world by world.
+    The worlds must share their sim parameters; worlds of different controller
+    classes (PID, SMC, ISMC-A) are flown as separate batches. The logs equal
+    those of :func:`fly`, world by world.
     """
     if not scenarios:
         return []
-    groups: Dict[bool, List[int]] = {}
+    groups: Dict[type, List[int]] = {}
     for i, s in enumerate(scenarios):
-        groups.setdefault(s.controller.kind == 'pid', []).append(i)
+        groups.setdefault(CONTROLLERS[s.controller.kind].cls, []).append(i)
     logs: List[Optional[Dict[str, np.ndarray]]] = [None] * len(scenarios)
     for indices in groups.values():
         arrays = _fly([scenarios[i] for i in indices], True, keys)

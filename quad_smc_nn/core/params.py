@@ -225,6 +225,7 @@ class DisturbanceParams(ParamGroup):
 
 CONTROLLER_KINDS = tuple(CONTROLLERS)  # the registry's
 ADAPTATION_MODES = ('per_sample', 'continuous')
+MIXERS = ('clip', 'attitude_priority')
 
 
 @dataclass(frozen=True)
@@ -271,6 +272,47 @@ class ControllerParams(ParamGroup):
     pid_attitude_kp: float = spec(400.0, '1/s^2', 'PID attitude proportional gain', 0.0, 1e5)
     pid_attitude_kd: float = spec(40.0, '1/s', 'PID attitude derivative gain', 0.0, 1e4)
     pid_integral_limit: float = spec(2.0, 'm s', 'PID position integrator clamp', 0.0, 1e3)
+    mixer: str = spec('clip', '', 'mixer: clip (each rotor to [0, w_max], the paper) or '
+                      'attitude_priority (keep the moments, give up collective thrust first)',
+                      choices=MIXERS)
+    # ismc_adaptive (docs/model.md#beyond-the-paper-ismc_adaptive); z, xy, attitude, yaw.
+    ismc_lambda_z: float = spec(3.0, '1/s', 'ISMC-A altitude surface slope', 0.0, 1e3)
+    ismc_lambda_xy: float = spec(3.0, '1/s', 'ISMC-A x, y surface slope', 0.0, 1e3)
+    ismc_lambda_attitude: float = spec(3.0, '1/s', 'ISMC-A roll, pitch surface slope', 0.0, 1e4)
+    ismc_lambda_yaw: float = spec(8.0, '1/s', 'ISMC-A yaw surface slope', 0.0, 1e4)
+    ismc_k_z: float = spec(4.0, '1/s', 'ISMC-A altitude surface gain', 0.0, 1e4)
+    ismc_k_xy: float = spec(4.0, '1/s', 'ISMC-A x, y surface gain', 0.0, 1e4)
+    ismc_k_attitude: float = spec(70.0, '1/s', 'ISMC-A roll, pitch surface gain', 0.0, 1e4)
+    ismc_k_yaw: float = spec(8.0, '1/s', 'ISMC-A yaw surface gain', 0.0, 1e4)
+    ismc_eps_z: float = spec(0.5, 'm/s^2', 'ISMC-A initial altitude switching gain', 0.0, 1e3)
+    ismc_eps_xy: float = spec(0.5, 'm/s^2', 'ISMC-A initial x, y switching gain', 0.0, 1e3)
+    ismc_eps_attitude: float = spec(2.0, '1/s^2', 'ISMC-A initial roll, pitch switching gain',
+                                    0.0, 1e4)
+    ismc_eps_yaw: float = spec(1.0, '1/s^2', 'ISMC-A initial yaw switching gain', 0.0, 1e4)
+    ismc_boundary_z: float = spec(0.2, 'm/s', 'ISMC-A altitude boundary layer Phi', 1e-6, 1e3)
+    ismc_boundary_xy: float = spec(0.2, 'm/s', 'ISMC-A x, y boundary layer Phi', 1e-6, 1e3)
+    ismc_boundary_attitude: float = spec(0.5, 'rad/s', 'ISMC-A roll, pitch boundary layer Phi',
+                                         1e-6, 1e3)
+    ismc_boundary_yaw: float = spec(0.5, 'rad/s', 'ISMC-A yaw boundary layer Phi', 1e-6, 1e3)
+    ismc_gamma_eps: float = spec(0.5, '1/s', 'ISMC-A switching-gain rate, per eps0 and per '
+                                 'boundary layer of |s| outside it', 0.0, 1e3)
+    ismc_leakage_eps: float = spec(0.1, '1/s', 'ISMC-A switching-gain leakage to eps0 '
+                                   '(sigma-modification)', 0.0, 1e3)
+    ismc_eps_ratio_max: float = spec(4.0, '', 'ISMC-A switching gains stay in [eps0, this eps0]',
+                                     1.0, 1e3)
+    ismc_gamma_z: float = spec(30.0, '1/s^2', 'ISMC-A altitude disturbance-estimate rate',
+                               0.0, 1e4)
+    ismc_gamma_xy: float = spec(30.0, '1/s^2', 'ISMC-A x, y disturbance-estimate rate', 0.0, 1e4)
+    ismc_leakage_estimate: float = spec(0.0, '1/s', 'ISMC-A disturbance-estimate leakage',
+                                        0.0, 1e3)
+    ismc_estimate_max: float = spec(5.0, 'm/s^2', 'ISMC-A disturbance-estimate bound '
+                                    '(projection)', 0.0, 1e3)
+    ismc_error_limit_z: float = spec(1.0, 'm', 'ISMC-A altitude error limit of the surface '
+                                     '(climb rate lambda_z times this)', 1e-3, 1e4)
+    ismc_thrust_filter: float = spec(0.03, 's', 'ISMC-A time constant of the low-pass on the '
+                                     'altitude feedback; 0 = none', 0.0, 10.0)
+    ismc_error_limit_xy: float = spec(1.0, 'm', 'ISMC-A x, y error limit of the surface',
+                                      1e-3, 1e4)
 
     def check(self):
         if self.eps_min > self.eps_max:
