@@ -13,7 +13,7 @@ import time
 
 from bringup_scripts import cli
 from bringup_scripts.scenario_args import add_scenario_options, scenario_from_args
-from quad_smc_nn.analysis import plots, robustness
+from quad_smc_nn.analysis import beyond, plots, robustness
 from quad_smc_nn.analysis.study import (evaluate_run, PAPER_CASES, paper_matrix,
                                         PAPER_TRAJECTORIES, parse_case, run_name, text_table,
                                         write_report)
@@ -53,6 +53,12 @@ def write_figures(scenarios, results, logs, figure_dir):
         paths.append(plots.thrust_comparison(
             panels, f'{trajectory}: U1 between 20 and 22 s',
             os.path.join(figure_dir, f'thrust-{trajectory}.png')))
+    adaptive = {s.name: by_name[s.name] for s in scenarios if 'gains' in by_name[s.name]
+                and s.controller.kind == 'smc_nn'}
+    if adaptive:
+        paths.append(plots.adaptation_figure(
+            adaptive, scenarios[0].vehicle.rotor_speed_max,
+            os.path.join(figure_dir, 'adaptation.png')))
     return paths
 
 
@@ -136,12 +142,19 @@ def main(argv=None):
             print(f'[{done:2d}/{len(scenarios)}] {scenarios[i].name:24s} '
                   f'{r["wall_time"]:5.2f} s wall  T_osc(U1) {osc:4.0f} s  '
                   f'RMSE>10s {rmse if rmse is None else f"{rmse:.2e}"} m', flush=True)
+    extra = {'duration': duration, 'mode': 'offline'}
     if figure_dir:
         print('quad_study: writing the comparison figures', flush=True)
-        write_figures(scenarios, results, logs, figure_dir)
-    wall = time.perf_counter() - start
+        written = write_figures(scenarios, results, logs, figure_dir)
+        extra['adaptation_figures'] = [os.path.relpath(p, args.out) for p in written
+                                       if p.endswith('adaptation.png')]
+    if args.cases is None:
+        print('quad_study: SMC-NN at 250 Hz and 1 kHz control (the rate dependence)', flush=True)
+        extra['control_rate'] = beyond.control_rate_check(scenario_from_args(args))
+    extra['wall_time'] = time.perf_counter() - start
+    wall = extra['wall_time']
     paths = write_report(results, args.out, "Offline study: the paper's Table 4 beside ours",
-                         {'duration': duration, 'wall_time': wall, 'mode': 'offline'})
+                         extra)
     print()
     print(text_table(results))
     print(f'\nquad_study: {len(results)} runs in {wall:.1f} s; wrote {paths["markdown"]} and '

@@ -227,3 +227,35 @@ def robustness_curves(rows: Sequence[Mapping], path: str, bound: float) -> str:
     fig.savefig(path, dpi=90)
     plt.close(fig)
     return path
+
+
+def adaptation_figure(logs: Dict[str, Mapping[str, np.ndarray]], rotor_speed_max: float,
+                      path: str) -> str:
+    """
+    Write each adaptive gain over time (relative to its initial value), one panel per run.
+
+    The intervals with a rotor clipped (at 0 or w_max) are shaded: SMC-NN's eps_z
+    rises during them, in the first second, and then stays.
+    """
+    from quad_smc_nn.analysis.beyond import clipped_intervals, saturated_samples
+    plt = _pyplot()
+    fig, axes = plt.subplots(len(logs), 2, figsize=(13, 3.2 * len(logs)), squeeze=False)
+    for row, (title, log) in zip(axes, logs.items()):
+        t, g = log['t'], log['gains']
+        spans = clipped_intervals(t, saturated_samples(log, rotor_speed_max))
+        for ax, columns, span in ((row[0], range(4), (0.0, t[-1])), (row[1], range(4), (0, 2))):
+            for a, b in spans:
+                ax.axvspan(a, b, color='0.85', lw=0)
+            for j in columns:
+                ax.plot(t, g[:, j] / g[0, j], lw=1, label=GAIN_NAMES[j])
+                ax.plot(t, g[:, 4 + j] / g[0, 4 + j], lw=1, ls='--', label=GAIN_NAMES[4 + j])
+            ax.set_xlim(*span)
+            ax.set_xlabel('t [s]')
+            ax.set_ylabel('gain / initial')
+        row[0].set_title(f'{title}: whole flight (grey: a rotor clipped)')
+        row[1].set_title('first 2 s')
+        row[1].legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path

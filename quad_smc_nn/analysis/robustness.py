@@ -13,7 +13,7 @@ import math
 from typing import Any, Dict, List, NamedTuple, Optional, Sequence, Tuple
 
 import numpy as np
-from quad_smc_nn.analysis import metrics
+from quad_smc_nn.analysis import beyond, metrics
 from quad_smc_nn.analysis.study import PAPER_TRAJECTORIES
 from quad_smc_nn.core.controllers import CONTROLLERS as REGISTRY
 from quad_smc_nn.core.offline import FlightDiverged, fly, fly_batch
@@ -27,6 +27,7 @@ for _kind, _entry in REGISTRY.items():
     if _kind == 'smc_nn':
         CONTROLLERS[f'{_entry.label} (continuous)'] = {'kind': _kind, 'adaptation': 'continuous'}
 TRAJECTORIES = PAPER_TRAJECTORIES
+BEYOND = REGISTRY['ismc_adaptive'].label  # the controller beyond the paper (issue 16)
 SUCCESS_BOUND = 0.5  # m: a flight succeeds when its 3D error stays below this after the transient
 TRANSIENT = 10.0  # s
 KEYS = ('t', 'position', 'position_ref', 'yaw', 'yaw_ref', 'thrust_torques', 'rotor_speeds',
@@ -365,6 +366,9 @@ def write_report(flights: Sequence[Flight], results: Sequence[Dict[str, Any]],
                              'trajectory': fl.trajectory, 'kind': fl.condition.kind,
                              'magnitude': fl.condition.magnitude, 'seed': fl.seed, **r}
                             for fl, r in zip(flights, results)]}, f, indent=1, default=str)
+    verdicts = beyond.verdict(rows, BEYOND, list(KINDS))
+    if verdicts:
+        text += '\n' + beyond_section(verdicts, rows, seeds, duration, flights)
     with open(paths['markdown'], 'w') as f:
         f.write('# Robustness study: when does the adaptation matter?\n\n')
         f.write(text + '\n')
@@ -374,21 +378,50 @@ def write_report(flights: Sequence[Flight], results: Sequence[Dict[str, Any]],
     return paths
 
 
+def beyond_section(verdicts, rows, seeds: int, duration: float, flights) -> str:
+    """Return the closing note: every controller per condition and the verdict for ISMC-A."""
+    controllers = [c for c in CONTROLLERS if any(r['controller'] == c for r in rows)]
+    lines = [f'## Beyond the paper: {BEYOND} ({REGISTRY["ismc_adaptive"].doc})', '',
+             beyond.verdict_markdown(verdicts, BEYOND, controllers), '']
+    vehicle = flights[0].scenario.vehicle
+    for v in verdicts:
+        if not v['failed']:
+            continue
+        why = ''
+        if v['kind'] == 'gusts' and v['failed'] == ['T_osc U1']:
+            floor = [beyond.gust_force_oscillation(v['magnitude'], 0.5, seed, duration,
+                                                   vehicle.mass, vehicle.gravity)
+                     for seed in range(seeds)]
+            calm = [f'{c} {r["osc_u1"]["median"]:g} s at {r["rmse_3d"]["median"]:.3g} m'
+                    for c, r in v['cells'].items() if c != BEYOND
+                    and (r['osc_u1']['median'] or 0.0) <= beyond.OSC_LIMIT]
+            why = (f' The vertical gust force alone has a median T_osc of '
+                   f'{float(np.median(floor)):g} s by the same metric (theta = 0.025 m g): '
+                   f'holding the altitude against it means U1 must carry it. {BEYOND} rejects '
+                   f'it (RMSE {v["ratio"]:.2f}x the best other) and oscillates {v["osc"]:g} s; '
+                   f'a controller stays within 1 s only by letting the gust move it ('
+                   + (', '.join(calm) if calm else 'none here does') + ').')
+        lines.append(f'- {v["kind"]} at {v["magnitude"]:g} {v["unit"]}: fails '
+                     f'{", ".join(v["failed"])}.{why}')
+    return '\n'.join(lines) + '\n'
+
+
 def replay_subset(flights: Sequence[Flight], count: int) -> List[int]:
     """
     Return up to ``count`` flight indices to replay through the graph.
 
-    One per kind in :data:`KINDS` order: SMC-NN on the circle, seed 0, at the
-    kind's largest magnitude.
+    Per kind in :data:`KINDS` order, SMC-NN then ISMC-A on the circle, seed 0, at
+    the kind's largest magnitude.
     """
     chosen = []
     for kind, (_, magnitudes) in KINDS.items():
         top = max(magnitudes, key=abs)
-        for i, f in enumerate(flights):
-            if (f.controller, f.trajectory, f.seed, f.condition.kind, f.condition.magnitude) == (
-                    'SMC-NN', 'circle', 0, kind, top):
-                chosen.append(i)
-                break
+        for controller in ('SMC-NN', BEYOND):
+            for i, f in enumerate(flights):
+                if (f.controller, f.trajectory, f.seed, f.condition.kind,
+                        f.condition.magnitude) == (controller, 'circle', 0, kind, top):
+                    chosen.append(i)
+                    break
     return chosen[:count]
 
 

@@ -11,7 +11,7 @@ import math
 import os
 from typing import Any, Dict, List, Sequence, Tuple
 
-from quad_smc_nn.analysis import metrics
+from quad_smc_nn.analysis import beyond, metrics
 from quad_smc_nn.core.controllers import CONTROLLERS
 from quad_smc_nn.core.flight_check import verdict
 from quad_smc_nn.core.scenario import Scenario
@@ -73,6 +73,9 @@ def evaluate_run(scenario: Scenario, log, transient: float = 10.0) -> Dict[str, 
                           'gains': [d.gain_a, d.gain_b, d.gain_c, d.gain_d]}
     result['scenario_parameters'] = scenario.as_dict()
     result['flight'] = verdict(log['t'], log['position'], log['position_ref'], scenario.check)
+    result['alternative'] = beyond.alternative_metrics(log, v.mass, v.gravity,
+                                                       scenario.controller.tilt_limit)
+    result['adaptation'] = beyond.adaptation_windup(log, v.rotor_speed_max)
     return result
 
 
@@ -140,6 +143,85 @@ NOTES = (
     'quad_smc_nn/core/flight_check.py; the reason is listed below the table).')
 
 
+TABLE4_NOTE = (
+    "Table 4's SMC-NN figures (10/9/25 s) cannot come out of the SPEC U1 metric on this "
+    'model: it gives {nn_osc} s for SMC-NN at A..D = 0.8 on every trajectory, at theta x1, '
+    'x0.1, x0.01 and x0.001 alike (column "T_osc U1 at theta x1/0.1/0.01/0.001" below). The '
+    "paper's own text says the lemniscate shows no chattering, then gives it the largest "
+    "figure. The metrics below are not the paper's and are labelled so: they show the "
+    "paper's shape where one exists (the lemniscate longest) but none separates SMC from "
+    'SMC-NN the way Table 4 does.')
+
+
+def alternative_table(results: Sequence[Dict[str, Any]]) -> str:
+    """Return the alternative metrics (not the paper's) and the take-off figures as Markdown."""
+    cols = ('trajectory', 'controller', 'A..D', 'paper T_osc [s]', 'T_osc U1 [s]',
+            'T_osc U1 at theta x1/0.1/0.01/0.001 [s]', 'z settling into +-1 cm [s]',
+            'time with 3D error > 1 cm [s]', 'T_osc of high-passed U1 [s]',
+            'high-passed U1 RMS >10 s [N]', 'U1 peak to peak / detrended RMS >10 s [N]',
+            'peak U1 demand [N]', 'rotor clipped [s]', 'max tilt / limit [deg]')
+    lines = ['| ' + ' | '.join(cols) + ' |', '|' + '---|' * len(cols)]
+    for r in results:
+        a, s = r.get('alternative') or {}, r['scenario']
+        if not a:
+            continue
+        paper = metrics.PAPER_TABLE4.get(s['trajectory'], {}).get(s['controller'])
+        factors = a['u1_osc_factors']
+        lines.append('| ' + ' | '.join((
+            s['trajectory'], CONTROLLER_LABELS.get(s['controller'], s['controller']),
+            _fmt(s['gains'][0]), _fmt(paper) if s['gains'][0] == 0.8 else '-',
+            _fmt(r['oscillation']['u1']['seconds']),
+            '/'.join(_fmt(factors[k]) for k in sorted(factors, key=float, reverse=True)),
+            _fmt(a['z_settling']), _fmt(a['time_3d_above']), _fmt(a['u1_hf_osc']),
+            _fmt(a.get('u1_hf_rms')),
+            f"{_fmt(a.get('u1_peak_to_peak'))} / {_fmt(a.get('u1_detrended_rms'))}",
+            _fmt(a.get('u1_demand_peak')), _fmt((r.get('saturation') or {}).get('any')),
+            f"{_fmt(a.get('max_tilt'))} / {_fmt(a.get('tilt_limit'))}")) + ' |')
+    return '\n'.join(lines)
+
+
+def findings_markdown(results: Sequence[Dict[str, Any]], extra: Dict[str, Any]) -> str:
+    """Return the Table 4 note, the alternative metrics and the adaptation findings."""
+    nn = [r for r in results if r['scenario']['controller'] == 'smc_nn'
+          and r['scenario']['gains'][0] == 0.8]
+    osc = sorted({_fmt(r['oscillation']['u1']['seconds']) for r in nn}) or ['-']
+    out = ['## What Table 4 can and cannot mean', '', TABLE4_NOTE.format(nn_osc='/'.join(osc)),
+           '', alternative_table(results), '',
+           'z settling: the first time after which |z error| stays within 1 cm; high-passed U1: '
+           'U1 minus its centred 0.2 s moving average (about 5 Hz and up), then the SPEC '
+           'window test at theta = 0.025 m g; peak U1 demand: what the controller asked for, '
+           'the rotors give at most 4 Kp w_max^2; rotor clipped: time with a rotor at 0 or '
+           'w_max; max tilt: arccos(cos phi cos theta) of the flown attitude against '
+           'controller.tilt_limit (the limit of the commanded angles).', '']
+    rows = [(r['scenario']['name'], r['adaptation']) for r in results if r.get('adaptation')
+            and r['scenario']['controller'] == 'smc_nn']
+    if rows:
+        out += ['## SMC-NN adaptation: take-off wind-up', '',
+                '| run | eps_z initial / at 1 s / final | share of the eps_z rise while a rotor '
+                'was clipped | largest w change | a w ever decreased | largest attitude eps '
+                'change |', '|---|---|---|---|---|---|']
+        for name, a in rows:
+            share = a['rise_share_saturated']
+            out.append(f"| {name} | {a['eps_z_initial']:.3g} / {a['eps_z_at_1s']:.3g} / "
+                       f"{a['eps_z_final']:.3g} | {'-' if share is None else f'{share:.0%}'} | "
+                       f"{a['w_change_max']:.2e} | {a['w_ever_decreases']} | "
+                       f"{a['eps_attitude_change_max']:.2e} |")
+        out += ['', "eq. 32's w increment eta e^2 G eps (1 - tanh^2 s) is never negative: w "
+                'only grows. One learning rate serves channels whose gains G differ about 90x '
+                '(m = 2 kg against Ix/d = 0.026 kg m), so the attitude eps barely move.', '']
+    if extra.get('control_rate'):
+        out += ['## SMC-NN adaptation against the control rate', '',
+                '| control rate [Hz] | adaptation | eps_z final | w_z final | RMSE 3D >10 s [m] |',
+                '|---|---|---|---|---|']
+        out += [f"| {r['rate']:g} | {r['adaptation']} | {r['eps_z']:.4g} | {r['w_z']:.4g} | "
+                f"{r['rmse']:.3g} |" for r in extra['control_rate']]
+        out += ['', 'SMC-NN on the circle with A..D = 0.8: the per-sample law adds eta x '
+                'gradient once per sample, so the same flight adapts more at a higher rate; the '
+                'continuous law (eta x period) hardly adapts at all. The tracking after 10 s '
+                'barely changes.', '']
+    return '\n'.join(out)
+
+
 def write_report(results: Sequence[Dict[str, Any]], out_dir: str, title: str,
                  extra: Dict[str, Any]) -> Dict[str, str]:
     """Write ``study.json`` and ``study.md`` into ``out_dir``; return their paths."""
@@ -153,4 +235,7 @@ def write_report(results: Sequence[Dict[str, Any]], out_dir: str, title: str,
         f.write(f'# {title}\n\n{markdown_table(results)}\n\n{NOTES}\n')
         if failed:
             f.write('\nFailed flights:\n\n' + '\n'.join(failed) + '\n')
+        f.write('\n' + findings_markdown(results, extra))
+        for figure in extra.get('adaptation_figures', ()):
+            f.write(f'\n![{figure}]({figure})\n')
     return paths
