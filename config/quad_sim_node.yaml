@@ -21,6 +21,7 @@
       motor_time_constant: 0.0  # first-order rotor lag; 0 = none [s]; range [0.0, 1.0]
       ground: true  # ground plane at z = 0 (the vehicle starts on it)
       initial_z: 0.0  # initial height (0 = resting on the ground) [m]; range [0.0, 10000.0]
+      start: 'ground'  # ground: at rest at (0, 0, initial_z), rotors stopped (the paper); on_path: at the reference's initial state, hovering; one of ground, on_path
     vehicle:
       mass: 2.0  # vehicle mass m [kg]; range [0.05, 100.0]
       arm_length: 0.45  # arm length d [m]; range [0.01, 5.0]
@@ -59,3 +60,11 @@
       seed: 0  # seed of the gust and noise generators; range [0, 2147483647]
     viz:
       marker_rate: 20.0  # rate of /quad/markers in wall time (a viewer takes 10-30 Hz); 0: no markers [Hz (wall)]; range [0.0, 100.0]; settable at runtime
+    trajectory:
+      kind: 'circle'  # reference: circle, spiral, lemniscate, hover (Table 3 and a hover point); one of circle, spiral, lemniscate, hover
+      hover_x: 0.0  # hover point x [m]; range [-10000.0, 10000.0]
+      hover_y: 0.0  # hover point y [m]; range [-10000.0, 10000.0]
+      hover_z: 1.0  # hover point z [m]; range [0.0, 10000.0]
+      hover_yaw: 0.0  # hover yaw [rad]; range [-3.141592653589793, 3.141592653589793]
+      time_offset: 0.0  # reference time = sim time + this [s]; range [-10000.0, 10000.0]
+      takeoff_blend: 0.0  # smooth take-off: blend from rest at the origin into the reference over this long (quintic); 0 = the paper (none) [s]; range [0.0, 1000.0]

@@ -26,6 +26,7 @@ from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry, Path
 from quad_smc_nn.core.params import DisturbanceParams, SimParams, VehicleParams
 from quad_smc_nn.core.plant import Quadrotor
+from quad_smc_nn.core.trajectories import make_trajectory
 from quad_smc_nn.ros import messages, topics, wire
 from quad_smc_nn.ros.arbitration import ArbitratedSubscription
 from quad_smc_nn.ros.latency import LatencyMeter
@@ -62,6 +63,8 @@ class QuadSimNode(Node):
         disturbance: DisturbanceParams = self.params['disturbance']
         self.lockstep = self.params['graph'].time_mode == 'lockstep'
         self.plant = Quadrotor(self.vehicle, self.sim, disturbance)
+        if self.sim.start == 'on_path':
+            self.plant.start_on(make_trajectory(self.params['trajectory']).sample(0.0))
         plant_vehicle = self.vehicle.scaled(1.0 + disturbance.mass_mismatch,
                                             1.0 + disturbance.inertia_mismatch)
         self.inertia = (plant_vehicle.ixx, plant_vehicle.iyy, plant_vehicle.izz)

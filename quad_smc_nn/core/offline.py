@@ -129,6 +129,8 @@ def _fly(scenarios: Sequence[Scenario], batched: bool,
     if not controller.adaptive_states():
         keys = tuple(k for k in keys if k != 'adaptive')
     log = _Recorder(keys, batched)
+    if sim.start == 'on_path':
+        plant.start_on(_reference_columns(trajectories, kinds, 0.0, worlds)[0])
     for k in range(samples):
         t = k * period
         ref, ref_row = _reference_columns(trajectories, kinds, t, worlds)

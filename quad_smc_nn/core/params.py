@@ -163,6 +163,9 @@ class SimParams(ParamGroup):
     motor_time_constant: float = spec(0.0, 's', 'first-order rotor lag; 0 = none', 0.0, 1.0)
     ground: bool = spec(True, '', 'ground plane at z = 0 (the vehicle starts on it)')
     initial_z: float = spec(0.0, 'm', 'initial height (0 = resting on the ground)', 0.0, 1e4)
+    start: str = spec('ground', '', 'ground: at rest at (0, 0, initial_z), rotors stopped (the '
+                      "paper); on_path: at the reference's initial state, hovering",
+                      choices=('ground', 'on_path'))
 
     def check(self):
         ratio = self.physics_rate / self.control_rate
@@ -352,6 +355,9 @@ class TrajectoryParams(ParamGroup):
     hover_z: float = spec(1.0, 'm', 'hover point z', 0.0, 1e4)
     hover_yaw: float = spec(0.0, 'rad', 'hover yaw', -math.pi, math.pi)
     time_offset: float = spec(0.0, 's', 'reference time = sim time + this', -1e4, 1e4)
+    takeoff_blend: float = spec(0.0, 's', 'smooth take-off: blend from rest at the origin into '
+                                'the reference over this long (quintic); 0 = the paper (none)',
+                                0.0, 1e3)
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,8 @@ import numpy as np
 from quad_smc_nn.core.model import Coefficients, ground_contact, mix, rk4_step
 from quad_smc_nn.core.ops import ARRAY, is_batch, SCALAR
 from quad_smc_nn.core.params import SimParams
-from quad_smc_nn.core.state import PHI, PSI, STATE_SIZE, THETA, Z
+from quad_smc_nn.core.state import (PHI, PSI, PSI_DOT, STATE_SIZE, THETA, X, X_DOT, Y, Y_DOT, Z,
+                                    Z_DOT)
 
 GUST_STREAM, NOISE_STREAM = 1, 2
 
@@ -94,6 +95,20 @@ class Quadrotor:
         self.gust = (zero,) * 3
         self.steps = 0
         self._inputs = mix(*self.rotor_speeds, self.coefficients)
+
+    def start_on(self, reference):
+        """Put the vehicle at a reference's position, velocity, yaw and yaw rate, hovering."""
+        zero = np.zeros(self.worlds) if self.batched else 0.0
+        position, velocity = reference[0], reference[1]
+        for index, value in zip((X, Y, Z), position):
+            self.state[index] = zero + value
+        for index, value in zip((X_DOT, Y_DOT, Z_DOT), velocity):
+            self.state[index] = zero + value
+        self.state[PSI], self.state[PSI_DOT] = zero + reference[3], zero + reference[4]
+        c = self.coefficients
+        hover = self.ops.sqrt(self._mass * c.gravity / (4.0 * c.kp))
+        self.rotor_speeds = self.rotor_command = (zero + hover,) * 4
+        self._inputs = mix(*self.rotor_speeds, c)
 
     @property
     def time(self) -> float:

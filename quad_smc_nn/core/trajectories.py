@@ -134,10 +134,43 @@ class Shifted(Trajectory):
         return self.inner.sample(t + self.offset)
 
 
+class Blended(Trajectory):
+    """
+    A smooth take-off: from a rest point into ``inner`` over ``duration`` seconds.
+
+    r = p0 + sigma(t/T) (q(t) - p0) with the quintic smoothstep sigma = 10 u^3 - 15 u^4
+    + 6 u^5 (zero slope and curvature at both ends), its exact first and second
+    derivatives, and likewise the yaw from 0; from t = T on, r is ``inner``.
+    """
+
+    def __init__(self, inner: Trajectory, duration: float, start=(0.0, 0.0, 0.0)):
+        self.inner, self.duration, self.start, self.name = inner, duration, start, inner.name
+
+    def sample(self, t):
+        ops, big_t = ops_of(t), self.duration
+        u = ops.clip(t / big_t, 0.0, 1.0)
+        sig = u * u * u * (10.0 - 15.0 * u + 6.0 * u * u)
+        d1 = 30.0 * u * u * (1.0 - u) * (1.0 - u) / big_t
+        d2 = 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u) / (big_t * big_t)
+        q = self.inner.sample(t)
+        position = tuple(p0 + sig * (a - p0) for p0, a in zip(self.start, q.position))
+        velocity = tuple(d1 * (a - p0) + sig * v
+                         for p0, a, v in zip(self.start, q.position, q.velocity))
+        acceleration = tuple(d2 * (a - p0) + 2.0 * d1 * v + sig * acc for p0, a, v, acc in zip(
+            self.start, q.position, q.velocity, q.acceleration))
+        return Reference(position, velocity, acceleration, sig * q.yaw,
+                         d1 * q.yaw + sig * q.yaw_rate,
+                         d2 * q.yaw + 2.0 * d1 * q.yaw_rate + sig * q.yaw_acceleration)
+
+
 def make_trajectory(params) -> Trajectory:
     """Build the trajectory that ``params`` select."""
     if params.kind == 'hover':
         trajectory = Hover(params.hover_x, params.hover_y, params.hover_z, params.hover_yaw)
     else:
         trajectory = TRAJECTORIES[params.kind]()
-    return Shifted(trajectory, params.time_offset) if params.time_offset else trajectory
+    if params.time_offset:
+        trajectory = Shifted(trajectory, params.time_offset)
+    if params.takeoff_blend:
+        trajectory = Blended(trajectory, params.takeoff_blend)
+    return trajectory

@@ -56,6 +56,7 @@ NODE_PARAMETERS: Dict[str, Tuple[GroupSpec, ...]] = {
         GroupSpec(DisturbanceParams, runtime=('gain_a', 'gain_b', 'gain_c', 'gain_d',
                                               'wind_x', 'wind_y', 'wind_z')),
         GroupSpec(VizParams, runtime=('marker_rate',)),
+        GroupSpec(TrajectoryParams),  # sim.start = on_path starts at its initial state
     ),
     'trajectory_node': (
         GroupSpec(TrajectoryParams, runtime=('kind', 'hover_x', 'hover_y', 'hover_z',
