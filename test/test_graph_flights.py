@@ -16,9 +16,9 @@ RECORDED = [topics.ODOM, topics.REFERENCE, topics.COMMAND, topics.DIAGNOSTICS]
 REPRODUCTION_BOUND = 1e-6  # m, max position difference over the flight
 
 
-def _flight(mode, duration, kind='circle', extra=None):
+def _flight(mode, duration, kind='circle', extra=None, recorded=RECORDED):
     domain = gh.next_domain()
-    observer = gh.Observer(domain, RECORDED)
+    observer = gh.Observer(domain, recorded)
     params = {'graph.time_mode': mode, 'sim.duration': duration, 'trajectory.kind': kind,
               'sim_node.wait_for_subscribers': 2, **PAPER, **(extra or {})}
     graph = gh.Graph(domain, params, before_sim=lambda: observer.matched(
@@ -91,3 +91,30 @@ def test_realtime_flight_tracks(flight):
     window = arrivals[(arrivals > arrivals[0] + 2.0) & (arrivals < arrivals[0] + 10.0)]
     assert abs(len(window) / 8.0 - 250.0) <= 0.02 * 250.0
     assert abs(gh.rate_in_sim_time(odom, 1.0, duration - 1.0) - 250.0) <= 0.02 * 250.0
+
+
+def test_ismc_adaptive_flies_the_graph_from_the_path_as_the_core_does(flight):
+    """The controller beyond the paper in the node: on_path start, wind; telemetry labelled."""
+    duration = 8.0
+    extra = {'controller.kind': 'ismc_adaptive', 'sim.start': 'on_path',
+             'disturbance.wind_x': 2.0, 'disturbance.payload_mass': 0.3,
+             'disturbance.payload_time': 4.0}
+    observer, _ = flight('lockstep', duration, 'lemniscate', extra,
+                         recorded=RECORDED + [topics.TELEMETRY])
+    scenario = Scenario().with_(
+        sim={'duration': duration, 'start': 'on_path'}, trajectory={'kind': 'lemniscate'},
+        controller={'kind': 'ismc_adaptive'},
+        disturbance={'wind_x': 2.0, 'payload_mass': 0.3, 'payload_time': 4.0,
+                     **{f'gain_{k}': 0.8 for k in 'abcd'}})
+    offline = fly(scenario, keys=('t', 'position', 'adaptive'))
+    odom = gh.unique_by_stamp(observer.messages(topics.ODOM))
+    graph = np.array([[m.pose.pose.position.x, m.pose.pose.position.y,
+                       m.pose.pose.position.z] for m in odom])
+    assert np.abs(graph[:-1] - offline['position']).max() < REPRODUCTION_BOUND
+    telemetry = observer.messages(topics.TELEMETRY)
+    labels = telemetry[-1].layout.dim[0].label.split(',')
+    assert labels[-6:] == ['d_z', 'd_x', 'd_y', 'eps_x', 'eps_y', 'saturated']
+    rows = {round(m.data[0], 6): dict(zip(labels, m.data)) for m in telemetry}
+    last = rows[round(float(offline['t'][-1]), 6)]  # the sample the core logged last
+    assert last['d_x'] == pytest.approx(offline['adaptive'][-1, 1], rel=1e-6, abs=1e-9)
+    assert last['d_x'] < -0.5  # the wind estimate, -F/m = -1 m/s^2, on its way

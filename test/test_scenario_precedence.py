@@ -125,13 +125,15 @@ def test_sweep_gains_flies_smc_and_smc_nn_at_each_gain(tmp_path):
 def test_robustness_replay_agrees_with_the_core(tmp_path):
     out = tmp_path / 'robustness'
     proc = run('quad_study', '--robustness', '--seeds', '1', '--trajectories', 'circle',
-               '--duration', '11', '--replay', '1', '--out', str(out), '--no-plots')
+               '--duration', '11', '--replay', '2', '--out', str(out), '--no-plots')
     report = json.loads((out / 'robustness.json').read_text())
     flights = len(robustness.CONTROLLERS) * len(robustness.conditions())  # one trajectory, seed
     assert report['flights'] == len(report['runs']) == flights
     replay = (out / 'replay.md').read_text()
     rows = [line for line in replay.splitlines() if line.startswith('| SMC-NN, circle')]
     assert len(rows) == 1 and 'nominal=0' in rows[0]
+    rows = [line for line in replay.splitlines() if line.startswith('| ISMC-A, circle')]
+    assert len(rows) == 1 and 'nominal=0' in rows[0]
     worst = float(replay.split('Largest relative RMSE difference: ')[1].split('.\n')[0])
     assert worst < 1e-9, replay
-    assert 'replay [1/1]' in proc.stdout
+    assert 'replay [2/2]' in proc.stdout
