@@ -77,7 +77,7 @@ def parse_args(argv):
     add_scenario_options(parser, '60, robustness: 40')
     parser.add_argument('--seeds', type=int, default=4,
                         help='robustness: seeds per controller, trajectory and condition '
-                        '(default: %(default)s, giving 1,200 flights)')
+                        '(default: %(default)s, giving 1,500 flights)')
     parser.add_argument('--trajectories', nargs='+', default=list(PAPER_TRAJECTORIES),
                         choices=PAPER_TRAJECTORIES, help='trajectories to fly (default: all)')
     parser.add_argument('--cases', nargs='+', type=parse_case, default=None,
