@@ -214,7 +214,7 @@ def findings_markdown(results: Sequence[Dict[str, Any]], extra: Dict[str, Any]) 
                 '| control rate [Hz] | adaptation | eps_z final | w_z final | RMSE 3D >10 s [m] |',
                 '|---|---|---|---|---|']
         out += [f"| {r['rate']:g} | {r['adaptation']} | {r['eps_z']:.4g} | {r['w_z']:.4g} | "
-                f"{r['rmse']:.3g} |" for r in extra['control_rate']]
+                f"{_fmt(r['rmse'])} |" for r in extra['control_rate']]
         out += ['', 'SMC-NN on the circle with A..D = 0.8: the per-sample law adds eta x '
                 'gradient once per sample, so the same flight adapts more at a higher rate; the '
                 'continuous law (eta x period) hardly adapts at all. The tracking after 10 s '
