@@ -56,6 +56,8 @@ def test_a_mixed_batch_gives_the_logs_of_its_worlds_flown_alone():
         keys = set(LOG_KEYS) | {'final_state'}
         if scenario.controller.kind == 'pid':
             keys.remove('gains')  # PID has no adaptive gains
+        if scenario.controller.kind != 'ismc_adaptive':
+            keys.remove('adaptive')  # only ISMC-A has adaptive states beyond eps and w
         assert set(alone) == keys
 
 

@@ -155,7 +155,7 @@ TABLE4_NOTE = (
 
 def alternative_table(results: Sequence[Dict[str, Any]]) -> str:
     """Return the alternative metrics (not the paper's) and the take-off figures as Markdown."""
-    cols = ('trajectory', 'controller', 'A..D', 'paper T_osc [s]', 'T_osc U1 [s]',
+    cols = ('run', 'paper T_osc [s]', 'T_osc U1 [s]',
             'T_osc U1 at theta x1/0.1/0.01/0.001 [s]', 'z settling into +-1 cm [s]',
             'time with 3D error > 1 cm [s]', 'T_osc of high-passed U1 [s]',
             'high-passed U1 RMS >10 s [N]', 'U1 peak to peak / detrended RMS >10 s [N]',
@@ -168,8 +168,7 @@ def alternative_table(results: Sequence[Dict[str, Any]]) -> str:
         paper = metrics.PAPER_TABLE4.get(s['trajectory'], {}).get(s['controller'])
         factors = a['u1_osc_factors']
         lines.append('| ' + ' | '.join((
-            s['trajectory'], CONTROLLER_LABELS.get(s['controller'], s['controller']),
-            _fmt(s['gains'][0]), _fmt(paper) if s['gains'][0] == 0.8 else '-',
+            s['name'], _fmt(paper) if s['gains'][0] == 0.8 else '-',
             _fmt(r['oscillation']['u1']['seconds']),
             '/'.join(_fmt(factors[k]) for k in sorted(factors, key=float, reverse=True)),
             _fmt(a['z_settling']), _fmt(a['time_3d_above']), _fmt(a['u1_hf_osc']),

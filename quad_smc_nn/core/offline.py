@@ -126,7 +126,7 @@ def _fly(scenarios: Sequence[Scenario], batched: bool,
     keys = LOG_KEYS if keys is None else tuple(keys)
     if not controller.gains():
         keys = tuple(k for k in keys if k != 'gains')
-    if not controller.adaptive_states():
+    if not getattr(controller, 'adaptive_states', tuple)():
         keys = tuple(k for k in keys if k != 'adaptive')
     log = _Recorder(keys, batched)
     if sim.start == 'on_path':
