@@ -24,6 +24,8 @@ setup(
     ],
     package_data={'quad_smc_nn.ros': ['fastdds_profile.xml']},
     install_requires=['setuptools'],
+    # The Ray engine of campaigns (--engine ray); requirements-dev.txt installs it too.
+    extras_require={'ray': ['ray==2.61.0']},
     zip_safe=True,
     maintainer='quad_smc_nn maintainers',
     maintainer_email='maintainer@example.com',

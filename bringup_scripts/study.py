@@ -13,7 +13,7 @@ import time
 
 from bringup_scripts import cli
 from bringup_scripts.scenario_args import add_scenario_options, scenario_from_args
-from quad_smc_nn.analysis import plots, robustness
+from quad_smc_nn.analysis import campaign, plots, robustness
 from quad_smc_nn.analysis.study import (evaluate_run, PAPER_CASES, paper_matrix,
                                         PAPER_TRAJECTORIES, parse_case, run_name, text_table,
                                         write_report)
@@ -84,7 +84,12 @@ def parse_args(argv):
                         'and compare them with the batched core (default: %(default)s)')
     parser.add_argument('--no-plots', action='store_true', help='skip the PNG figures')
     parser.add_argument('--jobs', type=int, default=os.cpu_count() or 1,
-                        help='parallel flights (default: %(default)s)')
+                        help='parallel flights (default: %(default)s); with --engine ray, the '
+                        'CPUs of a local Ray instance')
+    add_engine_options(parser)
+    parser.add_argument('--chunk', type=int, default=None, metavar='N',
+                        help='robustness: flights per batch of the array core (default: a few '
+                        f'chunks per worker, at most {campaign.MAX_CHUNK})')
     args = parser.parse_args(argv)
     if not (args.offline or args.robustness):
         parser.error('choose --offline or --robustness (the study through the ROS graph is '
@@ -97,7 +102,26 @@ def parse_args(argv):
         parser.error(f'--duration must be positive, got {args.duration}')
     if args.jobs < 1:
         parser.error(f'--jobs must be at least 1, got {args.jobs}')
+    if args.chunk is not None and args.chunk < 1:
+        parser.error(f'--chunk must be at least 1, got {args.chunk}')
     return args
+
+
+def add_engine_options(parser):
+    """--engine and --address, shared by quad_study and quad_bringup study."""
+    parser.add_argument('--engine', choices=campaign.ENGINES, default='local',
+                        help='local (default): processes on this machine; ray: Ray tasks, on '
+                        'a local Ray instance or the cluster at --address')
+    parser.add_argument('--address', default=None, metavar='HOST:PORT',
+                        help='with --engine ray: the Ray cluster (default: $RAY_ADDRESS, else '
+                        'a local instance)')
+
+
+def campaign_arguments(args) -> dict:
+    """Return the arguments that define a robustness campaign's flights (its store's key)."""
+    return {'seeds': args.seeds, 'duration': args.duration, 'trajectories': args.trajectories,
+            'scenario': args.scenario, 'set': args.set, 'with': args.with_,
+            'physics_rate': args.physics_rate, 'control_rate': args.control_rate}
 
 
 def main(argv=None):
@@ -167,10 +191,23 @@ def robustness_main(args):
         return 2
     args.duration = base.sim.duration
     flights = robustness.matrix(seeds=args.seeds, base=base, trajectories=args.trajectories)
+    where = (f'{args.jobs} process(es)' if args.engine == 'local' else
+             f'Ray ({args.address or os.environ.get("RAY_ADDRESS") or "local instance"})')
+    store = os.path.join(args.out, 'campaign')
     print(f'quad_study: {len(flights)} robustness flights of {args.duration:g} s on the '
-          f'batched core, {args.jobs} process(es)', flush=True)
+          f'batched core, {where}; results kept in {store}', flush=True)
     start = time.perf_counter()
-    results = robustness.run(flights, jobs=args.jobs)
+    try:
+        results = robustness.run(flights, jobs=args.jobs, chunk=args.chunk, engine=args.engine,
+                                 address=args.address, store=store,
+                                 arguments=campaign_arguments(args))
+    except campaign.CampaignError as err:
+        print(f'quad_study: {err}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f'\nquad_study: interrupted; the finished chunks are kept in {store}: the same '
+              'command flies the rest', file=sys.stderr)
+        return 130
     wall = time.perf_counter() - start
     paths = robustness.write_report(flights, results, args.out, args.seeds, args.duration, wall,
                                     figures=not args.no_plots)

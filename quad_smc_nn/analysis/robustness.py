@@ -8,17 +8,15 @@ SMC-NN (per-sample and continuous adaptation) and PID on the three paper
 trajectories, then summarised per controller and condition.
 """
 
-from concurrent.futures import as_completed, ProcessPoolExecutor
 import math
 from typing import Any, Dict, List, NamedTuple, Optional, Sequence, Tuple
 
 import numpy as np
-from quad_smc_nn.analysis import metrics
+from quad_smc_nn.analysis import campaign, metrics
 from quad_smc_nn.analysis.study import PAPER_TRAJECTORIES
 from quad_smc_nn.core.controllers import CONTROLLERS as REGISTRY
 from quad_smc_nn.core.offline import FlightDiverged, fly, fly_batch
 from quad_smc_nn.core.scenario import Scenario
-from quad_smc_nn.progress import Progress
 
 # label -> controller section: every registered controller, SMC-NN with both of its laws.
 CONTROLLERS: Dict[str, Dict[str, str]] = {}
@@ -171,36 +169,42 @@ def _fly_chunk(scenarios: Sequence[Scenario]) -> List[Dict[str, Any]]:
     return [flight_metrics(log, s) for log, s in zip(logs, scenarios)]
 
 
+# What flight_metrics reads (KEYS less the rotor speeds); a test checks the results agree.
+METRIC_KEYS = tuple(k for k in KEYS if k != 'rotor_speeds')
+
+
+def fly_metrics(scenarios: Sequence[Scenario], batched: bool = True) -> List[Dict[str, Any]]:
+    """Fly one chunk as one batch of the array core (or one by one); return its metrics."""
+    if not batched:
+        return [_fly_one(s) for s in scenarios]
+    logs = fly_batch(scenarios, keys=METRIC_KEYS)
+    return [flight_metrics(log, s) for log, s in zip(logs, scenarios)]
+
+
 def chunks(flights: Sequence[Flight], size: int) -> List[List[int]]:
-    """Group flight indices that can share a batch (same sim, same controller class)."""
-    groups: Dict[Any, List[int]] = {}
-    for i, f in enumerate(flights):
-        key = (f.scenario.sim, f.scenario.controller.kind == 'pid')
-        groups.setdefault(key, []).append(i)
-    out = []
-    for indices in groups.values():
-        out += [indices[i:i + size] for i in range(0, len(indices), size)]
-    return out
+    """Group flight indices that can share a batch (see :func:`campaign.plan`)."""
+    scenarios = [f.scenario for f in flights]
+    return campaign.plan(scenarios, range(len(scenarios)), size)
 
 
-def run(flights: Sequence[Flight], jobs: int = 2, chunk: int = 192,
-        progress: bool = True) -> List[Dict[str, Any]]:
-    """Fly every flight in batched chunks on ``jobs`` processes; return metrics in order."""
-    results: List[Dict[str, Any]] = [{} for _ in flights]
-    bar = Progress(len(flights), 'robustness', ' flights') if progress else None
-    done = 0
-    groups = chunks(flights, chunk)
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
-        futures = {pool.submit(_fly_chunk, [flights[i].scenario for i in g]): g for g in groups}
-        for future in as_completed(futures):
-            for i, r in zip(futures[future], future.result()):
-                results[i] = r
-            done += len(futures[future])
-            if bar:
-                bar.update(done)
-    if bar:
-        bar.close()
-    return results
+def run(flights: Sequence[Flight], jobs: int = 2, chunk: Optional[int] = None,
+        progress: bool = True, engine: str = 'local', address: Optional[str] = None,
+        store: Optional[str] = None,
+        arguments: Optional[Dict[str, Any]] = None) -> List[Dict[str, Any]]:
+    """
+    Fly every flight in batched chunks; return their metrics in order.
+
+    ``engine`` 'local' uses ``jobs`` processes, 'ray' Ray tasks (a local instance, or the
+    cluster at ``address``). With ``store`` (a folder) the campaign is resumable: each
+    chunk's metrics are written as it completes and a run with the same flights flies
+    only the missing ones; ``arguments`` name the flights in the one-line refusal of a
+    store that holds other flights.
+    """
+    scenarios = [f.scenario for f in flights]
+    kept = campaign.Store(store, scenarios, arguments) if store else None
+    return campaign.run(scenarios, fly_metrics, jobs=jobs, chunk=chunk, engine=engine,
+                        address=address, store=kept,
+                        progress='robustness' if progress else None, min_batch=BATCH_MIN)
 
 
 def _stats(values: Sequence[float]) -> Dict[str, float]:

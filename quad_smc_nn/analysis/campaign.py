@@ -1,0 +1,340 @@
+"""
+Campaigns of many offline flights: chunks, a resumable result store, engines.
+
+A campaign flies a list of scenarios with a *work* function that takes one chunk
+(a list of scenarios that may share a batch of the array core) and whether to fly
+it as a batch, and returns one small result (a dict of numbers) per scenario.
+Worlds whose group of the whole campaign is smaller than ``min_batch`` fly one by
+one (floats beat numpy there); the others fly in batches, whose results do not
+depend on the batch's size or company, so a resumed campaign equals an
+uninterrupted one bit for bit. :func:`plan` cuts the flights
+into chunks: worlds that can share a batch (same sim parameters, same controller
+class of the registry) together, sorted so that worlds which exercise the same
+parts of the plant (wind, gusts, payload, noise) sit in the same chunk.
+
+:class:`Store` writes each chunk's results as it completes (one JSON line per
+flight) beside a manifest keyed by a hash of every scenario; run again with the
+same flights, a campaign flies only the missing ones; with other flights it is
+refused with one line. The engines: ``local`` (a process pool on this machine)
+and ``ray`` (Ray tasks on a local instance or on a cluster at ``address``).
+"""
+
+import ctypes
+import hashlib
+import json
+import math
+import multiprocessing
+import os
+import signal
+from typing import Any, Callable, Dict, Iterator, List, Mapping, Optional, Sequence, Tuple
+
+from quad_smc_nn.core.controllers import CONTROLLERS
+from quad_smc_nn.core.scenario import Scenario
+from quad_smc_nn.progress import Progress
+
+ENGINES = ('local', 'ray')
+# Largest batch: 40 s logs of 768 worlds are ~1.2 GB per process; larger buys little speed.
+MAX_CHUNK = 768
+MIN_CHUNK = 64  # smaller batches pay numpy's per-call overhead more than they balance
+CHUNKS_PER_WORKER = 3  # enough pieces per worker for the pool to stay balanced
+STORE_FORMAT = 1
+RESULTS, MANIFEST = 'results.jsonl', 'manifest.json'
+# Ray kept local and quiet unless told otherwise (no usage reports, no dashboard).
+RAY_ENV = {'RAY_USAGE_STATS_ENABLED': '0'}
+
+Work = Callable[[List[Scenario], bool], List[Dict[str, Any]]]
+
+
+class CampaignError(ValueError):
+    """Bad campaign input (a changed argument, a missing engine): one line for the user."""
+
+
+def batch_key(scenario: Scenario) -> Tuple:
+    """Return what worlds must share to fly in one batch (the array core's rule)."""
+    return (scenario.sim, CONTROLLERS[scenario.controller.kind].cls.__name__)
+
+
+def feature_key(scenario: Scenario) -> Tuple:
+    """Return which optional parts of the plant a world exercises (sorts chunks)."""
+    d = scenario.disturbance
+    return (bool(d.wind_x or d.wind_y or d.wind_z), d.gust_std > 0.0, d.payload_mass > 0.0,
+            bool(d.has_noise), scenario.controller.kind)
+
+
+def chunk_size(flights: int, workers: int) -> int:
+    """Return the default chunk size: a few chunks per worker, within the batch limits."""
+    per = math.ceil(flights / max(1, workers * CHUNKS_PER_WORKER))
+    return max(MIN_CHUNK, min(MAX_CHUNK, per))
+
+
+def batched_groups(scenarios: Sequence[Scenario], min_batch: int) -> set:
+    """Return the batch keys of the groups of at least ``min_batch`` worlds."""
+    sizes: Dict[Tuple, int] = {}
+    for s in scenarios:
+        key = batch_key(s)
+        sizes[key] = sizes.get(key, 0) + 1
+    return {k for k, n in sizes.items() if n >= min_batch}
+
+
+def plan(scenarios: Sequence[Scenario], indices: Sequence[int], size: int) -> List[List[int]]:
+    """
+    Return chunks of ``indices`` (into ``scenarios``) of at most ``size``, largest first.
+
+    Each group of batch-compatible worlds is cut into near-equal pieces, so that no
+    chunk is a small remainder; within a group the worlds are sorted by
+    :func:`feature_key`, so that a chunk mostly exercises one part of the plant.
+    """
+    if size < 1:
+        raise CampaignError(f'the chunk size must be at least 1, got {size}')
+    groups: Dict[Tuple, List[int]] = {}
+    for i in indices:
+        groups.setdefault(batch_key(scenarios[i]), []).append(i)
+    out = []
+    for members in groups.values():
+        members.sort(key=lambda i: (feature_key(scenarios[i]), i))
+        pieces = math.ceil(len(members) / size)
+        bounds = [round(k * len(members) / pieces) for k in range(pieces + 1)]
+        out += [members[a:b] for a, b in zip(bounds, bounds[1:])]
+    return sorted(out, key=len, reverse=True)
+
+
+def campaign_key(scenarios: Sequence[Scenario]) -> str:
+    """Return a hash of every scenario (names and parameters), in order."""
+    h = hashlib.sha256(f'format {STORE_FORMAT}\n'.encode())
+    for s in scenarios:
+        h.update(json.dumps(s.as_dict(), sort_keys=True, default=str).encode())
+        h.update(b'\n')
+    return h.hexdigest()
+
+
+def _differences(stored: Mapping[str, Any], given: Mapping[str, Any]) -> List[str]:
+    keys = list(dict.fromkeys([*given, *stored]))
+    return [f'{k} {given.get(k)!r} here, {stored.get(k)!r} there' for k in keys
+            if stored.get(k) != given.get(k)]
+
+
+class Store:
+    """
+    The results of one campaign in a folder, appended chunk by chunk.
+
+    ``manifest.json`` holds the campaign's key, its flight count and the arguments
+    that made it (for the one-line refusal); ``results.jsonl`` one line per flight
+    ``{"i": index, "name": ..., "result": ...}``. A line cut short by a kill is
+    ignored (that flight is flown again).
+    """
+
+    def __init__(self, folder: str, scenarios: Sequence[Scenario],
+                 arguments: Optional[Mapping[str, Any]] = None):
+        self.folder = folder
+        self.names = [s.name for s in scenarios]
+        self.key = campaign_key(scenarios)
+        self.arguments = dict(arguments or {})
+        self.done: Dict[int, Dict[str, Any]] = {}
+        self._file = None
+
+    @property
+    def manifest_path(self) -> str:
+        """Return the manifest's path."""
+        return os.path.join(self.folder, MANIFEST)
+
+    @property
+    def results_path(self) -> str:
+        """Return the results file's path."""
+        return os.path.join(self.folder, RESULTS)
+
+    def check(self) -> None:
+        """Raise CampaignError when the folder holds another campaign; change nothing."""
+        if not os.path.exists(self.manifest_path):
+            return
+        try:
+            with open(self.manifest_path) as f:
+                manifest = json.load(f)
+        except (OSError, ValueError) as err:
+            raise CampaignError(f'{self.manifest_path} is unreadable ({err}); give another '
+                                '--out or remove it') from None
+        if manifest.get('key') == self.key:
+            return
+        diff = _differences(manifest.get('arguments', {}), self.arguments)
+        what = '; '.join(diff) if diff else (
+            f'{len(self.names)} flights here, {manifest.get("flights")} there, or other '
+            'scenarios (the code or a scenario file changed)')
+        raise CampaignError(f'{self.folder} holds another campaign ({what}): give another '
+                            '--out, or remove it to start again')
+
+    def load(self) -> Dict[int, Dict[str, Any]]:
+        """Check, create or load the store; return the results already there by index."""
+        self.check()
+        os.makedirs(self.folder, exist_ok=True)
+        if not os.path.exists(self.manifest_path):
+            tmp = self.manifest_path + '.tmp'
+            with open(tmp, 'w') as f:
+                json.dump({'format': STORE_FORMAT, 'key': self.key, 'flights': len(self.names),
+                           'arguments': self.arguments}, f, indent=1, default=str)
+            os.replace(tmp, self.manifest_path)
+        self.done = dict(self._load())
+        self._file = open(self.results_path, 'a')
+        return self.done
+
+    def _load(self) -> Iterator[Tuple[int, Dict[str, Any]]]:
+        if not os.path.exists(self.results_path):
+            return
+        with open(self.results_path) as f:
+            for line in f:
+                if not line.endswith('\n'):
+                    break  # the last line of a killed run
+                record = json.loads(line)
+                i = record['i']
+                if 0 <= i < len(self.names) and record['name'] == self.names[i]:
+                    yield i, record['result']
+
+    def add(self, indices: Sequence[int], results: Sequence[Dict[str, Any]]) -> None:
+        """Append one chunk's results and make them durable."""
+        lines = ''.join(json.dumps({'i': i, 'name': self.names[i], 'result': r}) + '\n'
+                        for i, r in zip(indices, results))
+        self._file.write(lines)
+        self._file.flush()
+        os.fsync(self._file.fileno())
+        self.done.update(zip(indices, results))
+
+    def close(self) -> None:
+        """Close the results file."""
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+
+
+def _die_with_parent():
+    """Pool worker: Ctrl-C goes to the driver; the worker is killed when its parent dies."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (AttributeError, OSError):
+        pass
+
+
+Job = Tuple[int, List[Scenario], bool]  # (number, scenarios, as a batch)
+
+
+def _call(job):
+    work, number, scenarios, batched = job
+    return number, work(scenarios, batched)
+
+
+def _local(work: Work, jobs: List[Job], processes: int):
+    """Yield (job number, results) as the pool finishes them (inline with one process)."""
+    if processes == 1 or len(jobs) == 1:
+        for number, scenarios, batched in jobs:
+            yield number, work(scenarios, batched)
+        return
+    context = multiprocessing.get_context('forkserver')
+    pool = context.Pool(processes, initializer=_die_with_parent)
+    try:
+        yield from pool.imap_unordered(_call, [(work, *job) for job in jobs])
+        pool.close()
+    finally:
+        pool.terminate()
+        pool.join()
+
+
+def connect_ray(address: Optional[str] = None, cpus: Optional[int] = None):
+    """
+    Return the ``ray`` module, connected: to ``address`` (or RAY_ADDRESS), else local.
+
+    A local instance gets ``cpus`` CPUs, no dashboard and loopback only.
+    """
+    for key, value in RAY_ENV.items():
+        os.environ.setdefault(key, value)
+    try:
+        import ray
+    except ImportError:
+        raise CampaignError('--engine ray needs Ray: ./setup.sh installs it (requirements-dev'
+                            '.txt), or pip install -e .[ray]') from None
+    if ray.is_initialized():
+        return ray
+    address = address or os.environ.get('RAY_ADDRESS') or None
+    try:
+        if address:
+            ray.init(address=address, log_to_driver=False, logging_level='WARNING')
+        else:
+            ray.init(address='local', num_cpus=cpus, include_dashboard=False,
+                     _node_ip_address='127.0.0.1', log_to_driver=False,
+                     logging_level='WARNING')
+    except (ConnectionError, RuntimeError, ValueError) as err:
+        where = address or 'a local instance'
+        raise CampaignError(f'Ray: cannot connect to {where}: {str(err).splitlines()[0]}'
+                            ) from None
+    return ray
+
+
+def _ray_call(work, number, scenarios, batched):
+    import ray
+    return number, work(scenarios, batched), ray.get_runtime_context().get_node_id()
+
+
+def _ray(work: Work, jobs: List[Job], address: Optional[str],
+         cpus: Optional[int], nodes: Optional[set] = None):
+    """Yield (job number, results) as Ray tasks finish; record the nodes that ran them."""
+    ray = connect_ray(address, cpus)
+    remote = ray.remote(num_cpus=1, max_retries=2)(_ray_call)
+    pending = [remote.remote(work, *job) for job in jobs]
+    try:
+        while pending:
+            ready, pending = ray.wait(pending, num_returns=1)
+            number, results, node = ray.get(ready[0])
+            if nodes is not None:
+                nodes.add(node)
+            yield number, results
+    finally:
+        for ref in pending:
+            ray.cancel(ref, force=True)
+
+
+def workers(engine: str, jobs: int, address: Optional[str] = None) -> int:
+    """Return how many chunks run at once: ``jobs`` locally, the cluster's CPUs on Ray."""
+    if engine == 'ray':
+        ray = connect_ray(address, jobs)
+        return max(1, int(ray.cluster_resources().get('CPU', 1)))
+    return jobs
+
+
+def run(scenarios: Sequence[Scenario], work: Work, jobs: int = 2,
+        chunk: Optional[int] = None, engine: str = 'local', address: Optional[str] = None,
+        store: Optional[Store] = None, progress: Optional[str] = 'campaign',
+        nodes: Optional[set] = None, min_batch: int = 1) -> List[Dict[str, Any]]:
+    """
+    Fly every scenario with ``work``, chunk by chunk; return the results in order.
+
+    With a ``store`` the results already there are reused and each finished chunk is
+    appended to it. ``progress`` is the bar's label (None: no bar). On Ray,
+    ``nodes`` collects the IDs of the nodes that ran a chunk.
+    """
+    if engine not in ENGINES:
+        raise CampaignError(f'unknown engine {engine!r}: choose one of {", ".join(ENGINES)}')
+    if jobs < 1:
+        raise CampaignError(f'jobs must be at least 1, got {jobs}')
+    done: Dict[int, Dict[str, Any]] = store.load() if store is not None else {}
+    try:
+        missing = [i for i in range(len(scenarios)) if i not in done]
+        bar = Progress(len(scenarios), progress, ' flights', initial=len(done)) if (
+            progress) else None
+        if missing:
+            count = workers(engine, jobs, address)
+            chunks = plan(scenarios, missing, chunk or chunk_size(len(missing), count))
+            batched = batched_groups(scenarios, min_batch)
+            jobs_list = [(n, [scenarios[i] for i in c], batch_key(scenarios[c[0]]) in batched)
+                         for n, c in enumerate(chunks)]
+            finished = (_local(work, jobs_list, count) if engine == 'local'
+                        else _ray(work, jobs_list, address, jobs, nodes))
+            for number, results in finished:
+                if store is not None:
+                    store.add(chunks[number], results)
+                else:
+                    done.update(zip(chunks[number], results))
+                if bar:
+                    bar.update(len(done))
+        if bar:
+            bar.close()
+    finally:
+        if store is not None:
+            store.close()
+    return [done[i] for i in range(len(scenarios))]
