@@ -17,6 +17,7 @@ from bringup_scripts import cli
 from bringup_scripts import evaluate as evaluation
 from bringup_scripts.orchestrator import domain_id, Run, RunError, Stopped
 from bringup_scripts.scenario_args import add_scenario_options, scenario_from_args
+from quad_smc_nn.analysis.campaign import CampaignError
 from quad_smc_nn.analysis.study import (PAPER_CASES, paper_matrix, PAPER_TRAJECTORIES, parse_case,
                                         run_name)
 from quad_smc_nn.bag.flight_log import EvaluationError
@@ -113,6 +114,7 @@ def parse_args(argv):
                        default=list(PAPER_TRAJECTORIES))
     study.add_argument('--out', default='results/graph_study', help='output folder '
                        '(default: %(default)s)')
+    cli.add_engine_options(study)
     args = parser.parse_args(argv)
     try:
         args.domain = domain_id(args.domain_id if args.domain_id is not None
@@ -152,14 +154,11 @@ def run_study(args) -> int:
         os.path.join(args.out, 'report'), plots=not args.no_plots)
     crashed: List[str] = []
     try:
-        for i, scenario in enumerate(scenarios, start=1):
-            say(f'[{i}/{len(scenarios)}] {scenario.name}')
-            result = Run(scenario, os.path.join(args.out, 'runs', scenario.name),
-                         time_mode=args.time_mode, domain=args.domain,
-                         progress=not args.quiet,
-                         realtime_priority=args.realtime_priority).execute()
+        for i, scenario, result in _flights(scenarios, args):
             say(f'[{i}/{len(scenarios)}] {scenario.name}: {result["wall_time"]:.1f} s wall, '
-                f'{result["bag_check"]["samples"][topics.ODOM]} states recorded')
+                f'{result["bag_check"]["samples"][topics.ODOM]} states recorded'
+                + (f' (Ray node {result["host"]}, domain {result["domain"]})'
+                   if 'node' in result else ''))
             if result['flight']:
                 crashed.append(scenario.name)
                 print(f'quad_bringup: [{i}/{len(scenarios)}] {scenario.name}: flight failed: '
@@ -185,6 +184,24 @@ def run_study(args) -> int:
     say(f'study: {len(scenarios)} runs in {time.monotonic() - start:.1f} s wall '
         f'({flown:.1f} s flying); report in {os.path.join(args.out, "report")}')
     return _failed_flights(crashed, len(scenarios))
+
+
+def _flights(scenarios: List[Scenario], args):
+    """Yield (number, scenario, result) of each flight: one after another, or as Ray tasks."""
+    out = [os.path.join(args.out, 'runs', s.name) for s in scenarios]
+    if args.engine == 'ray':
+        from bringup_scripts.remote import fly_graph
+        say(f'study: {len(scenarios)} Ray tasks, one graph flight each')
+        for i, result in fly_graph(list(zip(scenarios, out)), address=args.address,
+                                   time_mode=args.time_mode,
+                                   realtime_priority=args.realtime_priority):
+            yield i + 1, scenarios[i], result
+        return
+    for i, scenario in enumerate(scenarios, start=1):
+        say(f'[{i}/{len(scenarios)}] {scenario.name}')
+        yield i, scenario, Run(scenario, out[i - 1], time_mode=args.time_mode,
+                               domain=args.domain, progress=not args.quiet,
+                               realtime_priority=args.realtime_priority).execute()
 
 
 def _failed_flights(crashed: List[str], total: int) -> int:
@@ -215,7 +232,7 @@ def main(argv=None) -> int:
             return 1
         say(f'done: {out_dir}')
         return 0
-    except (ParameterError, LaunchError) as err:
+    except (ParameterError, LaunchError, CampaignError) as err:
         print(f'quad_bringup: {err}', file=sys.stderr)
         return 2
     except Stopped as err:

@@ -86,7 +86,7 @@ def parse_args(argv):
     parser.add_argument('--jobs', type=int, default=os.cpu_count() or 1,
                         help='parallel flights (default: %(default)s); with --engine ray, the '
                         'CPUs of a local Ray instance')
-    add_engine_options(parser)
+    cli.add_engine_options(parser)
     parser.add_argument('--chunk', type=int, default=None, metavar='N',
                         help='robustness: flights per batch of the array core (default: a few '
                         f'chunks per worker, at most {campaign.MAX_CHUNK})')
@@ -105,16 +105,6 @@ def parse_args(argv):
     if args.chunk is not None and args.chunk < 1:
         parser.error(f'--chunk must be at least 1, got {args.chunk}')
     return args
-
-
-def add_engine_options(parser):
-    """--engine and --address, shared by quad_study and quad_bringup study."""
-    parser.add_argument('--engine', choices=campaign.ENGINES, default='local',
-                        help='local (default): processes on this machine; ray: Ray tasks, on '
-                        'a local Ray instance or the cluster at --address')
-    parser.add_argument('--address', default=None, metavar='HOST:PORT',
-                        help='with --engine ray: the Ray cluster (default: $RAY_ADDRESS, else '
-                        'a local instance)')
 
 
 def campaign_arguments(args) -> dict:
@@ -224,19 +214,28 @@ def replay_through_graph(flights, results, args):
     from bringup_scripts.orchestrator import Run
     from quad_smc_nn.bag.flight_log import flight_log
     chosen = robustness.replay_subset(flights, args.replay)
+    jobs = [(flights[i].scenario.with_(name=f'replay-{n}'),
+             os.path.join(args.out, 'replay', f'replay-{n}')) for n, i in enumerate(chosen, 1)]
+    if args.engine == 'ray':
+        from bringup_scripts.remote import fly_graph
+        print(f'quad_study: replaying {len(jobs)} flights through the graph as Ray tasks',
+              flush=True)
+        runs = dict(fly_graph(jobs, address=args.address, cpus=args.jobs))
+    else:
+        runs = {}
+        for n, (scenario, out) in enumerate(jobs):
+            print(f'quad_study: replay [{n + 1}/{len(jobs)}] {flights[chosen[n]].scenario.name} '
+                  'through the graph', flush=True)
+            run = Run(scenario, out, progress=False)
+            runs[n] = {**run.execute(), 'wall_time': run.wall_time}
     rows = []
-    for n, i in enumerate(chosen, start=1):
-        flight = flights[i]
-        scenario = flight.scenario.with_(name=f'replay-{n}')
-        print(f'quad_study: replay [{n}/{len(chosen)}] {flight.scenario.name} through the '
-              f'graph', flush=True)
-        run = Run(scenario, os.path.join(args.out, 'replay', scenario.name), progress=False)
-        run.execute()
-        log, _ = flight_log(run.bag_dir, scenario)
+    for n, i in enumerate(chosen):
+        flight, scenario = flights[i], jobs[n][0]
+        log, _ = flight_log(runs[n]['bag'], scenario)
         graph = robustness.flight_metrics(log, scenario)
         rows.append({'flight': flight.scenario.name, 'kind': flight.condition.kind,
                      'magnitude': flight.condition.magnitude, 'core': results[i],
-                     'graph': graph, 'wall_time': run.wall_time})
+                     'graph': graph, 'wall_time': runs[n]['wall_time']})
     text = robustness.replay_markdown(rows)
     with open(os.path.join(args.out, 'replay.md'), 'w') as f:
         f.write(text)
