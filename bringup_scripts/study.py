@@ -187,10 +187,11 @@ def robustness_main(args):
     print(f'quad_study: {len(flights)} robustness flights of {args.duration:g} s on the '
           f'batched core, {where}; results kept in {store}', flush=True)
     start = time.perf_counter()
+    nodes: set = set()
     try:
         results = robustness.run(flights, jobs=args.jobs, chunk=args.chunk, engine=args.engine,
                                  address=args.address, store=store,
-                                 arguments=campaign_arguments(args))
+                                 arguments=campaign_arguments(args), nodes=nodes)
     except campaign.CampaignError as err:
         print(f'quad_study: {err}', file=sys.stderr)
         return 2
@@ -199,6 +200,9 @@ def robustness_main(args):
               'command flies the rest', file=sys.stderr)
         return 130
     wall = time.perf_counter() - start
+    if args.engine == 'ray':
+        print(f'quad_study: the chunks flew on {len(nodes)} Ray node(s): '
+              f'{", ".join(sorted(n[:12] for n in nodes)) or "none (all stored)"}', flush=True)
     paths = robustness.write_report(flights, results, args.out, args.seeds, args.duration, wall,
                                     figures=not args.no_plots)
     print(paths['conclusion'])

@@ -26,6 +26,7 @@ import math
 import multiprocessing
 import os
 import signal
+import socket
 from typing import Any, Callable, Dict, Iterator, List, Mapping, Optional, Sequence, Tuple
 
 from quad_smc_nn.core.controllers import CONTROLLERS
@@ -252,9 +253,14 @@ def connect_ray(address: Optional[str] = None, cpus: Optional[int] = None):
     if ray.is_initialized():
         return ray
     address = address or os.environ.get('RAY_ADDRESS') or None
+    options: Dict[str, Any] = {}
+    if address:
+        host = _reachable(address)
+        if host in ('127.0.0.1', 'localhost'):
+            options['_node_ip_address'] = '127.0.0.1'  # a cluster on this machine: loopback
     try:
         if address:
-            ray.init(address=address, log_to_driver=False, logging_level='WARNING')
+            ray.init(address=address, log_to_driver=False, logging_level='WARNING', **options)
         else:
             ray.init(address='local', num_cpus=cpus, include_dashboard=False,
                      _node_ip_address='127.0.0.1', log_to_driver=False,
@@ -264,6 +270,20 @@ def connect_ray(address: Optional[str] = None, cpus: Optional[int] = None):
         raise CampaignError(f'Ray: cannot connect to {where}: {str(err).splitlines()[0]}'
                             ) from None
     return ray
+
+
+def _reachable(address: str) -> Optional[str]:
+    """Return the host of a HOST:PORT address that accepts connections; raise CampaignError."""
+    host, _, port = address.rpartition(':')
+    if '://' in address or not port.isdigit():
+        return None  # 'auto', ray://...: left to Ray
+    try:
+        socket.create_connection((host, int(port)), timeout=5.0).close()
+    except OSError as err:
+        raise CampaignError(f'Ray: nothing answers at {address} ({err.strerror or err}): start '
+                            'a head there (ray start --head --port PORT) or fix --address'
+                            ) from None
+    return host
 
 
 def _ray_call(work, number, scenarios, batched):
@@ -312,6 +332,10 @@ def run(scenarios: Sequence[Scenario], work: Work, jobs: int = 2,
         raise CampaignError(f'unknown engine {engine!r}: choose one of {", ".join(ENGINES)}')
     if jobs < 1:
         raise CampaignError(f'jobs must be at least 1, got {jobs}')
+    if store is not None:
+        store.check()
+    if engine == 'ray':
+        connect_ray(address, jobs)  # before the store is created: a bad address changes nothing
     done: Dict[int, Dict[str, Any]] = store.load() if store is not None else {}
     try:
         missing = [i for i in range(len(scenarios)) if i not in done]

@@ -189,8 +189,8 @@ def chunks(flights: Sequence[Flight], size: int) -> List[List[int]]:
 
 def run(flights: Sequence[Flight], jobs: int = 2, chunk: Optional[int] = None,
         progress: bool = True, engine: str = 'local', address: Optional[str] = None,
-        store: Optional[str] = None,
-        arguments: Optional[Dict[str, Any]] = None) -> List[Dict[str, Any]]:
+        store: Optional[str] = None, arguments: Optional[Dict[str, Any]] = None,
+        nodes: Optional[set] = None) -> List[Dict[str, Any]]:
     """
     Fly every flight in batched chunks; return their metrics in order.
 
@@ -198,12 +198,12 @@ def run(flights: Sequence[Flight], jobs: int = 2, chunk: Optional[int] = None,
     cluster at ``address``). With ``store`` (a folder) the campaign is resumable: each
     chunk's metrics are written as it completes and a run with the same flights flies
     only the missing ones; ``arguments`` name the flights in the one-line refusal of a
-    store that holds other flights.
+    store that holds other flights. On Ray, ``nodes`` collects the nodes that flew.
     """
     scenarios = [f.scenario for f in flights]
     kept = campaign.Store(store, scenarios, arguments) if store else None
     return campaign.run(scenarios, fly_metrics, jobs=jobs, chunk=chunk, engine=engine,
-                        address=address, store=kept,
+                        address=address, store=kept, nodes=nodes,
                         progress='robustness' if progress else None, min_batch=BATCH_MIN)
 
 
