@@ -107,7 +107,7 @@ def test_a_store_refuses_other_flights_and_changes_nothing(tmp_path):
                  store=campaign.Store(folder, scenarios, {'seeds': 1}))
     before = {n: open(os.path.join(folder, n)).read() for n in os.listdir(folder)}
     other = [s.with_(sim={'duration': 12.0}) for s in scenarios]
-    with pytest.raises(campaign.CampaignError, match=r"seeds 2 here, 1 there") as err:
+    with pytest.raises(campaign.CampaignError, match='seeds 2 here, 1 there') as err:
         campaign.Store(folder, other, {'seeds': 2}).load()
     assert '\n' not in str(err.value)
     with pytest.raises(campaign.CampaignError, match='other scenarios'):
@@ -160,5 +160,5 @@ def test_a_changed_argument_is_refused_with_one_line(tmp_path):
     proc = subprocess.run([BIN, *args[:2], '3', *args[3:]], capture_output=True, text=True,
                           timeout=600)
     assert proc.returncode == 2
-    assert proc.stderr.count('\n') == 1 and "seeds 3 here, 1 there" in proc.stderr
+    assert proc.stderr.count('\n') == 1 and 'seeds 3 here, 1 there' in proc.stderr
     assert {p.name: p.read_bytes() for p in store.iterdir()} == before

@@ -94,7 +94,7 @@ ALIVE = ('import ray, sys; ray.init(address=sys.argv[1], log_to_driver=False, '
 
 @pytest.fixture
 def cluster(tmp_path):
-    """Yield the address of a two-node Ray cluster (one CPU per node) on this machine."""
+    """Yield the address of a Ray cluster of two one-CPU nodes on this machine."""
     port = free_port()
     address = f'127.0.0.1:{port}'
     common = ['--num-cpus', '1', '--node-ip-address', '127.0.0.1', '--block']
@@ -138,6 +138,7 @@ def test_a_two_node_cluster_runs_campaign_and_graph_tasks_on_both(cluster, tmp_p
     assert proc.returncode == 0, proc.stderr
     assert 'flew on 2 Ray node(s)' in proc.stdout
     local = run('quad_study', *TINY, '--out', str(tmp_path / 'local'), '--jobs', '1')
+    assert local.returncode == 0, local.stderr
     assert runs(out) == runs(tmp_path / 'local')
     study = tmp_path / 'graph'
     proc = run('quad_bringup', 'study', '--paper', '--cases', 'smc:0.8', 'smc_nn:0.8',
