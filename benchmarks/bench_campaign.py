@@ -8,8 +8,11 @@ Benchmark of robustness campaigns; prints one JSON document.
   matrix, 40 s flights) and each ``--engines`` entry, the wall time of the whole campaign
   as ``quad_study --robustness`` flies it (resumable store in a scratch folder, metrics
   per flight), flights per second and world-steps (physics steps x flights) per second,
-  side by side in this run. Ray runs on a local instance with ``--jobs`` CPUs (its start
-  is timed apart) or on the cluster at ``--address``.
+  side by side in this run; also the CPU seconds the chunks took in the workers, which
+  a shared machine's load changes far less than the wall time (``worker_cpu_s`` /
+  ``--jobs`` is the wall time with ``--jobs`` free cores, less the driver's work). Ray
+  runs on a local instance with ``--jobs`` CPUs (its start is timed apart) or on the
+  cluster at ``--address``.
 
 The machine's load average is recorded before and after each measurement.
 
@@ -42,12 +45,13 @@ def ceiling(worlds: int, seconds: float, jobs: int) -> dict:
     base = Scenario().with_(sim={'duration': seconds})
     scenarios = [base.with_(disturbance={'gain_a': 0.8 * (i % 5) / 4.0}) for i in range(worlds)]
     before = load()
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     fly_batch(scenarios, keys=())
-    wall = time.perf_counter() - start
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu
     rate = worlds * seconds * base.sim.physics_rate / wall
-    return {'worlds': worlds, 'sim_s': seconds, 'wall_s': wall,
+    return {'worlds': worlds, 'sim_s': seconds, 'wall_s': wall, 'cpu_s': cpu,
             'world_steps_per_s_one_thread': rate, 'world_steps_per_s_x_jobs': rate * jobs,
+            'world_steps_per_cpu_s': worlds * seconds * base.sim.physics_rate / cpu,
             'load_before': before, 'load_after': load()}
 
 
@@ -58,14 +62,18 @@ def campaign_run(flights, engine, jobs, address, chunk) -> dict:
     steps = len(flights) * sim.duration * sim.physics_rate
     try:
         before = load()
+        stats = {}
         start = time.perf_counter()
         robustness.run(flights, jobs=jobs, chunk=chunk, engine=engine, address=address,
-                       store=os.path.join(scratch, 'campaign'), progress=True)
+                       store=os.path.join(scratch, 'campaign'), progress=True, stats=stats)
         wall = time.perf_counter() - start
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
     return {'engine': engine, 'flights': len(flights), 'wall_s': wall,
             'flights_per_s': len(flights) / wall, 'world_steps_per_s': steps / wall,
+            'chunks': stats['chunks'], 'worker_cpu_s': stats['cpu_s'],
+            'cpu_ms_per_flight': 1000.0 * stats['cpu_s'] / len(flights),
+            'wall_s_if_jobs_cores_were_free': stats['cpu_s'] / jobs,
             'load_before': before, 'load_after': load()}
 
 
@@ -97,9 +105,13 @@ def main():
         flights = robustness.matrix(seeds=seeds, duration=args.duration)
         for engine in args.engines:
             row = campaign_run(flights, engine, args.jobs, args.address, args.chunk)
+            steps = len(flights) * args.duration * flights[0].scenario.sim.physics_rate
             row.update(seeds=seeds, requested=count,
                        of_ceiling=row['world_steps_per_s']
-                       / out['ceiling']['world_steps_per_s_x_jobs'])
+                       / out['ceiling']['world_steps_per_s_x_jobs'],
+                       world_steps_per_worker_cpu_s=steps / max(row['worker_cpu_s'], 1e-9),
+                       of_ceiling_per_cpu_s=steps / max(row['worker_cpu_s'], 1e-9)
+                       / out['ceiling']['world_steps_per_cpu_s'])
             out['campaigns'].append(row)
             print(json.dumps(row), flush=True, file=sys.stderr)
     print(json.dumps(out, indent=2))

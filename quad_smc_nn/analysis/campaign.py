@@ -27,6 +27,7 @@ import multiprocessing
 import os
 import signal
 import socket
+import time
 from typing import Any, Callable, Dict, Iterator, List, Mapping, Optional, Sequence, Tuple
 
 from quad_smc_nn.core.controllers import CONTROLLERS
@@ -218,14 +219,16 @@ Job = Tuple[int, List[Scenario], bool]  # (number, scenarios, as a batch)
 
 def _call(job):
     work, number, scenarios, batched = job
-    return number, work(scenarios, batched)
+    cpu = time.process_time()
+    results = work(scenarios, batched)
+    return number, results, time.process_time() - cpu
 
 
 def _local(work: Work, jobs: List[Job], processes: int):
-    """Yield (job number, results) as the pool finishes them (inline with one process)."""
+    """Yield (job number, results, CPU s) as the pool finishes them (inline with one process)."""
     if processes == 1 or len(jobs) == 1:
-        for number, scenarios, batched in jobs:
-            yield number, work(scenarios, batched)
+        for job in jobs:
+            yield _call((work, *job))
         return
     context = multiprocessing.get_context('forkserver')
     pool = context.Pool(processes, initializer=_die_with_parent)
@@ -288,22 +291,23 @@ def _reachable(address: str) -> Optional[str]:
 
 def _ray_call(work, number, scenarios, batched):
     import ray
-    return number, work(scenarios, batched), ray.get_runtime_context().get_node_id()
+    return (*_call((work, number, scenarios, batched)),
+            ray.get_runtime_context().get_node_id())
 
 
 def _ray(work: Work, jobs: List[Job], address: Optional[str],
          cpus: Optional[int], nodes: Optional[set] = None):
-    """Yield (job number, results) as Ray tasks finish; record the nodes that ran them."""
+    """Yield (job number, results, CPU s) as Ray tasks finish; record the nodes that ran them."""
     ray = connect_ray(address, cpus)
     remote = ray.remote(num_cpus=1, max_retries=2)(_ray_call)
     pending = [remote.remote(work, *job) for job in jobs]
     try:
         while pending:
             ready, pending = ray.wait(pending, num_returns=1)
-            number, results, node = ray.get(ready[0])
+            number, results, cpu, node = ray.get(ready[0])
             if nodes is not None:
                 nodes.add(node)
-            yield number, results
+            yield number, results, cpu
     finally:
         for ref in pending:
             ray.cancel(ref, force=True)
@@ -320,14 +324,18 @@ def workers(engine: str, jobs: int, address: Optional[str] = None) -> int:
 def run(scenarios: Sequence[Scenario], work: Work, jobs: int = 2,
         chunk: Optional[int] = None, engine: str = 'local', address: Optional[str] = None,
         store: Optional[Store] = None, progress: Optional[str] = 'campaign',
-        nodes: Optional[set] = None, min_batch: int = 1) -> List[Dict[str, Any]]:
+        nodes: Optional[set] = None, min_batch: int = 1,
+        stats: Optional[Dict[str, float]] = None) -> List[Dict[str, Any]]:
     """
     Fly every scenario with ``work``, chunk by chunk; return the results in order.
 
     With a ``store`` the results already there are reused and each finished chunk is
     appended to it. ``progress`` is the bar's label (None: no bar). On Ray,
-    ``nodes`` collects the IDs of the nodes that ran a chunk.
+    ``nodes`` collects the IDs of the nodes that ran a chunk; ``stats`` gets the
+    chunks flown and the CPU seconds their work took in the workers ('chunks', 'cpu_s').
     """
+    stats = {} if stats is None else stats
+    stats.update(chunks=0, cpu_s=0.0)
     if engine not in ENGINES:
         raise CampaignError(f'unknown engine {engine!r}: choose one of {", ".join(ENGINES)}')
     if jobs < 1:
@@ -349,7 +357,9 @@ def run(scenarios: Sequence[Scenario], work: Work, jobs: int = 2,
                          for n, c in enumerate(chunks)]
             finished = (_local(work, jobs_list, count) if engine == 'local'
                         else _ray(work, jobs_list, address, jobs, nodes))
-            for number, results in finished:
+            for number, results, cpu in finished:
+                stats['chunks'] += 1
+                stats['cpu_s'] += cpu
                 if store is not None:
                     store.add(chunks[number], results)
                 else:

@@ -190,7 +190,8 @@ def chunks(flights: Sequence[Flight], size: int) -> List[List[int]]:
 def run(flights: Sequence[Flight], jobs: int = 2, chunk: Optional[int] = None,
         progress: bool = True, engine: str = 'local', address: Optional[str] = None,
         store: Optional[str] = None, arguments: Optional[Dict[str, Any]] = None,
-        nodes: Optional[set] = None) -> List[Dict[str, Any]]:
+        nodes: Optional[set] = None,
+        stats: Optional[Dict[str, float]] = None) -> List[Dict[str, Any]]:
     """
     Fly every flight in batched chunks; return their metrics in order.
 
@@ -198,12 +199,13 @@ def run(flights: Sequence[Flight], jobs: int = 2, chunk: Optional[int] = None,
     cluster at ``address``). With ``store`` (a folder) the campaign is resumable: each
     chunk's metrics are written as it completes and a run with the same flights flies
     only the missing ones; ``arguments`` name the flights in the one-line refusal of a
-    store that holds other flights. On Ray, ``nodes`` collects the nodes that flew.
+    store that holds other flights. On Ray, ``nodes`` collects the nodes that flew;
+    ``stats`` gets the chunk count and the workers' CPU seconds.
     """
     scenarios = [f.scenario for f in flights]
     kept = campaign.Store(store, scenarios, arguments) if store else None
     return campaign.run(scenarios, fly_metrics, jobs=jobs, chunk=chunk, engine=engine,
-                        address=address, store=kept, nodes=nodes,
+                        address=address, store=kept, nodes=nodes, stats=stats,
                         progress='robustness' if progress else None, min_batch=BATCH_MIN)
 
 
