@@ -162,3 +162,18 @@ def test_a_changed_argument_is_refused_with_one_line(tmp_path):
     assert proc.returncode == 2
     assert proc.stderr.count('\n') == 1 and 'seeds 3 here, 1 there' in proc.stderr
     assert {p.name: p.read_bytes() for p in store.iterdir()} == before
+
+
+def test_a_store_in_use_is_refused(tmp_path):
+    scenarios = [f.scenario for f in sample(kinds=('nominal',))]
+    folder = str(tmp_path / 'store')
+    first = campaign.Store(folder, scenarios, {'seeds': 1})
+    first.load()
+    try:
+        with pytest.raises(campaign.CampaignError, match='in use by another run'):
+            campaign.Store(folder, scenarios, {'seeds': 1}).load()
+    finally:
+        first.close()
+    again = campaign.Store(folder, scenarios, {'seeds': 1})
+    again.load()  # free again once the first is closed
+    again.close()

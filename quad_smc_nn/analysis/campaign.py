@@ -20,6 +20,7 @@ and ``ray`` (Ray tasks on a local instance or on a cluster at ``address``).
 """
 
 import ctypes
+import fcntl
 import hashlib
 import json
 import math
@@ -40,7 +41,7 @@ MAX_CHUNK = 768
 MIN_CHUNK = 64  # smaller batches pay numpy's per-call overhead more than they balance
 CHUNKS_PER_WORKER = 3  # enough pieces per worker for the pool to stay balanced
 STORE_FORMAT = 1
-RESULTS, MANIFEST = 'results.jsonl', 'manifest.json'
+RESULTS, MANIFEST, LOCK = 'results.jsonl', 'manifest.json', 'lock'
 # Ray kept local and quiet unless told otherwise (no usage reports, no dashboard).
 RAY_ENV = {'RAY_USAGE_STATS_ENABLED': '0'}
 
@@ -122,7 +123,8 @@ class Store:
     ``manifest.json`` holds the campaign's key, its flight count and the arguments
     that made it (for the one-line refusal); ``results.jsonl`` one line per flight
     ``{"i": index, "name": ..., "result": ...}``. A line cut short by a kill is
-    ignored (that flight is flown again).
+    ignored (that flight is flown again). One run at a time: a second one on the same
+    folder is refused (an exclusive ``flock`` on ``lock``, released when a run ends).
     """
 
     def __init__(self, folder: str, scenarios: Sequence[Scenario],
@@ -132,7 +134,7 @@ class Store:
         self.key = campaign_key(scenarios)
         self.arguments = dict(arguments or {})
         self.done: Dict[int, Dict[str, Any]] = {}
-        self._file = None
+        self._file = self._lock = None
 
     @property
     def manifest_path(self) -> str:
@@ -173,6 +175,14 @@ class Store:
                 json.dump({'format': STORE_FORMAT, 'key': self.key, 'flights': len(self.names),
                            'arguments': self.arguments}, f, indent=1, default=str)
             os.replace(tmp, self.manifest_path)
+        self._lock = open(os.path.join(self.folder, LOCK), 'a+')
+        try:
+            fcntl.flock(self._lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            self._lock.close()
+            self._lock = None
+            raise CampaignError(f'{self.folder} is in use by another run of this campaign: '
+                                'wait for it, or stop it first') from None
         self.done = dict(self._load())
         self._file = open(self.results_path, 'a')
         return self.done
@@ -203,6 +213,9 @@ class Store:
         if self._file is not None:
             self._file.close()
             self._file = None
+        if self._lock is not None:
+            self._lock.close()  # releases the flock
+            self._lock = None
 
 
 def _die_with_parent():
