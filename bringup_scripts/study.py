@@ -13,7 +13,7 @@ import time
 
 from bringup_scripts import cli
 from bringup_scripts.scenario_args import add_scenario_options, scenario_from_args
-from quad_smc_nn.analysis import beyond, plots, robustness
+from quad_smc_nn.analysis import beyond, campaign, plots, robustness
 from quad_smc_nn.analysis.study import (evaluate_run, PAPER_CASES, paper_matrix,
                                         PAPER_TRAJECTORIES, parse_case, run_name, text_table,
                                         write_report)
@@ -90,7 +90,12 @@ def parse_args(argv):
                         'and compare them with the batched core (default: %(default)s)')
     parser.add_argument('--no-plots', action='store_true', help='skip the PNG figures')
     parser.add_argument('--jobs', type=int, default=os.cpu_count() or 1,
-                        help='parallel flights (default: %(default)s)')
+                        help='parallel flights (default: %(default)s); with --engine ray, the '
+                        'CPUs of a local Ray instance')
+    cli.add_engine_options(parser)
+    parser.add_argument('--chunk', type=int, default=None, metavar='N',
+                        help='robustness: flights per batch of the array core (default: a few '
+                        f'chunks per worker, at most {campaign.MAX_CHUNK})')
     args = parser.parse_args(argv)
     if not (args.offline or args.robustness):
         parser.error('choose --offline or --robustness (the study through the ROS graph is '
@@ -103,7 +108,16 @@ def parse_args(argv):
         parser.error(f'--duration must be positive, got {args.duration}')
     if args.jobs < 1:
         parser.error(f'--jobs must be at least 1, got {args.jobs}')
+    if args.chunk is not None and args.chunk < 1:
+        parser.error(f'--chunk must be at least 1, got {args.chunk}')
     return args
+
+
+def campaign_arguments(args) -> dict:
+    """Return the arguments that define a robustness campaign's flights (its store's key)."""
+    return {'seeds': args.seeds, 'duration': args.duration, 'trajectories': args.trajectories,
+            'scenario': args.scenario, 'set': args.set, 'with': args.with_,
+            'physics_rate': args.physics_rate, 'control_rate': args.control_rate}
 
 
 def main(argv=None):
@@ -180,11 +194,28 @@ def robustness_main(args):
         return 2
     args.duration = base.sim.duration
     flights = robustness.matrix(seeds=args.seeds, base=base, trajectories=args.trajectories)
+    where = (f'{args.jobs} process(es)' if args.engine == 'local' else
+             f'Ray ({args.address or os.environ.get("RAY_ADDRESS") or "local instance"})')
+    store = os.path.join(args.out, 'campaign')
     print(f'quad_study: {len(flights)} robustness flights of {args.duration:g} s on the '
-          f'batched core, {args.jobs} process(es)', flush=True)
+          f'batched core, {where}; results kept in {store}', flush=True)
     start = time.perf_counter()
-    results = robustness.run(flights, jobs=args.jobs)
+    nodes: set = set()
+    try:
+        results = robustness.run(flights, jobs=args.jobs, chunk=args.chunk, engine=args.engine,
+                                 address=args.address, store=store,
+                                 arguments=campaign_arguments(args), nodes=nodes)
+    except campaign.CampaignError as err:
+        print(f'quad_study: {err}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f'\nquad_study: interrupted; the finished chunks are kept in {store}: the same '
+              'command flies the rest', file=sys.stderr)
+        return 130
     wall = time.perf_counter() - start
+    if args.engine == 'ray':
+        print(f'quad_study: the chunks flew on {len(nodes)} Ray node(s): '
+              f'{", ".join(sorted(n[:12] for n in nodes)) or "none (all stored)"}', flush=True)
     paths = robustness.write_report(flights, results, args.out, args.seeds, args.duration, wall,
                                     figures=not args.no_plots)
     print(paths['conclusion'])
@@ -200,19 +231,28 @@ def replay_through_graph(flights, results, args):
     from bringup_scripts.orchestrator import Run
     from quad_smc_nn.bag.flight_log import flight_log
     chosen = robustness.replay_subset(flights, args.replay)
+    jobs = [(flights[i].scenario.with_(name=f'replay-{n}'),
+             os.path.join(args.out, 'replay', f'replay-{n}')) for n, i in enumerate(chosen, 1)]
+    if args.engine == 'ray':
+        from bringup_scripts.remote import fly_graph
+        print(f'quad_study: replaying {len(jobs)} flights through the graph as Ray tasks',
+              flush=True)
+        runs = dict(fly_graph(jobs, address=args.address, cpus=args.jobs))
+    else:
+        runs = {}
+        for n, (scenario, out) in enumerate(jobs):
+            print(f'quad_study: replay [{n + 1}/{len(jobs)}] {flights[chosen[n]].scenario.name} '
+                  'through the graph', flush=True)
+            run = Run(scenario, out, progress=False)
+            runs[n] = {**run.execute(), 'wall_time': run.wall_time}
     rows = []
-    for n, i in enumerate(chosen, start=1):
-        flight = flights[i]
-        scenario = flight.scenario.with_(name=f'replay-{n}')
-        print(f'quad_study: replay [{n}/{len(chosen)}] {flight.scenario.name} through the '
-              f'graph', flush=True)
-        run = Run(scenario, os.path.join(args.out, 'replay', scenario.name), progress=False)
-        run.execute()
-        log, _ = flight_log(run.bag_dir, scenario)
+    for n, i in enumerate(chosen):
+        flight, scenario = flights[i], jobs[n][0]
+        log, _ = flight_log(runs[n]['bag'], scenario)
         graph = robustness.flight_metrics(log, scenario)
         rows.append({'flight': flight.scenario.name, 'kind': flight.condition.kind,
                      'magnitude': flight.condition.magnitude, 'core': results[i],
-                     'graph': graph, 'wall_time': run.wall_time})
+                     'graph': graph, 'wall_time': runs[n]['wall_time']})
     text = robustness.replay_markdown(rows)
     with open(os.path.join(args.out, 'replay.md'), 'w') as f:
         f.write(text)
