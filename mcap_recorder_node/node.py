@@ -4,8 +4,8 @@ Record topics to an MCAP bag in rosbag2's layout (the graph's ``ros2 bag record`
 Reads every selected topic as CDR bytes, with a QoS adapted to the publishers' offers
 as rosbag2 does, and keeps discovering new topics. The readers are not spun by the
 executor: every ``poll_period`` the recorder takes all that is queued on every reader
-and writes it (one wake-up per period, however many messages: the executor's
-callback per message cost the graph's lockstep flights a third of their speed). The
+and writes it (one wake-up per period, however many messages: an executor callback
+per message cost three times the CPU, docs/performance.md). The
 log time is the DDS reception time, the publish time the writer's source timestamp.
 SIGINT and SIGTERM finalize the bag; a kill -9 loses the open chunk and what was
 still in flight to the recorder.
