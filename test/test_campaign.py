@@ -53,7 +53,16 @@ def test_chunks_keep_plant_features_together():
     mixed = sum(len({campaign.feature_key(scenarios[i])[:4] for i in c}) for c in
                 campaign.plan(scenarios, range(len(scenarios)), 48))
     chunks = campaign.plan(scenarios, range(len(scenarios)), 48)
-    assert mixed < 1.5 * len(chunks)  # mostly one plant feature set per chunk
+    # Sorted by feature within each batch group, a chunk is a run of that order: it holds
+    # a second feature set only where the run crosses a boundary between two of them.
+    groups = {}
+    for s in scenarios:
+        groups.setdefault(campaign.batch_key(s), set()).add(campaign.feature_key(s)[:4])
+    boundaries = sum(len(features) - 1 for features in groups.values())
+    assert mixed <= len(chunks) + boundaries
+    shuffled = sum(len({campaign.feature_key(scenarios[i])[:4] for i in c}) for c in
+                   [list(range(len(scenarios)))[k::len(chunks)] for k in range(len(chunks))])
+    assert mixed < shuffled / 2  # far fewer than chunks cut without regard to the plant
 
 
 def test_results_are_equal_whatever_the_batch_and_one_by_one():
