@@ -69,6 +69,21 @@ def test_verdict_applies_the_three_criteria_against_the_best_other():
 
 
 def test_gust_force_oscillation_grows_with_the_gust():
-    small = beyond.gust_force_oscillation(0.2, 0.5, 0, 12.0, 2.0, 9.81)
-    large = beyond.gust_force_oscillation(3.0, 0.5, 0, 12.0, 2.0, 9.81)
-    assert small == 0.0 and large >= 8.0
+    small = beyond.gust_force_oscillation(0.2, 0.5, [0, 1], 12.0, 2.0, 9.81)
+    large = beyond.gust_force_oscillation(3.0, 0.5, [0, 1], 12.0, 2.0, 9.81)
+    assert small == [0.0, 0.0] and min(large) >= 8.0
+    assert beyond.gust_force_oscillation(3.0, 0.5, [1], 12.0, 2.0, 9.81) == large[1:]
+
+
+def test_the_gusts_alone_are_the_gusts_of_a_flown_plant():
+    from quad_smc_nn.core.params import DisturbanceParams, SimParams, VehicleParams
+    from quad_smc_nn.core.plant import Quadrotor
+    sim = SimParams(ground=False)
+    flown, alone = (Quadrotor(VehicleParams(), sim, DisturbanceParams(gust_std=1.5, seed=4))
+                    for _ in range(2))
+    flown.command((600.0,) * 4)
+    for count in (1, 4, 1500):
+        flown.step(count)
+        alone.step_gusts(count)
+        assert alone.gust == flown.gust and alone.external_force() == flown.external_force()
+    assert alone.state[10] == 0.0 != flown.state[10]  # no physics flown

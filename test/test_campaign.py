@@ -10,7 +10,7 @@ import time
 from hypothesis import given, settings, strategies as st
 import pytest
 from quad_smc_nn.analysis import campaign, robustness as rb
-from quad_smc_nn.core.offline import fly_batch
+from quad_smc_nn.core.offline import fly_batch, shared_sim
 
 BIN = os.path.join(os.path.dirname(sys.executable), 'quad_study')
 # A small campaign: every condition and controller, one seed, one trajectory, 11 s flights.
@@ -38,7 +38,8 @@ def test_a_plan_holds_each_flight_once_in_batchable_chunks(size, picked):
     assert [len(c) for c in chunks] == sorted((len(c) for c in chunks), reverse=True)
     for c in chunks:
         first = SCENARIOS[c[0]]
-        assert all(SCENARIOS[i].sim == first.sim for i in c)
+        # One batch: the same sim parameters but the rotor lag (a per-world array of the core).
+        assert all(shared_sim(SCENARIOS[i].sim) == shared_sim(first.sim) for i in c)
         assert len({SCENARIOS[i].controller.kind == 'pid' for i in c}) == 1
     groups = {}
     for i in indices:
@@ -50,17 +51,17 @@ def test_a_plan_holds_each_flight_once_in_batchable_chunks(size, picked):
 
 def test_chunks_keep_plant_features_together():
     scenarios = [f.scenario for f in rb.matrix(seeds=2, duration=11.0)]
-    mixed = sum(len({campaign.feature_key(scenarios[i])[:4] for i in c}) for c in
+    mixed = sum(len({campaign.feature_key(scenarios[i])[:5] for i in c}) for c in
                 campaign.plan(scenarios, range(len(scenarios)), 48))
     chunks = campaign.plan(scenarios, range(len(scenarios)), 48)
     # Sorted by feature within each batch group, a chunk is a run of that order: it holds
     # a second feature set only where the run crosses a boundary between two of them.
     groups = {}
     for s in scenarios:
-        groups.setdefault(campaign.batch_key(s), set()).add(campaign.feature_key(s)[:4])
+        groups.setdefault(campaign.batch_key(s), set()).add(campaign.feature_key(s)[:5])
     boundaries = sum(len(features) - 1 for features in groups.values())
     assert mixed <= len(chunks) + boundaries
-    shuffled = sum(len({campaign.feature_key(scenarios[i])[:4] for i in c}) for c in
+    shuffled = sum(len({campaign.feature_key(scenarios[i])[:5] for i in c}) for c in
                    [list(range(len(scenarios)))[k::len(chunks)] for k in range(len(chunks))])
     assert mixed < shuffled / 2  # far fewer than chunks cut without regard to the plant
 

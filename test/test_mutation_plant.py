@@ -202,6 +202,39 @@ def test_batched_plant_equals_its_worlds_flown_alone():
     assert batch.state[10][0] == 0.0 < batch.state[10][1]  # one landed, one flies
 
 
+def test_a_batch_of_mixed_rotor_lags_equals_each_world_in_a_batch_of_its_own():
+    vehicles, disturbances = _worlds()
+    sim = SimParams(initial_z=1.0)
+    taus = [0.0, 0.02, 0.05]
+    batch = Quadrotor(vehicles, sim, disturbances, taus)
+    alone = [Quadrotor([v], sim, [d], [tau]) for v, d, tau in zip(vehicles, disturbances, taus)]
+    floats = [Quadrotor(v, sim.updated(motor_time_constant=tau), d)
+              for v, d, tau in zip(vehicles, disturbances, taus)]
+    commands = [(900.0, 760.0, 910.0, 770.0), (850.0, 790.0, 840.0, 800.0), (820.0,) * 4]
+    for sample in range(8):
+        batch.command(tuple(np.array(c) for c in zip(*commands)))
+        for i, (one, single) in enumerate(zip(alone, floats)):
+            one.command(tuple(np.array([c]) for c in commands[i]))
+            single.command(commands[i])
+        batch.step(2 - sample % 2)
+        for i, (one, single) in enumerate(zip(alone, floats)):
+            one.step(2 - sample % 2)
+            single.step(2 - sample % 2)
+            # Bit for bit against its own batch: a world's company does not change it.
+            assert [v[i] for v in batch.state] == [v[0] for v in one.state], (sample, i)
+            assert [w[i] for w in batch.rotor_speeds] == [w[0] for w in one.rotor_speeds]
+            assert np.allclose([v[i] for v in batch.state], single.state, rtol=1e-10, atol=1e-12)
+            assert np.allclose([w[i] for w in batch.rotor_speeds], single.rotor_speeds,
+                               rtol=1e-12)
+        # The prompt world spins at its command, even where w + (wc - w) would round.
+        assert [w[0] for w in batch.rotor_speeds] == list(commands[0])
+        commands = [tuple(w * 1.01 for w in c) for c in commands]
+        commands[0] = (0.1,) * 4 if sample % 2 == 0 else (900.0,) * 4
+    assert batch.rotor_speeds[0][1] < commands[1][0] / 1.01  # lagged: not there yet
+    with pytest.raises(ValueError, match='motor time constant'):
+        Quadrotor(vehicles, sim, disturbances, taus[:2])
+
+
 # --- Ground contact ------------------------------------------------------------------------
 
 def test_a_step_that_ends_exactly_on_the_ground_is_not_a_contact():

@@ -111,3 +111,26 @@ def test_bad_scenarios_are_one_line_errors(mapping, needle):
     with pytest.raises(ParameterError) as err:
         Scenario.from_mapping(mapping)
     assert needle in str(err.value) and '\n' not in str(err.value)
+
+
+@pytest.mark.parametrize('duration', [0.004, 0.008, 1.0])  # 1, 2 and 250 control samples
+def test_the_gain_ends_are_the_first_and_last_logged_gains(duration):
+    scenarios = [short('smc_nn', duration=duration, gain_a=0.8 * i, seed=i) for i in range(3)]
+    for log, scenario in zip(fly_batch(scenarios, keys=('gains', 'gain_ends')), scenarios):
+        alone = fly(scenario, keys=('gains', 'gain_ends'))
+        for one in (log, alone):
+            assert one['gain_ends'].shape == (2, 8)
+            assert np.array_equal(one['gain_ends'], one['gains'][[0, -1]])
+        assert np.allclose(alone['gain_ends'], log['gain_ends'], rtol=1e-9)
+    assert 'gain_ends' not in fly(short('pid', duration=duration), keys=('t', 'gain_ends'))
+
+
+def test_a_batch_may_mix_rotor_lags_but_no_other_sim_parameter():
+    lagged = short('smc', duration=2.0).with_(sim={'motor_time_constant': 0.05})
+    prompt = short('smc', duration=2.0)
+    logs = fly_batch([lagged, prompt, lagged])
+    for log, scenario in zip(logs, (lagged, prompt, lagged)):
+        assert np.allclose(log['state'], fly(scenario)['state'], rtol=1e-8, atol=1e-8)
+    assert not np.allclose(logs[0]['rotor_speeds'], logs[1]['rotor_speeds'])
+    with pytest.raises(ValueError, match='sim'):
+        fly_batch([lagged, short('smc', duration=2.0).with_(sim={'control_rate': 500.0})])

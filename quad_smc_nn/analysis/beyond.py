@@ -11,7 +11,7 @@ adaptation moves while a rotor is saturated. Pure numpy, on the logs of
 """
 
 import math
-from typing import Any, Dict, Mapping, Optional, Sequence
+from typing import Any, Dict, List, Mapping, Optional, Sequence
 
 import numpy as np
 from quad_smc_nn.analysis.metrics import oscillation_time, U1_THRESHOLD_PER_WEIGHT
@@ -201,26 +201,31 @@ def verdict_markdown(verdicts: Sequence[Dict], new: str, controllers: Sequence[s
     return '\n'.join(lines)
 
 
-def gust_force_oscillation(std: float, time_constant: float, seed: int, duration: float,
-                           mass: float, gravity: float) -> float:
+def gust_force_oscillation(std: float, time_constant: float, seeds: Sequence[int],
+                           duration: float, mass: float, gravity: float) -> List[float]:
     """
-    Return T_osc (theta = 0.025 m g) of the vertical gust force itself over a flight.
+    Return per seed T_osc (theta = 0.025 m g) of the vertical gust force over a flight.
 
     A controller that holds the altitude against the gust must make U1 carry this
     force, so this is the T_osc U1 that perfect rejection shows (the plant's own
-    gust generator, same seed as the flight).
+    gust generator, same seed as the flight; the seeds are one batch, the physics
+    is not flown).
     """
     from quad_smc_nn.core.params import DisturbanceParams, SimParams, VehicleParams
     from quad_smc_nn.core.plant import Quadrotor
     sim = SimParams(duration=duration, ground=False)
-    plant = Quadrotor(VehicleParams(mass=mass, gravity=gravity), sim, DisturbanceParams(
-        gust_std=std, gust_time_constant=time_constant, seed=seed))
+    worlds = len(seeds)
+    plant = Quadrotor([VehicleParams(mass=mass, gravity=gravity)] * worlds, sim, [
+        DisturbanceParams(gust_std=std, gust_time_constant=time_constant, seed=seed)
+        for seed in seeds])
     samples = int(round(duration * sim.control_rate))
-    t, force = np.empty(samples), np.empty(samples)
+    t = np.arange(samples) * sim.control_period
+    force = np.empty((samples, worlds))
     for k in range(samples):
-        t[k], force[k] = plant.time, plant.external_force()[2]
-        plant.step(sim.steps_per_control)
-    return oscillation_time(t, force, U1_THRESHOLD_PER_WEIGHT * mass * gravity)
+        force[k] = plant.external_force()[2]
+        plant.step_gusts(sim.steps_per_control)
+    threshold = U1_THRESHOLD_PER_WEIGHT * mass * gravity
+    return [oscillation_time(t, force[:, i], threshold) for i in range(worlds)]
 
 
 RATE_CASES = ((250.0, 'per_sample'), (250.0, 'continuous'), (1000.0, 'per_sample'),

@@ -32,12 +32,15 @@ import time
 from typing import Any, Callable, Dict, Iterator, List, Mapping, Optional, Sequence, Tuple
 
 from quad_smc_nn.core.controllers import CONTROLLERS
+from quad_smc_nn.core.offline import shared_sim
 from quad_smc_nn.core.scenario import Scenario
 from quad_smc_nn.progress import Progress
 
 ENGINES = ('local', 'ray')
-# Largest batch: 40 s logs of 768 worlds are ~1.2 GB per process; larger buys little speed.
-MAX_CHUNK = 768
+# Largest batch: the lean 40 s logs of 1,536 worlds are ~1.6 GB per process; the array
+# core is fastest per world between about 1,000 and 2,000 worlds (numpy calls amortised,
+# the state still in cache).
+MAX_CHUNK = 1536
 MIN_CHUNK = 64  # smaller batches pay numpy's per-call overhead more than they balance
 CHUNKS_PER_WORKER = 3  # enough pieces per worker for the pool to stay balanced
 STORE_FORMAT = 1
@@ -54,14 +57,14 @@ class CampaignError(ValueError):
 
 def batch_key(scenario: Scenario) -> Tuple:
     """Return what worlds must share to fly in one batch (the array core's rule)."""
-    return (scenario.sim, CONTROLLERS[scenario.controller.kind].cls.__name__)
+    return (shared_sim(scenario.sim), CONTROLLERS[scenario.controller.kind].cls.__name__)
 
 
 def feature_key(scenario: Scenario) -> Tuple:
     """Return which optional parts of the plant a world exercises (sorts chunks)."""
     d = scenario.disturbance
     return (bool(d.wind_x or d.wind_y or d.wind_z), d.gust_std > 0.0, d.payload_mass > 0.0,
-            bool(d.has_noise), scenario.controller.kind)
+            bool(d.has_noise), scenario.sim.motor_time_constant > 0.0, scenario.controller.kind)
 
 
 def chunk_size(flights: int, workers: int) -> int:

@@ -140,11 +140,11 @@ def flight_metrics(log, scenario: Scenario) -> Dict[str, Any]:
     osc = metrics.oscillation_report(log['t'], log['thrust_torques'][:, 0],
                                      log['position_ref'][:, 2] - log['position'][:, 2],
                                      mass=scenario.vehicle.mass,
-                                     gravity=scenario.vehicle.gravity)
+                                     gravity=scenario.vehicle.gravity, factors=())
     tv = metrics.chattering(log['t'], log['thrust_torques'])['u1']
     change = {'eps': None, 'w': None}
-    if 'gains' in log:
-        g = log['gains']
+    g = log.get('gain_ends', log.get('gains'))
+    if g is not None:
         relative = np.abs(g[-1] - g[0]) / np.maximum(np.abs(g[0]), 1e-12)
         change = {'eps': float(relative[:4].max()), 'w': float(relative[4:].max())}
     return {'success': bool(after['max_3d'] < SUCCESS_BOUND), 'finite': True,
@@ -158,20 +158,14 @@ BATCH_MIN = 8  # below this many worlds, one-by-one floats beat numpy's per-call
 
 def _fly_one(scenario: Scenario) -> Dict[str, Any]:
     try:
-        return flight_metrics(fly(scenario, keys=KEYS), scenario)
+        return flight_metrics(fly(scenario, keys=METRIC_KEYS), scenario)
     except FlightDiverged:
         return DIVERGED
 
 
-def _fly_chunk(scenarios: Sequence[Scenario]) -> List[Dict[str, Any]]:
-    if len(scenarios) < BATCH_MIN:
-        return [_fly_one(s) for s in scenarios]
-    logs = fly_batch(scenarios, keys=KEYS)
-    return [flight_metrics(log, s) for log, s in zip(logs, scenarios)]
-
-
-# What flight_metrics reads (KEYS less the rotor speeds); a test checks the results agree.
-METRIC_KEYS = tuple(k for k in KEYS if k != 'rotor_speeds')
+# What flight_metrics reads (KEYS less the rotor speeds, the gains at the first and the
+# last sample only); a test checks the results agree.
+METRIC_KEYS = tuple('gain_ends' if k == 'gains' else k for k in KEYS if k != 'rotor_speeds')
 
 
 def fly_metrics(scenarios: Sequence[Scenario], batched: bool = True) -> List[Dict[str, Any]]:
@@ -395,9 +389,8 @@ def beyond_section(verdicts, rows, seeds: int, duration: float, flights) -> str:
             continue
         why = ''
         if v['kind'] == 'gusts' and v['failed'] == ['T_osc U1']:
-            floor = [beyond.gust_force_oscillation(v['magnitude'], 0.5, seed, duration,
-                                                   vehicle.mass, vehicle.gravity)
-                     for seed in range(seeds)]
+            floor = beyond.gust_force_oscillation(v['magnitude'], 0.5, range(seeds), duration,
+                                                  vehicle.mass, vehicle.gravity)
             calm = [f'{c} {r["osc_u1"]["median"]:g} s at {r["rmse_3d"]["median"]:.3g} m'
                     for c, r in v['cells'].items() if c != BEYOND
                     and (r['osc_u1']['median'] or 0.0) <= beyond.OSC_LIMIT]

@@ -112,39 +112,62 @@ def unmix_attitude_priority(u1, u2, u3, u4, c: Coefficients, ops=SCALAR):
     return tuple(sqrt(clip(fitted + v, 0.0, top)) for v in parts), saturated
 
 
+class StepTerms(NamedTuple):
+    """The products of eqs. 9-20 that hold over a step (input and mass held)."""
+
+    a3_ob: object
+    a6_ob: object
+    b1_u2: object
+    b2_u3: object
+    b3_u4: object
+    acc: object
+    drag_x: object
+    drag_y: object
+    drag_z: object
+
+
+def step_terms(u, c: Coefficients, inv_mass) -> StepTerms:
+    """Return the held products of :func:`derivative`, computed once per RK4 step."""
+    u1, u2, u3, u4, ob = u
+    return StepTerms(c.a3 * ob, c.a6 * ob, c.b1 * u2, c.b2 * u3, c.b3 * u4, u1 * inv_mass,
+                     -c.kftx * inv_mass, -c.kfty * inv_mass, -c.kftz * inv_mass)
+
+
 def derivative(x, u, c: Coefficients, inv_mass, forcing, external, ops=SCALAR):
     """
     Return dx/dt of eqs. 9-20 as a 12-tuple.
 
     ``u`` is (U1, U2, U3, U4, Omega_bar) of the applied rotor speeds; ``forcing``
     the multipliers (A sin t, B cos t, C cos 2t, D sin 2t) of the paper's
-    disturbances fs1..fs4 (eqs. 33-34, literal state indices); ``external`` an
-    external acceleration (ax, ay, az) in the world frame, for example wind.
+    disturbances fs1..fs4 (eqs. 33-34, literal state indices), or None where
+    they are all zero; ``external`` an external acceleration (ax, ay, az) in
+    the world frame (for example wind), or None where there is none.
     """
+    return held_derivative(x, step_terms(u, c, inv_mass), c, forcing, external, ops)
+
+
+def held_derivative(x, terms: StepTerms, c: Coefficients, forcing, external, ops=SCALAR):
+    """:func:`derivative` with its held products given (RK4 computes them once a step)."""
     phi, p, theta, q, psi, r, _, vx, _, vy, _, vz = x
-    u1, u2, u3, u4, ob = u
-    fz, fphi, ftheta, fpsi = forcing
-    a1, a2, a3, a4, a5, a6, a7, a8, b1, b2, b3, kftx, kfty, kftz, g = c[:15]
+    a3_ob, a6_ob, b1_u2, b2_u3, b3_u4, acc, drag_x, drag_y, drag_z = terms
     cos, sin = ops.cos, ops.sin
     cphi, sphi = cos(phi), sin(phi)
     ctheta, stheta = cos(theta), sin(theta)
     cpsi, spsi = cos(psi), sin(psi)
-    acc = u1 * inv_mass
     tilt = cphi * stheta
-    return (
-        p,
-        a1 * q * r + a2 * p * p + a3 * ob * q + b1 * u2 + fphi * phi,
-        q,
-        a4 * p * r + a5 * q * q + a6 * ob * p + b2 * u3 + ftheta * psi,
-        r,
-        a7 * p * q + a8 * r * r + b3 * u4 + fpsi * theta,
-        vx,
-        -kftx * inv_mass * vx + acc * (tilt * cpsi + sphi * spsi) + external[0],
-        vy,
-        -kfty * inv_mass * vy + acc * (tilt * spsi - sphi * cpsi) + external[1],
-        vz,
-        -kftz * inv_mass * vz + cphi * ctheta * acc - g + fz * phi + external[2],
-    )
+    p_dot = c.a1 * q * r + c.a2 * p * p + a3_ob * q + b1_u2
+    q_dot = c.a4 * p * r + c.a5 * q * q + a6_ob * p + b2_u3
+    r_dot = c.a7 * p * q + c.a8 * r * r + b3_u4
+    ax = drag_x * vx + acc * (tilt * cpsi + sphi * spsi)
+    ay = drag_y * vy + acc * (tilt * spsi - sphi * cpsi)
+    az = drag_z * vz + cphi * ctheta * acc - c.gravity
+    if forcing is not None:
+        fz, fphi, ftheta, fpsi = forcing
+        p_dot, q_dot, r_dot = p_dot + fphi * phi, q_dot + ftheta * psi, r_dot + fpsi * theta
+        az = az + fz * phi
+    if external is not None:
+        ax, ay, az = ax + external[0], ay + external[1], az + external[2]
+    return (p, p_dot, q, q_dot, r, r_dot, vx, ax, vy, ay, vz, az)
 
 
 def paper_forcing(gains, t):
@@ -162,17 +185,43 @@ def _moved(x, a, k):
             x6 + a * k6, x7 + a * k7, x8 + a * k8, x9 + a * k9, x10 + a * k10, x11 + a * k11)
 
 
+def _moved_rows(x, a, k):
+    # The batched state is one (12, worlds) array: x + a k in two numpy calls, not 24.
+    return x + a * k
+
+
 def rk4_step(x, t, h, u, c, inv_mass, gains, external, ops=SCALAR):
-    """Advance the state by one fixed RK4 step of length h, input held (SPEC 4)."""
-    f0 = paper_forcing(gains, t)
-    fh = paper_forcing(gains, t + 0.5 * h)
-    f1 = paper_forcing(gains, t + h)
+    """
+    Advance the state by one fixed RK4 step of length h, input held (SPEC 4).
+
+    ``gains`` (A, B, C, D) of the paper's disturbances, or None where all are
+    zero; ``external`` an acceleration (ax, ay, az), or None (see
+    :func:`derivative`). Floats: ``x`` is a sequence of 12, the result a list.
+    Arrays: ``x`` holds one row per component (a (12, worlds) array or 12
+    arrays), the result is a (12, worlds) array; the arithmetic, component by
+    component, is the same.
+    """
+    if ops is SCALAR:
+        moved, pack = _moved, tuple
+    else:
+        x, moved, pack = np.asarray(x), _moved_rows, np.array
+    if gains is None:
+        f0 = fh = f1 = None
+    else:
+        f0 = paper_forcing(gains, t)
+        fh = paper_forcing(gains, t + 0.5 * h)
+        f1 = paper_forcing(gains, t + h)
     half = 0.5 * h
-    k1 = derivative(x, u, c, inv_mass, f0, external, ops)
-    k2 = derivative(_moved(x, half, k1), u, c, inv_mass, fh, external, ops)
-    k3 = derivative(_moved(x, half, k2), u, c, inv_mass, fh, external, ops)
-    k4 = derivative(_moved(x, h, k3), u, c, inv_mass, f1, external, ops)
-    return list(_moved(x, h / 6.0, _moved(_moved(k1, 2.0, k2), 2.0, _moved(k3, 0.5, k4))))
+    terms = step_terms(u, c, inv_mass)
+    k1 = pack(held_derivative(x, terms, c, f0, external, ops))
+    k2 = pack(held_derivative(moved(x, half, k1), terms, c, fh, external, ops))
+    k3 = pack(held_derivative(moved(x, half, k2), terms, c, fh, external, ops))
+    k4 = pack(held_derivative(moved(x, h, k3), terms, c, f1, external, ops))
+    new = moved(x, h / 6.0, moved(moved(k1, 2.0, k2), 2.0, moved(k3, 0.5, k4)))
+    return list(new) if ops is SCALAR else new
+
+
+_HELD = [PHI, THETA, PSI, X, Y]
 
 
 def ground_contact(new, old, ops=SCALAR):
@@ -185,7 +234,11 @@ def ground_contact(new, old, ops=SCALAR):
     below = new[Z] < 0.0
     if not ops.any_of(below):
         return new
+    if isinstance(new, np.ndarray):  # the batched state as one (12, worlds) array
+        held = np.zeros_like(new)
+        held[_HELD] = np.asarray(old)[_HELD]
+        return np.where(below, held, new)
     held = [0.0] * len(new)
-    for i in (PHI, THETA, PSI, X, Y):
+    for i in _HELD:
         held[i] = old[i]
     return [ops.where(below, h, n) for h, n in zip(held, new)]

@@ -33,9 +33,15 @@ class FlightDiverged(ArithmeticError):
                    f'after t = {t:.3f} s')
 
 
+def shared_sim(sim: SimParams) -> SimParams:
+    """Return what worlds of one batch must share: the sim parameters but the rotor lag."""
+    return sim.updated(motor_time_constant=0.0)
+
+
 def _check_batch(scenarios: Sequence[Scenario]) -> SimParams:
     sim = scenarios[0].sim
-    if any(s.sim != sim for s in scenarios):
+    shared = shared_sim(sim)
+    if any(shared_sim(s.sim) != shared for s in scenarios):
         raise ValueError('a batch must share its sim parameters (rates, duration, ground)')
     return sim
 
@@ -52,6 +58,7 @@ _COLUMNS = {
     'thrust_torques': lambda t, x, r, p, c: p.inputs[:4],
     'rotor_speeds': lambda t, x, r, p, c: p.rotor_speeds,
     'gains': lambda t, x, r, p, c: c.gains(),
+    'gain_ends': lambda t, x, r, p, c: c.gains(),
     'surfaces': lambda t, x, r, p, c: c.surfaces,
     'errors': lambda t, x, r, p, c: c.errors,
     'demand': lambda t, x, r, p, c: c.demand,
@@ -59,32 +66,60 @@ _COLUMNS = {
     'adaptive': lambda t, x, r, p, c: c.adaptive_states(),
 }
 _SCALAR_KEYS = ('t', 'yaw', 'yaw_ref')
+# Logged at the first and the last sample only (what a summary of the adaptation reads).
+_ENDS_KEYS = ('gain_ends',)
 
 
 class _Recorder:
     """
-    Collects one row per control sample and stacks them at the end.
+    Collects one row per control sample into arrays over the samples.
 
     One world: every row is extended onto one flat list per key (reshaped at the
-    end: far cheaper than a list of rows). A batch: rows of per-world arrays.
+    end: far cheaper than a list of rows). A batch: each key's array (samples,
+    columns, worlds) is allocated at the first row and written column by column
+    (eight times cheaper than stacking a list of rows, and no second copy). A key
+    of ``_ENDS_KEYS`` keeps only its first and last rows.
     """
 
-    def __init__(self, keys, batched: bool):
-        self.batched = batched
+    def __init__(self, keys, batched: bool, samples: int):
+        self.batched, self.samples, self.sample = batched, samples, 0
         self.rows: Dict[str, List] = {k: [] for k in keys}
-        self.columns = [(_COLUMNS[k], self.rows[k].append if batched else self.rows[k].extend)
-                        for k in keys]
+        self.data: Dict[str, np.ndarray] = {}
+        self.columns = [(k, _COLUMNS[k], self.rows[k].extend) for k in keys]
 
     def add(self, t, x, ref_row, plant, controller):
-        for column, add in self.columns:
-            add(column(t, x, ref_row, plant, controller))
+        k = self.sample
+        for key, column, extend in self.columns:
+            if key in _ENDS_KEYS:
+                at = [i for i, hit in ((0, k == 0), (1, k == self.samples - 1)) if hit]
+                if not at:
+                    continue
+            else:
+                at = (k,)
+            row = column(t, x, ref_row, plant, controller)
+            if not self.batched:
+                for _ in at:
+                    extend(row)
+                continue
+            data = self.data.get(key)
+            if data is None:
+                shape = np.asarray(row, dtype=float).shape
+                rows = 2 if key in _ENDS_KEYS else self.samples
+                data = self.data[key] = np.empty((rows,) + shape)
+            for i in at:
+                out = data[i]
+                for j, value in enumerate(row):
+                    out[j] = value
+        self.sample = k + 1
 
-    def arrays(self, samples: int) -> Dict[str, np.ndarray]:
+    def arrays(self) -> Dict[str, np.ndarray]:
         out = {}
         for key, rows in self.rows.items():
-            data = np.asarray(rows, dtype=float)
-            if not self.batched:
-                data = data.reshape(samples, -1)
+            if self.batched:
+                data = self.data[key]
+            else:
+                count = 2 if key in _ENDS_KEYS else self.samples
+                data = np.asarray(rows, dtype=float).reshape(count, -1)
             if key in _SCALAR_KEYS:
                 data = data[:, 0]
             out[key] = data
@@ -107,7 +142,8 @@ def _fly(scenarios: Sequence[Scenario], batched: bool,
          keys: Optional[Sequence[str]]) -> Dict[str, np.ndarray]:
     sim = _check_batch(scenarios)
     if batched:
-        plant = Quadrotor([s.vehicle for s in scenarios], sim, [s.disturbance for s in scenarios])
+        plant = Quadrotor([s.vehicle for s in scenarios], sim, [s.disturbance for s in scenarios],
+                          [s.sim.motor_time_constant for s in scenarios])
         controller = make_controller([s.vehicle for s in scenarios],
                                      [s.controller for s in scenarios], sim.control_period)
     else:
@@ -125,10 +161,10 @@ def _fly(scenarios: Sequence[Scenario], batched: bool,
     steps, period = sim.steps_per_control, sim.control_period
     keys = LOG_KEYS if keys is None else tuple(keys)
     if not controller.gains():
-        keys = tuple(k for k in keys if k != 'gains')
+        keys = tuple(k for k in keys if k not in ('gains', 'gain_ends'))
     if not getattr(controller, 'adaptive_states', tuple)():
         keys = tuple(k for k in keys if k != 'adaptive')
-    log = _Recorder(keys, batched)
+    log = _Recorder(keys, batched, samples)
     if sim.start == 'on_path':
         plant.start_on(_reference_columns(trajectories, kinds, 0.0, worlds)[0])
     for k in range(samples):
@@ -148,7 +184,7 @@ def _fly(scenarios: Sequence[Scenario], batched: bool,
             if batched:
                 raise
             raise FlightDiverged.at(scenarios[0], t) from None
-    arrays = log.arrays(samples)
+    arrays = log.arrays()
     arrays['final_state'] = np.asarray(plant.state, dtype=float)
     return arrays
 

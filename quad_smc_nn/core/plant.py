@@ -48,7 +48,12 @@ class NormalStream:
 class Quadrotor:
     """Plant: RK4 physics, rotor limits and lag, ground, disturbances, noisy sensing."""
 
-    def __init__(self, vehicle, sim: SimParams, disturbance):
+    def __init__(self, vehicle, sim: SimParams, disturbance, motor_time_constants=None):
+        """
+        ``motor_time_constants`` (a batch only): one rotor lag per world instead of
+        ``sim.motor_time_constant``; worlds without lag apply their commands at once,
+        exactly as in a batch of their own.
+        """
         self.batched = is_batch(vehicle)
         vehicles = list(vehicle) if self.batched else [vehicle]
         disturbances = list(disturbance) if is_batch(disturbance) else [disturbance] * len(
@@ -81,14 +86,23 @@ class Quadrotor:
         seeds = [d.seed for d in disturbances]
         self._gust_stream = NormalStream(seeds, GUST_STREAM, 3, self.batched)
         self._noise_stream = NormalStream(seeds, NOISE_STREAM, STATE_SIZE, self.batched)
-        tau = sim.motor_time_constant
-        self._lag = 1.0 if tau == 0.0 else 1.0 - math.exp(-self.dt / tau)
+        taus = [sim.motor_time_constant] * self.worlds if motor_time_constants is None else list(
+            motor_time_constants)
+        if len(taus) != self.worlds or (not self.batched and motor_time_constants is not None):
+            raise ValueError('one motor time constant per world of a batch is needed')
+        lags = [1.0 if tau == 0.0 else 1.0 - math.exp(-self.dt / tau) for tau in taus]
+        self._lagged = any(lag != 1.0 for lag in lags)  # some rotors lag their commands
+        self._prompt = not all(lag != 1.0 for lag in lags)  # some apply commands at once
+        self._lag = col(lags)
+        self._instant = col([lag == 1.0 for lag in lags]) > 0.5 if self.batched else (
+            lags[0] == 1.0)
         self.reset()
 
     def reset(self, initial_z=None):
         """Put the vehicle at rest at (0, 0, initial_z), rotors stopped, time zero."""
         zero = np.zeros(self.worlds) if self.batched else 0.0
-        self.state = [zero] * STATE_SIZE
+        # A batch keeps its state as one (12, worlds) array: row i is component i.
+        self.state = np.zeros((STATE_SIZE, self.worlds)) if self.batched else [zero] * STATE_SIZE
         self.state[Z] = zero + (self.sim.initial_z if initial_z is None else initial_z)
         self.rotor_speeds = (zero,) * 4
         self.rotor_command = (zero,) * 4
@@ -125,9 +139,15 @@ class Quadrotor:
         top = self.coefficients.rotor_speed_max
         clip = self.ops.clip
         self.rotor_command = tuple(clip(w, 0.0, top) for w in speeds)
-        if self._lag == 1.0:
+        if not self._lagged:
             self.rotor_speeds = self.rotor_command
-            self._inputs = mix(*self.rotor_speeds, self.coefficients)
+        elif self._prompt:  # a batch of lagged and prompt worlds
+            where, instant = self.ops.where, self._instant
+            self.rotor_speeds = tuple(where(instant, wc, w)
+                                      for w, wc in zip(self.rotor_speeds, self.rotor_command))
+        else:
+            return
+        self._inputs = mix(*self.rotor_speeds, self.coefficients)
 
     def retune(self, disturbance):
         """Change the paper's gains A..D and the constant wind of a running one-world plant."""
@@ -149,29 +169,41 @@ class Quadrotor:
 
     def step(self, count: int = 1):
         """Advance the physics by ``count`` fixed steps."""
-        c, ops, h, gains = self.coefficients, self.ops, self.dt, self.gains
-        lagged, ground, windy = self._lag != 1.0, self.sim.ground, self._has_wind
-        inv_mass, external = 1.0 / self._mass, (0.0, 0.0, 0.0)
+        c, ops, h = self.coefficients, self.ops, self.dt
+        # Zero terms are left out (adding them would change no value).
+        gains = self.gains if any(ops.any_of(g != 0.0) for g in self.gains) else None
+        lagged, ground, windy = self._lagged, self.sim.ground, self._has_wind
+        inv_mass, external = 1.0 / self._mass, None
         gust_gain = self._gust_std * ops.sqrt(1.0 - self._gust_decay ** 2)
         x, steps = self.state, self.steps
         for _ in range(count):
             t = steps * h
             if lagged:
                 lag = self._lag
+                # Prompt worlds of a mixed batch (lag 1) already spin at their command.
                 self.rotor_speeds = tuple(w + lag * (wc - w)
                                           for w, wc in zip(self.rotor_speeds, self.rotor_command))
                 self._inputs = mix(*self.rotor_speeds, c)
             if self._has_payload:
                 inv_mass = 1.0 / self.mass_at(t)
             if self._has_gust:
-                n, a = self._gust_stream.draw(), self._gust_decay
-                self.gust = tuple(a * g + gust_gain * ni for g, ni in zip(self.gust, n))
+                self._advance_gust(gust_gain)
             if windy:
                 external = tuple(f * inv_mass for f in self.external_force())
             new = rk4_step(x, t, h, self._inputs, c, inv_mass, gains, external, ops)
             x = ground_contact(new, x, ops) if ground else new
             steps += 1
         self.state, self.steps = x, steps
+
+    def _advance_gust(self, gain):
+        n, a = self._gust_stream.draw(), self._gust_decay
+        self.gust = tuple(a * g + gain * ni for g, ni in zip(self.gust, n))
+
+    def step_gusts(self, count: int = 1):
+        """Advance the gust force alone by ``count`` physics steps, as :meth:`step` does."""
+        gain = self._gust_std * self.ops.sqrt(1.0 - self._gust_decay ** 2)
+        for _ in range(count):
+            self._advance_gust(gain)
 
     def measure(self):
         """Return the state as the sensors see it (with noise where it is on)."""
