@@ -8,8 +8,10 @@ import sys
 import time
 
 from hypothesis import given, settings, strategies as st
+import numpy as np
 import pytest
 from quad_smc_nn.analysis import campaign, robustness as rb
+from quad_smc_nn.core import offline
 from quad_smc_nn.core.offline import fly_batch, shared_sim
 
 BIN = os.path.join(os.path.dirname(sys.executable), 'quad_study')
@@ -79,6 +81,26 @@ def test_results_are_equal_whatever_the_batch_and_one_by_one():
         rel = 1e-9 if alone['success'] else 1e-3
         assert alone['rmse_3d'] == pytest.approx(big[i]['rmse_3d'], rel=rel)
         assert alone['tv_u1'] == pytest.approx(big[i]['tv_u1'], rel=rel)
+
+
+@pytest.mark.parametrize('kind', ['smc_nn', 'pid'])
+def test_batch_metrics_equal_each_flights_own_metrics_bit_for_bit(kind):
+    scenarios = [f.scenario for f in sample(kinds=('nominal', 'gusts', 'payload step',
+                                                    'motor lag'))]
+    scenarios = [s.with_(controller={'kind': kind}) for s in scenarios]
+    (indices, log), = offline.fly_groups(scenarios, keys=rb.KEYS)
+    assert indices == list(range(len(scenarios)))
+    log['position'][700, 2, 3] = float('nan')  # world 3 diverged
+    batch = rb.batch_metrics(log, scenarios)
+    own = [rb.flight_metrics(one, s) for one, s in zip(offline._split(log, len(scenarios)),
+                                                        scenarios)]
+    assert batch == own and batch[3] == rb.DIVERGED
+    assert len({r['rmse_3d'] for r in batch}) >= 10  # per world, not shared
+    assert batch[0]['gain_change'] != {'eps': None, 'w': None} or kind == 'pid'
+    one = rb.batch_metrics({k: np.ascontiguousarray(v[..., :1]) if k != 't' else v
+                            for k, v in log.items()},
+                           scenarios[:1])
+    assert one == batch[:1]  # a batch of one world: the same bits
 
 
 def test_the_lean_log_gives_the_metrics_of_the_full_one():

@@ -15,7 +15,7 @@ import numpy as np
 from quad_smc_nn.analysis import beyond, campaign, metrics
 from quad_smc_nn.analysis.study import PAPER_TRAJECTORIES
 from quad_smc_nn.core.controllers import CONTROLLERS as REGISTRY
-from quad_smc_nn.core.offline import FlightDiverged, fly, fly_batch
+from quad_smc_nn.core.offline import FlightDiverged, fly, fly_groups
 from quad_smc_nn.core.scenario import Scenario
 
 # label -> controller section: every registered controller, SMC-NN with both of its laws.
@@ -153,6 +153,53 @@ def flight_metrics(log, scenario: Scenario) -> Dict[str, Any]:
             'gain_change': change}
 
 
+def batch_metrics(log, scenarios: Sequence[Scenario]) -> List[Dict[str, Any]]:
+    """
+    Return :func:`flight_metrics` of every world of a batched log (worlds last), at once.
+
+    Equal to :func:`flight_metrics` of each world's own log, bit for bit
+    (``test_campaign.py``): the elementwise work runs over the whole batch in the
+    log's time-major layout, and every reduction over time runs per world over a
+    contiguous row in the order flight_metrics's numpy calls use (pairwise for the
+    means, sequential for the total variation), so a world's numbers do not depend
+    on its batch.
+    """
+    t, position, reference = log['t'], log['position'], log['position_ref']
+    thrust = log['thrust_torques']
+    finite = np.isfinite(position).all(axis=(0, 1)) & np.isfinite(thrust).all(axis=(0, 1))
+    late = t - t[0] >= TRANSIENT
+    if not np.any(late):
+        raise ValueError(f'robustness metrics need flights longer than the {TRANSIENT:g} s '
+                         'transient')
+    error = position[late] - reference[late]
+    distance_sq = np.ascontiguousarray(
+        (error[:, 0] ** 2 + error[:, 1] ** 2 + error[:, 2] ** 2).T)
+    rmse = np.sqrt(np.mean(distance_sq, axis=1))
+    peak = np.sqrt(np.max(distance_sq, axis=1))
+    u1 = np.ascontiguousarray(thrust[:, 0].T)
+    z_error = np.ascontiguousarray((reference[:, 2] - position[:, 2]).T)
+    variation = np.cumsum(np.abs(np.diff(thrust[:, 0], axis=0)), axis=0)[-1] / (t[-1] - t[0])
+    gains = log.get('gain_ends', log.get('gains'))
+    if gains is not None:
+        relative = np.abs(gains[-1] - gains[0]) / np.maximum(np.abs(gains[0]), 1e-12)
+        eps, w = relative[:4].max(axis=0), relative[4:].max(axis=0)
+    out = []
+    for i, scenario in enumerate(scenarios):
+        if not finite[i]:
+            out.append(dict(DIVERGED))
+            continue
+        vehicle = scenario.vehicle
+        threshold = metrics.U1_THRESHOLD_PER_WEIGHT * vehicle.mass * vehicle.gravity
+        change = {'eps': None, 'w': None} if gains is None else {'eps': float(eps[i]),
+                                                                   'w': float(w[i])}
+        out.append({'success': bool(float(peak[i]) < SUCCESS_BOUND), 'finite': True,
+                    'rmse_3d': float(rmse[i]), 'max_3d': float(peak[i]),
+                    'osc_u1': metrics.oscillation_time(t, u1[i], threshold),
+                    'osc_z': metrics.oscillation_time(t, z_error[i], metrics.Z_ERROR_THRESHOLD),
+                    'tv_u1': float(variation[i]), 'gain_change': change})
+    return out
+
+
 BATCH_MIN = 8  # below this many worlds, one-by-one floats beat numpy's per-call overhead
 
 
@@ -172,8 +219,11 @@ def fly_metrics(scenarios: Sequence[Scenario], batched: bool = True) -> List[Dic
     """Fly one chunk as one batch of the array core (or one by one); return its metrics."""
     if not batched:
         return [_fly_one(s) for s in scenarios]
-    logs = fly_batch(scenarios, keys=METRIC_KEYS)
-    return [flight_metrics(log, s) for log, s in zip(logs, scenarios)]
+    results: List[Dict[str, Any]] = [{}] * len(scenarios)
+    for indices, log in fly_groups(scenarios, keys=METRIC_KEYS):
+        for i, result in zip(indices, batch_metrics(log, [scenarios[i] for i in indices])):
+            results[i] = result
+    return results
 
 
 def chunks(flights: Sequence[Flight], size: int) -> List[List[int]]:

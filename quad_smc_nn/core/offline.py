@@ -7,7 +7,7 @@ flying them one by one. Both compose the very objects the ROS nodes wrap.
 """
 
 import math
-from typing import Dict, List, Optional, Sequence
+from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 from quad_smc_nn.core.controllers import CONTROLLERS, make_controller
@@ -194,23 +194,32 @@ def fly(scenario: Scenario, keys: Optional[Sequence[str]] = None) -> Dict[str, n
     return _fly([scenario], False, keys)
 
 
+def fly_groups(scenarios: Sequence[Scenario], keys: Optional[Sequence[str]] = None
+               ) -> List[Tuple[List[int], Dict[str, np.ndarray]]]:
+    """
+    Fly many scenarios at once as arrays, one batch per controller class.
+
+    Return (indices into ``scenarios``, the batch's log) per batch; in a batch's
+    log the worlds are the last axis (``t`` is shared).
+    """
+    groups: Dict[type, List[int]] = {}
+    for i, s in enumerate(scenarios):
+        groups.setdefault(CONTROLLERS[s.controller.kind].cls, []).append(i)
+    return [(indices, _fly([scenarios[i] for i in indices], True, keys))
+            for indices in groups.values()]
+
+
 def fly_batch(scenarios: Sequence[Scenario],
               keys: Optional[Sequence[str]] = None) -> List[Dict[str, np.ndarray]]:
     """
     Fly many scenarios at once as arrays; return one log per scenario.
 
-    The worlds must share their sim parameters; worlds of different controller
-    classes (PID, SMC, ISMC-A) are flown as separate batches. The logs equal
-    those of :func:`fly`, world by world.
+    The worlds must share their sim parameters but the rotor lag; worlds of
+    different controller classes (PID, SMC, ISMC-A) are flown as separate batches.
+    The logs equal those of :func:`fly`, world by world.
     """
-    if not scenarios:
-        return []
-    groups: Dict[type, List[int]] = {}
-    for i, s in enumerate(scenarios):
-        groups.setdefault(CONTROLLERS[s.controller.kind].cls, []).append(i)
     logs: List[Optional[Dict[str, np.ndarray]]] = [None] * len(scenarios)
-    for indices in groups.values():
-        arrays = _fly([scenarios[i] for i in indices], True, keys)
+    for indices, arrays in fly_groups(scenarios, keys):
         for i, world_log in zip(indices, _split(arrays, len(indices))):
             logs[i] = world_log
     return logs  # type: ignore[return-value]
