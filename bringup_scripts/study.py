@@ -94,8 +94,8 @@ def parse_args(argv):
                         'CPUs of a local Ray instance')
     cli.add_engine_options(parser)
     parser.add_argument('--chunk', type=int, default=None, metavar='N',
-                        help='robustness: flights per batch of the array core (default: a few '
-                        f'chunks per worker, at most {campaign.MAX_CHUNK})')
+                        help='robustness: flights per batch of the array core (default: the '
+                        f'flights shared out over the workers, at most {campaign.MAX_CHUNK})')
     args = parser.parse_args(argv)
     if not (args.offline or args.robustness):
         parser.error('choose --offline or --robustness (the study through the ROS graph is '

@@ -30,10 +30,14 @@ SCENARIOS = [f.scenario for f in rb.matrix(seeds=2, duration=11.0)]
 
 @settings(max_examples=60, deadline=None)
 @given(size=st.integers(1, 400), picked=st.sets(st.integers(0, len(SCENARIOS) - 1),
-                                                min_size=1, max_size=300))
-def test_a_plan_holds_each_flight_once_in_batchable_chunks(size, picked):
+                                                min_size=1, max_size=300),
+       workers=st.integers(1, 4))
+def test_a_plan_holds_each_flight_once_in_batchable_chunks(size, picked, workers):
     indices = sorted(picked)
-    chunks = campaign.plan(SCENARIOS, indices, size)
+    chunks = campaign.plan(SCENARIOS, indices, size, workers)
+    # Whole rounds of chunks for the workers, unless every chunk is one flight already.
+    assert len(chunks) % workers == 0 or all(len(c) == 1 for c in chunks)
+    assert len(chunks) >= len(campaign.plan(SCENARIOS, indices, size))
     flat = [i for c in chunks for i in c]
     assert sorted(flat) == indices
     assert all(0 < len(c) <= size for c in chunks)

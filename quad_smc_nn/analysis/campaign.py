@@ -42,7 +42,7 @@ ENGINES = ('local', 'ray')
 # the state still in cache).
 MAX_CHUNK = 1536
 MIN_CHUNK = 64  # smaller batches pay numpy's per-call overhead more than they balance
-CHUNKS_PER_WORKER = 3  # enough pieces per worker for the pool to stay balanced
+CHUNKS_PER_WORKER = 1  # the largest batches; plan() makes the count a multiple of the workers
 STORE_FORMAT = 1
 RESULTS, MANIFEST, LOCK = 'results.jsonl', 'manifest.json', 'lock'
 # Ray kept local and quiet unless told otherwise (no usage reports, no dashboard).
@@ -82,25 +82,34 @@ def batched_groups(scenarios: Sequence[Scenario], min_batch: int) -> set:
     return {k for k, n in sizes.items() if n >= min_batch}
 
 
-def plan(scenarios: Sequence[Scenario], indices: Sequence[int], size: int) -> List[List[int]]:
+def plan(scenarios: Sequence[Scenario], indices: Sequence[int], size: int,
+         workers: int = 1) -> List[List[int]]:
     """
     Return chunks of ``indices`` (into ``scenarios``) of at most ``size``, largest first.
 
     Each group of batch-compatible worlds is cut into near-equal pieces, so that no
     chunk is a small remainder; within a group the worlds are sorted by
-    :func:`feature_key`, so that a chunk mostly exercises one part of the plant.
+    :func:`feature_key`, so that a chunk mostly exercises one part of the plant. With
+    ``workers`` the chunk count is made a multiple of it where the groups allow (the
+    group with the largest pieces is cut once more), so that no worker waits alone for
+    a last chunk at the end.
     """
     if size < 1:
         raise CampaignError(f'the chunk size must be at least 1, got {size}')
     groups: Dict[Tuple, List[int]] = {}
     for i in indices:
         groups.setdefault(batch_key(scenarios[i]), []).append(i)
+    members = list(groups.values())
+    pieces = [math.ceil(len(m) / size) for m in members]
+    while workers > 1 and sum(pieces) % workers and any(
+            len(m) > p for m, p in zip(members, pieces)):
+        largest = max(range(len(members)), key=lambda g: len(members[g]) / pieces[g])
+        pieces[largest] += 1
     out = []
-    for members in groups.values():
-        members.sort(key=lambda i: (feature_key(scenarios[i]), i))
-        pieces = math.ceil(len(members) / size)
-        bounds = [round(k * len(members) / pieces) for k in range(pieces + 1)]
-        out += [members[a:b] for a, b in zip(bounds, bounds[1:])]
+    for group, count in zip(members, pieces):
+        group.sort(key=lambda i: (feature_key(scenarios[i]), i))
+        bounds = [round(k * len(group) / count) for k in range(count + 1)]
+        out += [group[a:b] for a, b in zip(bounds, bounds[1:])]
     return sorted(out, key=len, reverse=True)
 
 
@@ -389,7 +398,7 @@ def run(scenarios: Sequence[Scenario], work: Work, jobs: int = 2,
             progress) else None
         if missing:
             count = workers(engine, jobs, address)
-            chunks = plan(scenarios, missing, chunk or chunk_size(len(missing), count))
+            chunks = plan(scenarios, missing, chunk or chunk_size(len(missing), count), count)
             batched = batched_groups(scenarios, min_batch)
             jobs_list = [(n, [scenarios[i] for i in c], batch_key(scenarios[c[0]]) in batched)
                          for n, c in enumerate(chunks)]
