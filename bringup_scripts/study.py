@@ -14,6 +14,7 @@ import time
 from bringup_scripts import cli
 from bringup_scripts.scenario_args import add_scenario_options, scenario_from_args
 from quad_smc_nn.analysis import beyond, campaign, plots, robustness
+from quad_smc_nn.analysis.flight_metrics import flight_metrics
 from quad_smc_nn.analysis.study import (evaluate_run, PAPER_CASES, paper_matrix,
                                         PAPER_TRAJECTORIES, parse_case, run_name, text_table,
                                         write_report)
@@ -249,7 +250,7 @@ def replay_through_graph(flights, results, args):
     for n, i in enumerate(chosen):
         flight, scenario = flights[i], jobs[n][0]
         log, _ = flight_log(runs[n]['bag'], scenario)
-        graph = robustness.flight_metrics(log, scenario)
+        graph = flight_metrics(log, scenario)
         rows.append({'flight': flight.scenario.name, 'kind': flight.condition.kind,
                      'magnitude': flight.condition.magnitude, 'core': results[i],
                      'graph': graph, 'wall_time': runs[n]['wall_time']})

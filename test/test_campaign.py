@@ -10,7 +10,7 @@ import time
 from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
-from quad_smc_nn.analysis import campaign, robustness as rb
+from quad_smc_nn.analysis import campaign, flight_metrics as fm, robustness as rb
 from quad_smc_nn.core import offline
 from quad_smc_nn.core.offline import fly_batch, shared_sim
 
@@ -75,11 +75,11 @@ def test_chunks_keep_plant_features_together():
 def test_results_are_equal_whatever_the_batch_and_one_by_one():
     flights = sample()
     scenarios = [f.scenario for f in flights]
-    big = campaign.run(scenarios, rb.fly_metrics, jobs=1, chunk=len(scenarios), progress=None)
-    small = campaign.run(scenarios, rb.fly_metrics, jobs=2, chunk=7, progress=None)
+    big = campaign.run(scenarios, fm.fly_metrics, jobs=1, chunk=len(scenarios), progress=None)
+    small = campaign.run(scenarios, fm.fly_metrics, jobs=2, chunk=7, progress=None)
     assert big == small  # bit for bit: a world's batch does not change its numbers
     for i in range(0, len(flights), 5):  # a sample against flights in plain floats
-        alone = rb._fly_one(scenarios[i])
+        alone = fm._fly_one(scenarios[i])
         assert alone['success'] == big[i]['success'] and alone['osc_u1'] == big[i]['osc_u1']
         # Rounding differs (math.sin against numpy's); a failing flight amplifies it.
         rel = 1e-9 if alone['success'] else 1e-3
@@ -89,19 +89,19 @@ def test_results_are_equal_whatever_the_batch_and_one_by_one():
 
 @pytest.mark.parametrize('kind', ['smc_nn', 'pid'])
 def test_batch_metrics_equal_each_flights_own_metrics_bit_for_bit(kind):
-    scenarios = [f.scenario for f in sample(kinds=('nominal', 'gusts', 'payload step',
-                                                    'motor lag'))]
+    kinds = ('nominal', 'gusts', 'payload step', 'motor lag')
+    scenarios = [f.scenario for f in sample(kinds=kinds)]
     scenarios = [s.with_(controller={'kind': kind}) for s in scenarios]
-    (indices, log), = offline.fly_groups(scenarios, keys=rb.KEYS)
+    (indices, log), = offline.fly_groups(scenarios, keys=fm.KEYS)
     assert indices == list(range(len(scenarios)))
     log['position'][700, 2, 3] = float('nan')  # world 3 diverged
-    batch = rb.batch_metrics(log, scenarios)
-    own = [rb.flight_metrics(one, s) for one, s in zip(offline._split(log, len(scenarios)),
-                                                        scenarios)]
-    assert batch == own and batch[3] == rb.DIVERGED
+    batch = fm.batch_metrics(log, scenarios)
+    logs = offline._split(log, len(scenarios))
+    own = [fm.flight_metrics(one, s) for one, s in zip(logs, scenarios)]
+    assert batch == own and batch[3] == fm.DIVERGED
     assert len({r['rmse_3d'] for r in batch}) >= 10  # per world, not shared
     assert batch[0]['gain_change'] != {'eps': None, 'w': None} or kind == 'pid'
-    one = rb.batch_metrics({k: np.ascontiguousarray(v[..., :1]) if k != 't' else v
+    one = fm.batch_metrics({k: np.ascontiguousarray(v[..., :1]) if k != 't' else v
                             for k, v in log.items()},
                            scenarios[:1])
     assert one == batch[:1]  # a batch of one world: the same bits
@@ -109,9 +109,9 @@ def test_batch_metrics_equal_each_flights_own_metrics_bit_for_bit(kind):
 
 def test_the_lean_log_gives_the_metrics_of_the_full_one():
     scenarios = [f.scenario for f in sample(kinds=('nominal', 'payload step'))]
-    full = [rb.flight_metrics(log, s) for log, s in zip(fly_batch(scenarios, keys=rb.KEYS),
+    full = [fm.flight_metrics(log, s) for log, s in zip(fly_batch(scenarios, keys=fm.KEYS),
                                                         scenarios)]
-    assert rb.fly_metrics(scenarios) == full
+    assert fm.fly_metrics(scenarios) == full
 
 
 def test_a_store_resumes_and_ignores_a_cut_line(tmp_path):
@@ -121,7 +121,7 @@ def test_a_store_resumes_and_ignores_a_cut_line(tmp_path):
 
     def counting(chunk, batched):
         calls.append(len(chunk))
-        return rb.fly_metrics(chunk, batched)
+        return fm.fly_metrics(chunk, batched)
 
     first = campaign.run(scenarios, counting, jobs=1, chunk=8, progress=None,
                          store=campaign.Store(folder, scenarios, {'seeds': 1}))
@@ -139,7 +139,7 @@ def test_a_store_resumes_and_ignores_a_cut_line(tmp_path):
 def test_a_store_refuses_other_flights_and_changes_nothing(tmp_path):
     scenarios = [f.scenario for f in sample(kinds=('nominal',))]
     folder = str(tmp_path / 'store')
-    campaign.run(scenarios, rb.fly_metrics, jobs=1, progress=None,
+    campaign.run(scenarios, fm.fly_metrics, jobs=1, progress=None,
                  store=campaign.Store(folder, scenarios, {'seeds': 1}))
     before = {n: open(os.path.join(folder, n)).read() for n in os.listdir(folder)}
     other = [s.with_(sim={'duration': 12.0}) for s in scenarios]

@@ -50,6 +50,8 @@ class Quadrotor:
 
     def __init__(self, vehicle, sim: SimParams, disturbance, motor_time_constants=None):
         """
+        Build one world (parameters as single objects) or a batch (sequences).
+
         ``motor_time_constants`` (a batch only): one rotor lag per world instead of
         ``sim.motor_time_constant``; worlds without lag apply their commands at once,
         exactly as in a batch of their own.
