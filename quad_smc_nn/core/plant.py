@@ -93,11 +93,10 @@ class Quadrotor:
         if len(taus) != self.worlds or (not self.batched and motor_time_constants is not None):
             raise ValueError('one motor time constant per world of a batch is needed')
         lags = [1.0 if tau == 0.0 else 1.0 - math.exp(-self.dt / tau) for tau in taus]
-        self._lagged = any(lag != 1.0 for lag in lags)  # some rotors lag their commands
-        self._prompt = not all(lag != 1.0 for lag in lags)  # some apply commands at once
+        instant = [lag == 1.0 for lag in lags]  # worlds that apply their commands at once
+        self._lagged, self._prompt = not all(instant), any(instant)
         self._lag = col(lags)
-        self._instant = col([lag == 1.0 for lag in lags]) > 0.5 if self.batched else (
-            lags[0] == 1.0)
+        self._instant = np.array(instant) if self.batched else instant[0]
         self.reset()
 
     def reset(self, initial_z=None):
