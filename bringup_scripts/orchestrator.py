@@ -252,7 +252,8 @@ class Run:
         deadline = time.monotonic() + self._wall_limit()
         sim = supervisor.children[SIM]
         while sim.returncode() is None:
-            self._check_children(supervisor)
+            # The sim may end the flight (exit 0) between the loop's test and this look.
+            self._check_children(supervisor, allowed=(SIM,))
             if time.monotonic() > deadline:
                 raise RunError(f'the flight did not finish within {self._wall_limit():g} s wall '
                                f'(sim time {observer.sim_time:.2f} of {duration:g} s)')
