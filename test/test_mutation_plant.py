@@ -131,6 +131,23 @@ def test_retune_changes_the_paper_gains_and_the_wind_of_a_running_plant():
     assert plant.state[9] == pytest.approx(vy * decay, rel=1e-9)
 
 
+def test_retuned_paper_gains_act_as_if_the_plant_had_been_built_with_them():
+    gains = DisturbanceParams(gain_a=0.8, gain_b=0.8, gain_c=0.8, gain_d=0.8)
+    retuned, built = hovering(), hovering(**{f'gain_{k}': 0.8 for k in 'abcd'})
+    for plant in (retuned, built):
+        plant.state[0], plant.state[2], plant.state[4] = 0.1, -0.05, 0.3  # tilted, turned
+    retuned.retune(gains)
+    retuned.step(50)
+    built.step(50)
+    assert retuned.state == built.state
+    retuned.retune(DisturbanceParams())  # and off again: the forcing stops
+    undisturbed = hovering()
+    undisturbed.state, undisturbed.steps = list(retuned.state), retuned.steps
+    retuned.step(50)
+    undisturbed.step(50)
+    assert retuned.state == undisturbed.state
+
+
 def test_retune_and_a_mismatched_batch_are_refused_with_a_reason():
     batch = Quadrotor([VEHICLE] * 2, SimParams(), [DisturbanceParams()] * 2)
     with pytest.raises(ValueError, match='^retune one world at a time$'):

@@ -85,32 +85,32 @@ class _Recorder:
         self.batched, self.samples, self.sample = batched, samples, 0
         self.rows: Dict[str, List] = {k: [] for k in keys}
         self.data: Dict[str, np.ndarray] = {}
-        self.columns = [(k, _COLUMNS[k], self.rows[k].extend) for k in keys]
+        self.every = [(k, _COLUMNS[k]) for k in keys if k not in _ENDS_KEYS]
+        self.ends = [(k, _COLUMNS[k]) for k in keys if k in _ENDS_KEYS]
 
     def add(self, t, x, ref_row, plant, controller):
         k = self.sample
-        for key, column, extend in self.columns:
-            if key in _ENDS_KEYS:
-                at = [i for i, hit in ((0, k == 0), (1, k == self.samples - 1)) if hit]
-                if not at:
-                    continue
-            else:
-                at = (k,)
-            row = column(t, x, ref_row, plant, controller)
-            if not self.batched:
-                for _ in at:
-                    extend(row)
-                continue
-            data = self.data.get(key)
-            if data is None:
-                shape = np.asarray(row, dtype=float).shape
-                rows = 2 if key in _ENDS_KEYS else self.samples
-                data = self.data[key] = np.empty((rows,) + shape)
-            for i in at:
-                out = data[i]
-                for j, value in enumerate(row):
-                    out[j] = value
         self.sample = k + 1
+        for key, column in self.every:
+            self._put(key, k, column(t, x, ref_row, plant, controller))
+        if self.ends and k in (0, self.samples - 1):
+            rows = [i for i, hit in ((0, k == 0), (1, k == self.samples - 1)) if hit]
+            for key, column in self.ends:
+                row = column(t, x, ref_row, plant, controller)
+                for index in rows:  # both when the flight is one sample long
+                    self._put(key, index, row)
+
+    def _put(self, key, index, row):
+        if not self.batched:
+            self.rows[key].extend(row)
+            return
+        data = self.data.get(key)
+        if data is None:
+            rows = 2 if key in _ENDS_KEYS else self.samples
+            data = self.data[key] = np.empty((rows,) + np.asarray(row, dtype=float).shape)
+        out = data[index]
+        for j, value in enumerate(row):
+            out[j] = value
 
     def arrays(self) -> Dict[str, np.ndarray]:
         out = {}

@@ -76,6 +76,7 @@ class Quadrotor:
         self._payload_time = col([d.payload_time for d in disturbances])
         self._has_payload = any(d.payload_mass > 0.0 for d in disturbances)
         self.gains = tuple(col([getattr(d, 'gain_' + k) for d in disturbances]) for k in 'abcd')
+        self._forced = any(getattr(d, 'gain_' + k) for d in disturbances for k in 'abcd')
         self._wind = tuple(col([getattr(d, 'wind_' + k) for d in disturbances]) for k in 'xyz')
         self._gust_std = col([d.gust_std for d in disturbances])
         self._gust_decay = col([math.exp(-self.dt / d.gust_time_constant) for d in disturbances])
@@ -155,6 +156,7 @@ class Quadrotor:
         if self.batched:
             raise ValueError('retune one world at a time')
         self.gains = tuple(getattr(disturbance, 'gain_' + k) for k in 'abcd')
+        self._forced = any(self.gains)
         self._wind = (disturbance.wind_x, disturbance.wind_y, disturbance.wind_z)
         self._has_wind = self._has_gust or any(self._wind)
 
@@ -172,7 +174,7 @@ class Quadrotor:
         """Advance the physics by ``count`` fixed steps."""
         c, ops, h = self.coefficients, self.ops, self.dt
         # Zero terms are left out (adding them would change no value).
-        gains = self.gains if any(ops.any_of(g != 0.0) for g in self.gains) else None
+        gains = self.gains if self._forced else None
         lagged, ground, windy = self._lagged, self.sim.ground, self._has_wind
         inv_mass, external = 1.0 / self._mass, None
         gust_gain = self._gust_std * ops.sqrt(1.0 - self._gust_decay ** 2)
