@@ -261,6 +261,9 @@ def study(args, folder: str, domain: int, profile: bool):
     command = [str(VENV / 'bin' / 'quad_bringup'), 'study', '--paper', '--quiet',
                '--out', folder, '--domain-id', str(domain), '--duration', f'{args.duration:g}',
                '--cases', 'smc_nn:0.8', '--trajectories', *args.trajectories, '--no-plots']
+    if '--jobs' in subprocess.run(command[:3] + ['--help'], env=env(domain), text=True,
+                                  capture_output=True).stdout:
+        command += ['--jobs', '1']  # one graph at a time: the cycles of one flight
     proc = subprocess.Popen(command, env=env(domain), stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, text=True)
     sampler = Sampler(proc.pid, domain, args.period)

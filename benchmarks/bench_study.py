@@ -1,13 +1,15 @@
 """
 Benchmark of the paper's study through the graph (SPEC 11); prints one JSON document.
 
-- ``graph``: wall time of ``quad_bringup study --paper --cases ...`` (lockstep, the
-  three nodes and the recorder per run, evaluation and figures included) into a
-  temporary folder: total, the number of runs, and each run's wall time as the
-  orchestrator prints it (``[i/n] name: X s wall``), with its exit code;
+- ``graphs``: per ``--graph-jobs`` value (graphs flying at once, default the CPU count
+  as the study's own default), wall time of ``quad_bringup study --paper --cases ...
+  --jobs N`` (lockstep, the three nodes and the recorder per run, evaluation and
+  figures included) into a temporary folder: total, the number of runs, and each
+  run's wall time as the orchestrator prints it (``[i/n] name: X s wall``), with its
+  exit code; ``graph`` is the first of them;
 - ``offline``: wall time of ``quad_study --offline`` with the same cases (the offline
-  core's study, ``--jobs`` parallel flights) in the same run, and ``ratio`` = graph /
-  offline.
+  core's study, ``--jobs`` parallel flights) in the same run;
+  ``ratio_graph_over_offline`` = graph / offline, and ``ratios_by_jobs`` for each.
 
 ``--cases`` defaults to SPEC 11's nine runs (SMC at A..D = 0.8, SMC-NN at 0 and 0.8 on
 the three trajectories); ``--cases smc:0.8 smc_nn:0 smc_nn:0.8 smc:0`` is the README's
@@ -18,7 +20,7 @@ process runs with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and ROS_DOMAIN_ID
 
 Usage: ``.venv/bin/python benchmarks/bench_study.py [--duration 60]
 [--cases smc:0.8 smc_nn:0 smc_nn:0.8] [--trajectories circle spiral lemniscate]
-[--no-plots] [--jobs 2] [--domain 86]``
+[--no-plots] [--jobs 2] [--graph-jobs 1 2] [--domain 86]``
 """
 
 import argparse
@@ -78,6 +80,9 @@ def main():
                         "SPEC 11's nine runs: %(default)s)")
     parser.add_argument('--no-plots', action='store_true', help='skip the figures')
     parser.add_argument('--jobs', type=int, default=2, help='quad_study --offline --jobs')
+    parser.add_argument('--graph-jobs', type=int, nargs='+', default=[os.cpu_count() or 1],
+                        help='quad_bringup study --jobs (graphs at once), one study each '
+                        '(default: the CPU count, as the study itself)')
     parser.add_argument('--domain', type=int, default=86, help='ROS_DOMAIN_ID of the graph')
     parser.add_argument('--skip-offline', action='store_true')
     args = parser.parse_args()
@@ -90,19 +95,23 @@ def main():
     timeout = runs * (4.0 * args.duration + 60.0) + 120.0
 
     with tempfile.TemporaryDirectory(prefix='bench_study_') as folder:
-        log(f'graph study (lockstep), {args.duration:g} s flights, domain {args.domain}')
-        graph_command = [str(VENV / 'bin' / 'quad_bringup'), 'study', '--paper', '--quiet',
-                         '--out', os.path.join(folder, 'graph'), '--domain-id', str(args.domain),
-                         *extra]
-        wall, code, output = timed_run(graph_command, args.domain, timeout)
-        per_run = [{'run': m.group(3), 'wall_s': float(m.group(4))}
-                   for m in RUN.finditer(output)]
-        plan = PLAN.search(output)
-        graph = {'wall_s': round(wall, 3), 'exit_code': code,
-                 'runs_planned': int(plan.group(1)) if plan else None,
-                 'runs_finished': len(per_run),
-                 'run_wall_s_sum': round(sum(r['wall_s'] for r in per_run), 3),
-                 'per_run': per_run, 'problems': problems(output) if code != 0 else []}
+        graphs = []
+        for jobs in args.graph_jobs:
+            log(f'graph study (lockstep), {args.duration:g} s flights, {jobs} graph(s) at '
+                f'once, domain {args.domain}')
+            graph_command = [str(VENV / 'bin' / 'quad_bringup'), 'study', '--paper', '--quiet',
+                             '--out', os.path.join(folder, f'graph-{jobs}'), '--domain-id',
+                             str(args.domain), '--jobs', str(jobs), *extra]
+            wall, code, output = timed_run(graph_command, args.domain, timeout)
+            per_run = [{'run': m.group(3), 'wall_s': float(m.group(4))}
+                       for m in RUN.finditer(output)]
+            plan = PLAN.search(output)
+            graphs.append({'jobs': jobs, 'wall_s': round(wall, 3), 'exit_code': code,
+                           'runs_planned': int(plan.group(1)) if plan else None,
+                           'runs_finished': len(per_run),
+                           'run_wall_s_sum': round(sum(r['wall_s'] for r in per_run), 3),
+                           'per_run': per_run, 'problems': problems(output) if code != 0 else []})
+        graph = graphs[0]
         offline = None
         if not args.skip_offline:
             log(f'offline study, --jobs {args.jobs}')
@@ -120,9 +129,11 @@ def main():
         'target': "SPEC 11: the paper's 9-run study through the graph in under 2 minutes",
         'duration_s': args.duration, 'trajectories': args.trajectories or 'all',
         'cases': args.cases, 'figures': not args.no_plots,
-        'graph': graph, 'offline': offline,
+        'graph': graph, 'graphs': graphs, 'offline': offline,
         'ratio_graph_over_offline': (round(graph['wall_s'] / offline['wall_s'], 2)
                                      if offline and offline['wall_s'] > 0 else None),
+        'ratios_by_jobs': {g['jobs']: round(g['wall_s'] / offline['wall_s'], 2) for g in graphs}
+        if offline and offline['wall_s'] > 0 else None,
     }, indent=2))
 
 

@@ -114,6 +114,10 @@ def parse_args(argv):
                        default=list(PAPER_TRAJECTORIES))
     study.add_argument('--out', default='results/graph_study', help='output folder '
                        '(default: %(default)s)')
+    study.add_argument('--jobs', type=int, default=os.cpu_count() or 1,
+                       help='graphs flying at once, each in a domain of its own (default: the '
+                       'CPU count, %(default)s); with --engine ray, the CPUs of a local Ray '
+                       'instance')
     cli.add_engine_options(study)
     args = parser.parse_args(argv)
     try:
@@ -125,6 +129,8 @@ def parse_args(argv):
         parser.error(f'--realtime-priority must be 0-98, got {args.realtime_priority}')
     if args.duration is not None and not args.duration > 0:
         parser.error(f'--duration must be positive, got {args.duration}')
+    if getattr(args, 'jobs', 1) < 1:
+        parser.error(f'--jobs must be at least 1, got {args.jobs}')
     return args
 
 
@@ -146,7 +152,10 @@ def run_study(args) -> int:
     scenarios = study_scenarios(args)
     if os.path.exists(args.out) and os.listdir(args.out):
         raise LaunchError(f'{args.out} exists and is not empty: choose another --out')
-    say(f'study: {len(scenarios)} runs through the graph ({args.time_mode}), into {args.out}')
+    jobs = min(args.jobs, len(scenarios))
+    say(f'study: {len(scenarios)} runs through the graph ({args.time_mode}'
+        + (f', {jobs} graphs at once' if jobs > 1 and args.engine == 'local' else '')
+        + f'), into {args.out}')
     start = time.monotonic()
     # Each bag is evaluated (in a worker process) as soon as its flight ended, while the
     # next one flies: the flights leave about a third of the two cores idle.
@@ -173,7 +182,9 @@ def run_study(args) -> int:
             return _failed_flights(crashed, len(scenarios))
         results, failed = pipeline.finish(
             title=f"Graph study ({args.time_mode}): the paper's Table 4 beside ours",
-            extra={'time_mode': args.time_mode, 'flight_wall_time': flown})
+            extra={'time_mode': args.time_mode, 'flight_wall_time': flown, 'graphs_at_once': jobs
+                   if args.engine == 'local' else None},
+            order=[s.name for s in scenarios])
     finally:
         if pipeline is not None:
             pipeline.pool.shutdown(cancel_futures=True)
@@ -195,7 +206,15 @@ def _flights(scenarios: List[Scenario], args):
         say(f'study: {len(scenarios)} Ray tasks, one graph flight each')
         for i, result in fly_graph(list(zip(scenarios, out)), address=args.address,
                                    time_mode=args.time_mode,
-                                   realtime_priority=args.realtime_priority):
+                                   realtime_priority=args.realtime_priority, cpus=args.jobs):
+            yield i + 1, scenarios[i], result
+        return
+    if min(args.jobs, len(scenarios)) > 1:
+        from bringup_scripts.parallel import fly_parallel
+        started = lambda i, domain: say(  # noqa: E731
+            f'[{i + 1}/{len(scenarios)}] {scenarios[i].name} (domain {domain})')
+        for i, result in fly_parallel(list(zip(scenarios, out)), args.jobs, args.domain,
+                                      args.time_mode, args.realtime_priority, started):
             yield i + 1, scenarios[i], result
         return
     for i, scenario in enumerate(scenarios, start=1):

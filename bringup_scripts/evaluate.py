@@ -288,8 +288,12 @@ class Evaluation:
                   f'{result["tracking"]["all"]["rmse_3d"]:.4g} m ({wall:.1f} s) -> '
                   f'{os.path.join(self.args.out, self.names[i])}')
 
-    def finish(self, title='Evaluation of recorded flights', extra=None):
-        """Wait for every evaluation, write the comparison; return (results, errors)."""
+    def finish(self, title='Evaluation of recorded flights', extra=None, order=None):
+        """
+        Wait for every evaluation, write the comparison; return (results, errors).
+
+        ``order``: the names in the order of the report (default: as added).
+        """
         try:
             index = {future: i for i, future in enumerate(self.futures)}
             for future in as_completed(self.futures):
@@ -298,6 +302,10 @@ class Evaluation:
         finally:
             self.pool.shutdown(cancel_futures=True)
         outcomes = self.outcomes
+        if order is not None:
+            rank = {name: k for k, name in enumerate(order)}
+            outcomes = [o for _, o in sorted(zip(self.names, outcomes),
+                                             key=lambda pair: rank.get(pair[0], len(rank)))]
         results = [o[0] for o in outcomes if o[2] is None]
         logs = [o[1] for o in outcomes if o[2] is None]
         failed = [o[2] for o in outcomes if o[2] is not None]

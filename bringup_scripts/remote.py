@@ -37,13 +37,19 @@ def domain_range(spec: Optional[str] = None) -> Tuple[int, int]:
 
 
 class DomainClaim:
-    """An exclusive lock on one domain ID of this machine, held until :meth:`release`."""
+    """
+    An exclusive lock on one domain ID of this machine, held until :meth:`release`.
 
-    def __init__(self, first: int, last: int, lock_dir: str = LOCK_DIR):
+    Never one in ``exclude``, nor (``skip_own``) the process's own ROS_DOMAIN_ID.
+    """
+
+    def __init__(self, first: int, last: int, lock_dir: str = LOCK_DIR, exclude=(),
+                 skip_own: bool = True):
         os.makedirs(lock_dir, exist_ok=True)
-        taken = os.environ.get('ROS_DOMAIN_ID', '')
+        taken = {str(d) for d in exclude} | (
+            {os.environ.get('ROS_DOMAIN_ID', '')} if skip_own else set())
         for domain in range(first, last + 1):
-            if str(domain) == taken:
+            if str(domain) in taken:
                 continue
             f = open(os.path.join(lock_dir, f'{domain}.lock'), 'w')
             try:

@@ -32,7 +32,7 @@ from quad_smc_nn.ros.arbitration import ArbitratedSubscription
 from quad_smc_nn.ros.latency import LatencyMeter
 from quad_smc_nn.ros.markers import vehicle_markers
 from quad_smc_nn.ros.parameters import LiveParameters, NODE_PARAMETERS
-from quad_smc_nn.ros.peers import PeerParameter, SingleClock
+from quad_smc_nn.ros.peers import named_peers, PeerParameter, SingleClock
 from quad_smc_nn.ros.runtime import run_node
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -113,6 +113,7 @@ class QuadSimNode(Node):
         self.thread = None
         self.stop = threading.Event()
         self.peer_modes = {}  # command publisher -> PeerParameter of its graph.time_mode
+        self.unnamed_since = 0.0  # monotonic time a command publisher was first seen unnamed
         self.next_markers = 0.0  # wall time of the next /quad/markers
         self.marker_rate = self.params['viz'].marker_rate
         self.weight = self.vehicle.mass * self.vehicle.gravity
@@ -160,10 +161,19 @@ class QuadSimNode(Node):
             self.thread.start()
 
     def _time_modes_agree(self) -> bool:
-        """Ask every command publisher its graph.time_mode; a different one ends the sim (2)."""
+        """
+        Ask every command publisher its graph.time_mode; a different one ends the sim (2).
+
+        A publisher whose node the graph does not name yet is waited for
+        (:func:`quad_smc_nn.ros.peers.named_peers`).
+        """
         mode = self.params['graph'].time_mode
-        for info in self.get_publishers_info_by_topic(topics.COMMAND):
-            peer = f'{info.node_namespace.rstrip("/")}/{info.node_name}'
+        peers, self.unnamed_since = named_peers(
+            self.get_publishers_info_by_topic(topics.COMMAND), time.monotonic(),
+            self.unnamed_since)
+        if peers is None:
+            return False
+        for peer in peers:
             if peer not in self.peer_modes:
                 self.peer_modes[peer] = PeerParameter(self, peer, 'graph.time_mode')
         if not all(q.poll() for q in self.peer_modes.values()):

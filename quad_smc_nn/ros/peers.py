@@ -8,7 +8,33 @@ without a parameter service answers nothing, and is flown with.
 """
 
 import time
-from typing import Optional
+from typing import List, Optional, Tuple
+
+UNNAMED = '_NODE_NAME_UNKNOWN_'  # the graph's name of a node not known yet
+UNNAMED_GRACE = 1.0  # s: how long an unnamed publisher is waited for before it is left out
+
+
+def named_peers(infos, now: float, unnamed_since: float,
+                grace: float = UNNAMED_GRACE) -> Tuple[Optional[List[str]], float]:
+    """
+    Return (the full names of the nodes behind ``infos`` or None: wait, unnamed since).
+
+    ``unnamed_since`` is when an unnamed endpoint was first seen (0: none yet). An
+    endpoint is discovered before its node's name (which comes in a message of its
+    own), and the graph names it ``_NODE_NAME_UNKNOWN_`` meanwhile: a question asked
+    by that name is never answered (the sim waited for its 5 s timeout before 3 of 22
+    flights here). Such an endpoint is waited for ``grace`` s after it was first seen,
+    then left out (a writer that is no ROS node).
+    """
+    names = []
+    for info in infos:
+        if info.node_name == UNNAMED:
+            unnamed_since = unnamed_since or now
+            if now - unnamed_since < grace:
+                return None, unnamed_since
+            continue
+        names.append(f'{info.node_namespace.rstrip("/")}/{info.node_name}')
+    return names, unnamed_since
 
 
 class PeerParameter:

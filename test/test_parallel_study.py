@@ -1,0 +1,99 @@
+"""quad_bringup study --jobs 2: two real graphs fly at once, each in a domain of its own."""
+
+import json
+import os
+import re
+import subprocess
+import sys
+
+from bringup_scripts.parallel import claim_domains
+from bringup_scripts.remote import DomainClaim
+from domains import next_domain
+import numpy as np
+import pytest
+from quad_smc_nn.analysis.study import paper_matrix, parse_case
+from quad_smc_nn.bag.flight_log import bag_scenario, flight_log
+from quad_smc_nn.core.offline import fly
+from quad_smc_nn.core.scenario import Scenario
+
+BIN = os.path.dirname(sys.executable)
+STAMP = re.compile(r'^\[INFO\] \[(\d+\.\d+)\] \[quad_sim_node\]: (.*)$', re.M)
+REPRODUCTION_BOUND = 1e-6  # m, as test_graph_flights: lockstep reproduces fly()
+CASES = ('smc_nn:0', 'smc:0.8', 'smc_nn:0.8')
+
+
+def _flight_interval(run_dir):
+    """Return the wall times (s) at which the run's sim started and finished its flight."""
+    text = (run_dir / 'logs' / 'quad_sim_node.log').read_text()
+    lines = [(float(m.group(1)), m.group(2)) for m in STAMP.finditer(text)]
+    start = [t for t, line in lines if line.startswith('controller matched')]
+    end = [t for t, line in lines if line.startswith('flight finished at t = 10.000 s')]
+    assert len(start) == len(end) == 1, text
+    return start[0], end[0]
+
+
+@pytest.mark.slow
+def test_a_study_flies_two_graphs_at_once_each_in_its_own_domain(tmp_path):
+    out = tmp_path / 'study'
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', AMENT_PREFIX_PATH=sys.prefix,
+               ROS_DOMAIN_ID=str(next_domain()))
+    proc = subprocess.run(
+        [os.path.join(BIN, 'quad_bringup'), 'study', '--paper', '--cases', *CASES,
+         '--trajectories', 'circle', '--duration', '10', '--jobs', '2', '--no-plots', '--quiet',
+         '--out', str(out)], env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr + proc.stdout
+    assert '2 graphs at once' in proc.stdout
+    order = re.findall(r'\] (\S+) \(domain (\d+)\)', proc.stdout)  # as handed to the workers
+    names = [name for name, _ in order]
+    assert sorted(names) == sorted(['smc_nn-circle-d0', 'smc-circle-d0.8', 'smc_nn-circle-d0.8'])
+    assert order[0][1] == env['ROS_DOMAIN_ID'] != order[1][1]  # one domain each
+    # The first two flights overlap in wall time: they flew at once.
+    (start_a, end_a), (start_b, end_b) = (_flight_interval(out / 'runs' / n) for n in names[:2])
+    assert start_a < end_b and start_b < end_a, (start_a, end_a, start_b, end_b)
+    # Lockstep still reproduces the offline core, flight by flight.
+    for name in names:
+        bag = str(out / 'runs' / name / 'bag')
+        scenario, _ = bag_scenario(bag)
+        log, _ = flight_log(bag, scenario)
+        offline = fly(scenario, keys=('t', 'position'))
+        assert len(log['t']) == len(offline['t'])
+        assert np.abs(log['position'] - offline['position']).max() < REPRODUCTION_BOUND, name
+    # The report keeps the matrix's order, whichever flight ended first.
+    report = json.loads((out / 'report' / 'study.json').read_text())
+    assert [r['scenario']['name'] for r in report['runs']] == [
+        s.name for s in paper_matrix(Scenario().with_(sim={'duration': 10.0}), cases=[
+            parse_case(c) for c in CASES], trajectories=['circle'])]
+    assert report['graphs_at_once'] == 2
+
+
+def test_the_extra_domains_are_claimed_apart_from_the_first(monkeypatch, tmp_path):
+    monkeypatch.setenv('QUAD_TEST_DOMAINS', '40-43')
+    monkeypatch.setenv('ROS_DOMAIN_ID', '41')
+    domains, claims = claim_domains(42, 3)
+    try:
+        assert domains[0] == 42 and len(set(domains)) == 3
+        assert set(domains[1:]) <= {40, 43}  # neither the first nor this process's own
+        with pytest.raises(Exception, match='taken'):
+            claim_domains(42, 2)  # 40 and 43 are held: nothing is left in the range
+    finally:
+        for claim in claims:
+            claim.release()
+    again, claims = claim_domains(42, 3)  # released: free again
+    for claim in claims:
+        claim.release()
+    assert sorted(again[1:]) == [40, 43]
+
+
+def test_the_first_domain_is_locked_so_that_other_claimers_pass_it_by(monkeypatch):
+    monkeypatch.setenv('QUAD_TEST_DOMAINS', '50-51')
+    monkeypatch.setenv('ROS_DOMAIN_ID', '50')  # the study's own domain, flown in
+    domains, claims = claim_domains(50, 1)
+    try:
+        assert domains == [50]
+        # A Ray task (or another study) on this machine claims a domain: never 50.
+        other = DomainClaim(50, 51, skip_own=False)
+        assert other.domain == 51
+        other.release()
+    finally:
+        for claim in claims:
+            claim.release()
