@@ -4,7 +4,10 @@ import os
 from pathlib import Path
 
 from bag_harness import check_message, index_of, make_message, TOPICS, VENV
+from mcap.exceptions import McapError
 from mcap.reader import make_reader
+from mcap.records import Channel, Message, Schema
+from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
 import pytest
 from quad_smc_nn.bag import reader as bag_reader, schema as bag_schema, writer as bag_writer
@@ -178,3 +181,69 @@ def test_writer_refuses_a_non_empty_directory(tmp_path):
         bag_writer.BagWriter(str(tmp_path))
     with pytest.raises(bag_schema.BagError, match='compression'):
         bag_writer.BagWriter(str(tmp_path / 'new'), compression='bz2')
+
+
+def _library_messages(path, ordered):
+    """Return the mcap library's own reading: (topic, type, log time, publish time, data)."""
+    with open(path, 'rb') as stream:
+        if ordered:
+            return [(c.topic, s.name, m.log_time, m.publish_time, m.data)
+                    for s, c, m in make_reader(stream).iter_messages(log_time_order=True)]
+    out, channels, schemas = [], {}, {}
+    with open(path, 'rb') as stream:
+        records = StreamReader(stream).records
+        while True:
+            try:
+                record = next(records)
+            except (StopIteration, McapError, EOFError):
+                return out  # the end, or a record cut short (a crashed recording)
+            if isinstance(record, Schema):
+                schemas[record.id] = record.name
+            elif isinstance(record, Channel):
+                channels[record.id] = record
+            elif isinstance(record, Message):
+                channel = channels[record.channel_id]
+                out.append((channel.topic, schemas[channel.schema_id], record.log_time,
+                            record.publish_time, record.data))
+
+
+def _shuffled_bag(path, chunk_size):
+    """Write a bag whose log times are not in file order (a recorder takes topics in turns)."""
+    writer = bag_writer.BagWriter(str(path), compression='none', chunk_size=chunk_size)
+    for topic, (type_name, _) in TOPICS.items():
+        writer.add_topic(topic, type_name, [bag_schema.qos_profile_dict()],
+                         'RIHS01_' + '0' * 64)
+    for i in range(COUNT):
+        for k, topic in enumerate(TOPICS):
+            log_time = 1_000_000_000_000 + ((i * 7919) % COUNT) * 4_000_000 + (k % 2) * 10
+            writer.write(topic, serialize(topic, i), log_time, log_time - 1000)
+    writer.close()
+
+
+@pytest.mark.parametrize('compression', ['none', 'zstd', 'lz4'])
+@pytest.mark.parametrize('ordered', [True, False])
+def test_the_reader_gives_what_the_mcap_library_reads(tmp_path, compression, ordered):
+    # The record scan (uncompressed chunks) or the library (compressed), same messages.
+    write_bag(tmp_path / 'run', compression, chunk_size=2048)
+    _shuffled_bag(tmp_path / 'shuffled', chunk_size=1500)
+    for path in (tmp_path / 'run' / 'run_0.mcap', tmp_path / 'shuffled' / 'shuffled_0.mcap'):
+        ours = [tuple(m) for m in bag_reader.iter_raw(str(path), ordered=ordered)]
+        assert ours == _library_messages(path, ordered)
+        assert len(ours) == COUNT * len(TOPICS)
+    assert (bag_reader._scan(str(tmp_path / 'run' / 'run_0.mcap')) is None) == (
+        compression != 'none')  # compressed chunks are left to the library
+
+
+def test_the_reader_of_a_crashed_recording_ends_at_its_last_complete_chunk(tmp_path):
+    write_bag(tmp_path / 'cut', chunk_size=2048)
+    data = (tmp_path / 'cut' / 'cut_0.mcap').read_bytes()
+    chunk_ends = [end for opcode, _, end in bag_reader._records(memoryview(data), 8, len(data))
+                  if opcode == 0x06]
+    assert len(chunk_ends) > 4
+    # Anywhere in the file, and one byte short of a whole chunk.
+    for size in (len(data) // 5, len(data) // 2, len(data) * 77 // 100, chunk_ends[3] - 1):
+        cut = tmp_path / f'cut-{size}.mcap'
+        cut.write_bytes(data[:size])
+        ours = [tuple(m) for m in bag_reader.iter_raw(str(cut))]
+        assert ours == _library_messages(cut, ordered=False) and 0 < len(ours)
+        assert bag_reader.summary(str(cut))['message_count'] == len(ours)

@@ -6,7 +6,8 @@ Decoding messages (``read_messages``) imports the rclpy message modules lazily.
 
 import importlib
 import os
-from typing import Dict, Iterable, Iterator, NamedTuple, Optional, Tuple
+import struct
+from typing import Dict, Iterable, Iterator, List, NamedTuple, Optional, Tuple
 
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
@@ -68,6 +69,97 @@ class RawMessage(NamedTuple):
     data: bytes
 
 
+MAGIC = b'\x89MCAP0\r\n'
+# MCAP record opcodes (the MCAP specification) that the scan below reads.
+_SCHEMA, _CHANNEL, _MESSAGE, _CHUNK, _DATA_END, _FOOTER = 0x03, 0x04, 0x05, 0x06, 0x0F, 0x02
+_RECORD = struct.Struct('<BQ')  # opcode, body length
+_MESSAGE_HEAD = struct.Struct('<HIQQ')  # channel id, sequence, log time, publish time
+_IDS = struct.Struct('<HH')
+_U16, _U32, _U64 = struct.Struct('<H'), struct.Struct('<I'), struct.Struct('<Q')
+_CHUNK_HEAD = 28  # start time, end time, uncompressed size (u64 each), crc (u32)
+
+
+class _Compressed(Exception):
+    """A chunk is compressed: the mcap library reads the file."""
+
+
+def _records(view, start: int, end: int) -> Iterator[Tuple[int, int, int]]:
+    """Yield (opcode, body start, body end) of the complete records in view[start:end]."""
+    while start + 9 <= end:
+        opcode, length = _RECORD.unpack_from(view, start)
+        body = start + 9
+        start = body + length
+        if start > end:
+            return  # a record cut short (a crashed recording): the scan ends
+        yield opcode, body, start
+
+
+def _scan(path: str) -> Optional[Tuple[Dict[int, Tuple[int, str]], Dict[int, str],
+                                       List[Tuple[int, int, int, bytes]]]]:
+    """
+    Return (channels, schemas, messages) of an MCAP file in file order, or None.
+
+    The messages as (channel id, log time, publish time, CDR bytes); channels as id ->
+    (schema id, topic); schemas as id -> type name. It reads the records themselves:
+    :func:`iter_raw` over the 105,949 messages of a 60 s flight's bag took 0.13-0.22 s
+    here, against 0.84 s through the mcap library's reader, and a flight's bag is read
+    three times (the orchestrator's checks, then its evaluation). None when a
+    chunk is compressed or a record is not as the specification says: the mcap
+    library reads such a file. Like the library's streaming reader it ends at the
+    first record cut short (a crashed recording keeps its complete chunks).
+    """
+    with open(path, 'rb') as stream:
+        view = memoryview(stream.read())
+    channels: Dict[int, Tuple[int, str]] = {}
+    schemas: Dict[int, str] = {}
+    messages: List[Tuple[int, int, int, bytes]] = []
+
+    def take(opcode: int, body: int, end: int) -> None:
+        if opcode == _MESSAGE:
+            channel, _, log_time, publish_time = _MESSAGE_HEAD.unpack_from(view, body)
+            messages.append((channel, log_time, publish_time, bytes(view[body + 22:end])))
+        elif opcode == _CHANNEL:
+            channel, schema = _IDS.unpack_from(view, body)
+            size, = _U32.unpack_from(view, body + 4)
+            channels[channel] = (schema, str(view[body + 8:body + 8 + size], 'utf-8'))
+        elif opcode == _SCHEMA:
+            schema, = _U16.unpack_from(view, body)
+            size, = _U32.unpack_from(view, body + 2)
+            schemas[schema] = str(view[body + 6:body + 6 + size], 'utf-8')
+
+    try:
+        for opcode, body, end in _records(view, len(MAGIC), len(view)):
+            if opcode == _CHUNK:
+                size, = _U32.unpack_from(view, body + _CHUNK_HEAD)
+                if size:  # the compression's name: '' is none
+                    raise _Compressed()
+                start = body + _CHUNK_HEAD + 4 + size + 8
+                length, = _U64.unpack_from(view, start - 8)
+                if start + length > end:
+                    return None
+                append, head, record = messages.append, _MESSAGE_HEAD.unpack_from, \
+                    _RECORD.unpack_from
+                position, stop = start, start + length
+                while position + 9 <= stop:  # _records, inlined: most records are messages
+                    opcode, size = record(view, position)
+                    body = position + 9
+                    position = body + size
+                    if position > stop:
+                        break
+                    if opcode == _MESSAGE:
+                        channel, _, log_time, publish_time = head(view, body)
+                        append((channel, log_time, publish_time, bytes(view[body + 22:position])))
+                    else:
+                        take(opcode, body, position)
+            elif opcode in (_DATA_END, _FOOTER):
+                break
+            else:
+                take(opcode, body, end)
+    except (_Compressed, struct.error, UnicodeDecodeError):
+        return None
+    return channels, schemas, messages
+
+
 def _stream_records(path: str) -> Iterator[Tuple[Dict[int, Channel], Dict[int, Schema],
                                                  Message]]:
     """Yield the messages of any MCAP file in file order; a truncated tail ends the scan."""
@@ -103,6 +195,17 @@ def iter_raw(path: str, topics: Optional[Iterable[str]] = None,
     path = mcap_file(path)
     _check_header(path)
     wanted = set(topics) if topics else None
+    scanned = _scan(path)
+    if scanned is not None:
+        channels, schemas, messages = scanned
+        if ordered and _is_finalized(path) is not None:  # as the index orders them
+            messages = sorted(messages, key=lambda m: m[1])
+        for channel_id, log_time, publish_time, data in messages:
+            schema_id, topic = channels.get(channel_id, (None, None))
+            if topic is None or (wanted and topic not in wanted):
+                continue
+            yield RawMessage(topic, schemas.get(schema_id, ''), log_time, publish_time, data)
+        return
     if _is_finalized(path) is not None:
         with open(path, 'rb') as stream:
             for schema, channel, message in make_reader(stream).iter_messages(
@@ -159,13 +262,11 @@ def summary(path: str) -> Dict:
             library = header.library
         except (McapError, EOFError, ValueError):
             pass
-    for channels, schemas, message in _stream_records(file_path):
-        channel = channels[message.channel_id]
-        entry = topics.get(channel.topic)
+    for message in iter_raw(file_path, ordered=False):
+        entry = topics.get(message.topic)
         if entry is None:
-            schema = schemas.get(channel.schema_id)
-            entry = topics[channel.topic] = {
-                'type': schema.name if schema else '', 'count': 0,
+            entry = topics[message.topic] = {
+                'type': message.type_name, 'count': 0,
                 'first_ns': message.log_time, 'last_ns': message.log_time}
         entry['count'] += 1
         entry['first_ns'] = min(entry['first_ns'], message.log_time)
