@@ -7,7 +7,8 @@ period, not one per tick) and publishes, once each, the reference samples up to
 ``trajectory_node.lead`` (0.04 s: 10 samples at 250 Hz; one control period at least)
 ahead of that time, stamped with their own sample time, so that a trajectory node
 late by a poll, or starved of CPU for a while, still finds the controller covered.
-After a gap (the node was busy or frozen) it publishes for the newest tick and the
+After a gap (the node was busy or frozen) it reads /clock again for a moment (the
+ticks queued meanwhile come oldest first), then publishes for the newest tick and the
 missed samples of the last ``trajectory_node.backlog`` (0.1 s: the controller answers
 states up to ``controller_node.state_timeout`` old), never a replay of older ones,
 which the controller could not use. In lockstep the reference for t_k is therefore on
@@ -37,6 +38,10 @@ PARAMETERS = NODE_PARAMETERS['trajectory_node']
 RESTART = 500_000_000
 # A /clock standing still this long (s wall) is republished by a waiting sim: publish again.
 RESEND = 0.1
+# After this long (s wall) between two polls (the node was frozen or starved), /clock is read
+# again for FRESH_CLOCK s: the ticks queued meanwhile are handed on oldest first, and the
+# first read may give one of them (the samples of the frozen window would be published).
+STALL, FRESH_CLOCK = 0.05, 0.005
 
 
 class TrajectoryNode(Node):
@@ -67,15 +72,24 @@ class TrajectoryNode(Node):
         self.single_clock = SingleClock(self)
         self.node_clock = NodeClockFeed(self)  # fed from the polls: no /clock callback
         self.still_since = time.monotonic()  # when /clock last changed (wall)
+        self.last_poll = time.monotonic()  # wall time of the previous poll
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(1.0, self.single_clock.check, clock=steady)
         self.create_timer(self.params['trajectory_node'].poll_period, self._poll, clock=steady)
 
     def _poll(self):
         """Read the newest /clock; publish what it calls for (nothing when it stood still)."""
+        wall = time.monotonic()
+        stalled = wall - self.last_poll > STALL
+        self.last_poll = wall
         ns = self.clock_reader.now()
         if not self.clock_reader.seen:
             return
+        if stalled:
+            deadline = wall + FRESH_CLOCK
+            while time.monotonic() < deadline:
+                time.sleep(FRESH_CLOCK / 10.0)
+                ns = max(ns, self.clock_reader.now())
         if ns == self.last_clock:
             wall = time.monotonic()
             if wall - self.still_since < RESEND:
