@@ -39,6 +39,11 @@ def _newest_before(records, wall_ns):
 # lagging controller can still use.
 # (+2: the tick it resumes on may be a sample or two past resumed_at).
 ALLOWED = {'smc_nn_controller_node': (4, 0.05), 'trajectory_node': (4 + 25 + 2, 0.1)}
+# How far past the state of the freeze a message in flight may be stamped: a command
+# answers a state; a reference is published trajectory_node.lead (0.04 s) ahead of the
+# /clock its poll read, and a poll frozen between that read and its publish sends the
+# sample of stopped_at + lead once it runs again (seen in a fresh-clone suite).
+IN_FLIGHT = {'smc_nn_controller_node': 2 * PERIOD, 'trajectory_node': 0.04 + 2 * PERIOD}
 
 
 @pytest.mark.parametrize('node, topic', [('smc_nn_controller_node', topics.COMMAND),
@@ -75,8 +80,8 @@ def test_a_frozen_node_answers_the_newest_at_once(node, topic):
         frozen = [s for s in late if stopped_at + 2 * PERIOD < s < resumed_at - 2 * PERIOD]
         evidence = (len(frozen), stopped_at, resumed_at, late[:12])
         assert len(frozen) <= allowed, evidence  # not the 75 samples of the frozen 0.3 s
-        # The first few may also answer the states in flight when the node was stopped.
-        in_flight = lambda s: stopped_at - 4 * PERIOD <= s <= stopped_at + 2 * PERIOD  # noqa
+        # The first few may also be the messages in flight when the node was stopped.
+        in_flight = lambda s: stopped_at - 4 * PERIOD <= s <= stopped_at + IN_FLIGHT[node]  # noqa
         assert all(s >= resumed_at - backlog - 4 * PERIOD or in_flight(s)
                    for s in late[:allowed]), evidence
         assert all(s >= resumed_at - 4 * PERIOD for s in late[allowed:]), evidence
