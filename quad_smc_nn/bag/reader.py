@@ -16,6 +16,8 @@ from mcap.stream_reader import StreamReader
 from quad_smc_nn.bag.schema import BagError, METADATA_FILE, split_type_name
 import yaml
 
+MAGIC = b'\x89MCAP0\r\n'
+
 
 def mcap_file(path: str) -> str:
     """Return the .mcap file of a bag directory (or the path itself if it is a file)."""
@@ -55,7 +57,7 @@ def _is_finalized(path: str):
 def _check_header(path: str) -> None:
     with open(path, 'rb') as stream:
         magic = stream.read(8)
-    if magic != b'\x89MCAP0\r\n':
+    if magic != MAGIC:
         raise BagError(f'{path}: not an MCAP file')
 
 
@@ -69,7 +71,6 @@ class RawMessage(NamedTuple):
     data: bytes
 
 
-MAGIC = b'\x89MCAP0\r\n'
 # MCAP record opcodes (the MCAP specification) that the scan below reads.
 _SCHEMA, _CHANNEL, _MESSAGE, _CHUNK, _DATA_END, _FOOTER = 0x03, 0x04, 0x05, 0x06, 0x0F, 0x02
 _RECORD = struct.Struct('<BQ')  # opcode, body length
@@ -77,10 +78,6 @@ _MESSAGE_HEAD = struct.Struct('<HIQQ')  # channel id, sequence, log time, publis
 _IDS = struct.Struct('<HH')
 _U16, _U32, _U64 = struct.Struct('<H'), struct.Struct('<I'), struct.Struct('<Q')
 _CHUNK_HEAD = 28  # start time, end time, uncompressed size (u64 each), crc (u32)
-
-
-class _Compressed(Exception):
-    """A chunk is compressed: the mcap library reads the file."""
 
 
 def _records(view, start: int, end: int) -> Iterator[Tuple[int, int, int]]:
@@ -131,31 +128,19 @@ def _scan(path: str) -> Optional[Tuple[Dict[int, Tuple[int, str]], Dict[int, str
         for opcode, body, end in _records(view, len(MAGIC), len(view)):
             if opcode == _CHUNK:
                 size, = _U32.unpack_from(view, body + _CHUNK_HEAD)
-                if size:  # the compression's name: '' is none
-                    raise _Compressed()
+                if size:  # the compression's name ('' is none): the library reads it
+                    return None
                 start = body + _CHUNK_HEAD + 4 + size + 8
                 length, = _U64.unpack_from(view, start - 8)
                 if start + length > end:
                     return None
-                append, head, record = messages.append, _MESSAGE_HEAD.unpack_from, \
-                    _RECORD.unpack_from
-                position, stop = start, start + length
-                while position + 9 <= stop:  # _records, inlined: most records are messages
-                    opcode, size = record(view, position)
-                    body = position + 9
-                    position = body + size
-                    if position > stop:
-                        break
-                    if opcode == _MESSAGE:
-                        channel, _, log_time, publish_time = head(view, body)
-                        append((channel, log_time, publish_time, bytes(view[body + 22:position])))
-                    else:
-                        take(opcode, body, position)
+                for inner in _records(view, start, start + length):
+                    take(*inner)
             elif opcode in (_DATA_END, _FOOTER):
                 break
             else:
                 take(opcode, body, end)
-    except (_Compressed, struct.error, UnicodeDecodeError):
+    except (struct.error, UnicodeDecodeError):
         return None
     return channels, schemas, messages
 
