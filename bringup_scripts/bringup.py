@@ -157,8 +157,8 @@ def run_study(args) -> int:
         + (f', {jobs} graphs at once' if jobs > 1 and args.engine == 'local' else '')
         + f'), into {args.out}')
     start = time.monotonic()
-    # Each bag is evaluated (in a worker process) as soon as its flight ended, while the
-    # next one flies: the flights leave about a third of the two cores idle.
+    # Each bag is evaluated (in a worker process, nice 19) as soon as its flight ended,
+    # while the next ones fly.
     pipeline = None if args.no_eval else evaluation.evaluation_for(
         os.path.join(args.out, 'report'), plots=not args.no_plots)
     crashed: List[str] = []

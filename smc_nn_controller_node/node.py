@@ -24,7 +24,7 @@ from quad_smc_nn.core.state import PSI, X, Y, Z
 from quad_smc_nn.core.trajectories import extrapolate, Hover
 from quad_smc_nn.ros import messages, topics, wire
 from quad_smc_nn.ros.arbitration import ArbitratedSubscription
-from quad_smc_nn.ros.clock_reader import ClockReader, NodeClockFeed
+from quad_smc_nn.ros.clock_reader import ClockReader, NodeClockFeed, STALL
 from quad_smc_nn.ros.parameters import LiveParameters, NODE_PARAMETERS
 from quad_smc_nn.ros.peers import SingleClock
 from quad_smc_nn.ros.runtime import run_node
@@ -41,9 +41,6 @@ REFERENCE_DEPTH = 256  # queued references at most (a burst at the start: the le
 # Lockstep, a state whose reference has not come: look again for this long (s, wall), then
 # leave it pending (the watchdog looks every 0.05 s, until controller_node.reference_wait).
 REFERENCE_POLL = 0.005
-# Realtime: after this long (s, wall) without a state, read /clock again for FRESH_CLOCK s
-# before judging the next state's age (_realtime_now).
-STALL, FRESH_CLOCK = 0.05, 0.005
 
 
 class ControllerNode(Node):
@@ -211,17 +208,15 @@ class ControllerNode(Node):
         After a freeze (SIGSTOP, a starved process), the states and ticks queued in the
         middleware meanwhile are handed on oldest first: judged against a /clock of the
         same age, an old state would look fresh and be answered. So when the wall time
-        since the previous state exceeds STALL, the clock is read for up to FRESH_CLOCK
+        since the previous state exceeds STALL, the clock is read for FRESH_CLOCK
         s more (ticks come at the physics rate), and the state is judged against that.
         """
         wall = time.monotonic()
         stalled = self.last_state_wall is not None and wall - self.last_state_wall > STALL
         self.last_state_wall = wall
         if stalled:
-            deadline = wall + FRESH_CLOCK
-            while time.monotonic() < deadline:
-                time.sleep(FRESH_CLOCK / 10.0)
-                clock_ns = max(clock_ns, self._sim_now())
+            clock_ns = self.clock_reader.fresh(clock_ns)
+            self.node_clock.set_time(clock_ns)
         return clock_ns
 
     def _sim_now(self) -> int:

@@ -23,7 +23,7 @@ import time
 from quad_smc_nn.core.params import SimParams, TrajectoryParams
 from quad_smc_nn.core.trajectories import make_trajectory
 from quad_smc_nn.ros import topics, wire
-from quad_smc_nn.ros.clock_reader import ClockReader, NodeClockFeed
+from quad_smc_nn.ros.clock_reader import ClockReader, NodeClockFeed, STALL
 from quad_smc_nn.ros.markers import reference_markers
 from quad_smc_nn.ros.parameters import LiveParameters, NODE_PARAMETERS
 from quad_smc_nn.ros.peers import SingleClock
@@ -38,10 +38,6 @@ PARAMETERS = NODE_PARAMETERS['trajectory_node']
 RESTART = 500_000_000
 # A /clock standing still this long (s wall) is republished by a waiting sim: publish again.
 RESEND = 0.1
-# After this long (s wall) between two polls (the node was frozen or starved), /clock is read
-# again for FRESH_CLOCK s: the ticks queued meanwhile are handed on oldest first, and the
-# first read may give one of them (the samples of the frozen window would be published).
-STALL, FRESH_CLOCK = 0.05, 0.005
 
 
 class TrajectoryNode(Node):
@@ -85,11 +81,8 @@ class TrajectoryNode(Node):
         ns = self.clock_reader.now()
         if not self.clock_reader.seen:
             return
-        if stalled:
-            deadline = wall + FRESH_CLOCK
-            while time.monotonic() < deadline:
-                time.sleep(FRESH_CLOCK / 10.0)
-                ns = max(ns, self.clock_reader.now())
+        if stalled:  # frozen or starved: else the frozen window's samples could go out
+            ns = self.clock_reader.fresh(ns)
         if ns == self.last_clock:
             wall = time.monotonic()
             if wall - self.still_since < RESEND:

@@ -8,7 +8,14 @@ it (the node's own ROS clock is only as fresh as its last /clock callback, which
 busy executor may not have run yet).
 """
 
+import time
+
 from quad_smc_nn.ros import topics, wire
+
+# A node that did not look at /clock for STALL s (wall: it was frozen or starved) reads it
+# again for FRESH_CLOCK s (:meth:`ClockReader.fresh`): the ticks queued in the middleware
+# meanwhile are handed on oldest first, so the first read may give one of them.
+STALL, FRESH_CLOCK = 0.05, 0.005
 
 
 class ClockReader:
@@ -32,6 +39,14 @@ class ClockReader:
             self._ns = wire.clock_cdr_nanoseconds(taken[0])
             self.seen = True
         return self._ns
+
+    def fresh(self, ns: int, seconds: float = FRESH_CLOCK) -> int:
+        """Return the newest /clock read over the next ``seconds`` s, ``ns`` at least."""
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            time.sleep(seconds / 10.0)  # ticks come at the physics rate
+            ns = max(ns, self.now())
+        return ns
 
     def destroy(self):
         """Destroy the reader's node."""
