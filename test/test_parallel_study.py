@@ -17,19 +17,17 @@ from quad_smc_nn.core.offline import fly
 from quad_smc_nn.core.scenario import Scenario
 
 BIN = os.path.dirname(sys.executable)
-STAMP = re.compile(r'^\[INFO\] \[(\d+\.\d+)\] \[quad_sim_node\]: (.*)$', re.M)
+STAMP = re.compile(r'^\[(?:INFO|WARN)\] \[(\d+\.\d+)\] \[\w+\]: ', re.M)
 REPRODUCTION_BOUND = 1e-6  # m, as test_graph_flights: lockstep reproduces fly()
 CASES = ('smc_nn:0', 'smc:0.8', 'smc_nn:0.8')
 
 
-def _flight_interval(run_dir):
-    """Return the wall times (s) at which the run's sim started and finished its flight."""
-    text = (run_dir / 'logs' / 'quad_sim_node.log').read_text()
-    lines = [(float(m.group(1)), m.group(2)) for m in STAMP.finditer(text)]
-    start = [t for t, line in lines if line.startswith('controller matched')]
-    end = [t for t, line in lines if line.startswith('flight finished at t = 10.000 s')]
-    assert len(start) == len(end) == 1, text
-    return start[0], end[0]
+def _graph_interval(run_dir):
+    """Return the wall times (s) of the first and the last log line of a run's four nodes."""
+    stamps = [float(m.group(1)) for log in (run_dir / 'logs').glob('*.log')
+              for m in STAMP.finditer(log.read_text())]
+    assert stamps, run_dir
+    return min(stamps), max(stamps)
 
 
 @pytest.mark.slow
@@ -47,8 +45,9 @@ def test_a_study_flies_two_graphs_at_once_each_in_its_own_domain(tmp_path):
     names = [name for name, _ in order]
     assert sorted(names) == sorted(['smc_nn-circle-d0', 'smc-circle-d0.8', 'smc_nn-circle-d0.8'])
     assert order[0][1] == env['ROS_DOMAIN_ID'] != order[1][1]  # one domain each
-    # The first two flights overlap in wall time: they flew at once.
-    (start_a, end_a), (start_b, end_b) = (_flight_interval(out / 'runs' / n) for n in names[:2])
+    # The first two graphs were up at once (their nodes' logs overlap in wall time; one
+    # sim may still wait to start flying, see docs/graph.md#time-modes).
+    (start_a, end_a), (start_b, end_b) = (_graph_interval(out / 'runs' / n) for n in names[:2])
     assert start_a < end_b and start_b < end_a, (start_a, end_a, start_b, end_b)
     # Lockstep still reproduces the offline core, flight by flight.
     for name in names:
