@@ -98,7 +98,7 @@ class QuadSimNode(Node):
         self.last_command_time = 0.0
         self.idle = False
         self.running = self.finished = False
-        self.poses = collections.deque(maxlen=self.params['sim_node'].path_length)
+        self.path = wire.PathEncoder(self.params['sim_node'].path_length)
         self.next_path_time, self.path_sent = 0.0, -1e9
         self.latency = LatencyMeter()  # state publish to command arrival, wall
         self.wall_start = None
@@ -300,12 +300,12 @@ class QuadSimNode(Node):
         if t >= self.next_path_time - 1e-9:
             period = 1.0 / self.params['sim_node'].path_rate
             self.next_path_time += period
-            self.poses.append(messages.pose_stamped(self.plant.state, t))
+            self.path.append(self.plant.state, t)
             now = time.monotonic()
             # Also at most path_rate in wall time: a long Path costs ms to publish.
             if now - self.path_sent >= period or self.samples and self.sample >= self.samples:
                 self.path_sent = now
-                self.path_pub.publish(messages.path(self.poses, t))
+                self.path_pub.publish(self.path.encode(t))
 
     def _watchdog(self):
         if self.finished:

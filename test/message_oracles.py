@@ -9,16 +9,19 @@ import math
 from typing import Dict, Mapping, Sequence
 
 from builtin_interfaces.msg import Duration, Time
-from geometry_msgs.msg import Transform, Twist, WrenchStamped
-from nav_msgs.msg import Odometry
-from quad_smc_nn.core.attitude import euler_to_quaternion, rotation
+from geometry_msgs.msg import Point, PoseStamped, Transform, Twist, WrenchStamped
+from nav_msgs.msg import Odometry, Path
+from quad_smc_nn.core.attitude import body_to_world, euler_to_quaternion, rotation
 from quad_smc_nn.core.controllers import telemetry_labels, TELEMETRY_SECTIONS
+from quad_smc_nn.core.state import PHI, PSI, THETA, X, Y, Z
 from quad_smc_nn.core.trajectories import Reference
+from quad_smc_nn.ros import markers
 from quad_smc_nn.ros.messages import stamp
 from quad_smc_nn.ros.topics import BODY_FRAME, ROTOR_NAMES, WORLD_FRAME
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import ColorRGBA, Float64MultiArray, MultiArrayDimension
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+from visualization_msgs.msg import Marker, MarkerArray
 
 
 def euler_rate_matrix(phi: float, theta: float):
@@ -132,3 +135,88 @@ def telemetry_to_array(telemetry: Mapping[str, Sequence[float]], t: float,
 def array_to_telemetry(msg: Float64MultiArray) -> Dict[str, float]:
     """Return {field name: value} of a labelled telemetry array."""
     return dict(zip(msg.layout.dim[0].label.split(','), msg.data))
+
+
+def pose_stamped(state: Sequence[float], t: float) -> PoseStamped:
+    """Return the world-frame PoseStamped of a 12-state at sim time t."""
+    msg = PoseStamped()
+    msg.header.stamp = stamp(t)
+    msg.header.frame_id = WORLD_FRAME
+    p, q = msg.pose.position, msg.pose.orientation
+    p.x, p.y, p.z = float(state[X]), float(state[Y]), float(state[Z])
+    q.x, q.y, q.z, q.w = euler_to_quaternion(float(state[PHI]), float(state[THETA]),
+                                             float(state[PSI]))
+    return msg
+
+
+def path(poses: Sequence[PoseStamped], t: float) -> Path:
+    """Return a nav_msgs/Path of the poses, stamped with sim time t."""
+    msg = Path()
+    msg.header.stamp = stamp(t)
+    msg.header.frame_id = WORLD_FRAME
+    msg.poses = list(poses)
+    return msg
+
+
+def _marker(ns: str, marker_id: int, kind: int, t: float, rgba) -> Marker:
+    m = Marker(ns=ns, id=marker_id, type=kind, action=Marker.ADD)
+    m.header.frame_id = WORLD_FRAME
+    m.header.stamp = stamp(t)
+    m.color = ColorRGBA(r=rgba[0], g=rgba[1], b=rgba[2], a=rgba[3])
+    return m
+
+
+def _place(m: Marker, position, quaternion) -> Marker:
+    p, q = m.pose.position, m.pose.orientation
+    p.x, p.y, p.z = (float(v) for v in position)
+    q.x, q.y, q.z, q.w = quaternion
+    return m
+
+
+def _point(xyz) -> Point:
+    return Point(x=float(xyz[0]), y=float(xyz[1]), z=float(xyz[2]))
+
+
+def vehicle_markers(state: Sequence[float], speeds: Sequence[float], speed_max: float,
+                    thrust: float, weight: float, arm: float, t: float) -> MarkerArray:
+    """Return the vehicle's MarkerArray object of a state, rotor speeds (rad/s), U1 (N)."""
+    state = [float(v) for v in state]
+    center = (state[X], state[Y], state[Z])
+    attitude = euler_to_quaternion(state[PHI], state[THETA], state[PSI])
+    body = _place(_marker(markers.VEHICLE, markers.BODY, Marker.CUBE, t, (0.2, 0.2, 0.25, 1.0)),
+                  center, attitude)
+    body.scale.x = body.scale.y = 0.6 * arm
+    body.scale.z = 0.08
+    rotors = [body_to_world(state, offset) for offset in markers.rotor_offsets(arm)]
+    arms = _marker(markers.VEHICLE, markers.ARMS, Marker.LINE_LIST, t, (0.1, 0.1, 0.1, 1.0))
+    arms.pose.orientation.w = 1.0
+    arms.scale.x = 0.03
+    arms.points = [_point(rotors[0]), _point(rotors[2]), _point(rotors[1]), _point(rotors[3])]
+    array = [body, arms]
+    for i, (position, w) in enumerate(zip(rotors, speeds)):
+        level = min(max(float(w) / speed_max, 0.0), 1.0) if speed_max > 0 else 0.0
+        disc = _place(_marker(markers.VEHICLE, markers.ROTORS + i, Marker.CYLINDER, t,
+                              (level, 0.2, 1.0 - level, 0.8)), position, attitude)
+        disc.scale.x = disc.scale.y = 0.4 * arm * (0.5 + level)
+        disc.scale.z = 0.01
+        array.append(disc)
+    length = markers.THRUST_LENGTH * max(float(thrust), 0.0) / weight if weight > 0 else 0.0
+    arrow = _marker(markers.VEHICLE, markers.THRUST, Marker.ARROW, t, (1.0, 0.6, 0.0, 1.0))
+    arrow.pose.orientation.w = 1.0
+    arrow.points = [_point(center), _point(body_to_world(state, (0.0, 0.0, length)))]
+    arrow.scale.x, arrow.scale.y, arrow.scale.z = 0.02, 0.05, 0.08
+    array.append(arrow)
+    return MarkerArray(markers=array)
+
+
+def reference_markers(position, yaw: float, t: float) -> MarkerArray:
+    """Return the reference point and its heading."""
+    point = _place(_marker(markers.REFERENCE, markers.POINT, Marker.SPHERE, t,
+                           (0.1, 0.8, 0.1, 0.9)), position, (0.0, 0.0, 0.0, 1.0))
+    point.scale.x = point.scale.y = point.scale.z = 0.1
+    heading = _marker(markers.REFERENCE, markers.HEADING, Marker.ARROW, t, (0.1, 0.8, 0.1, 0.9))
+    heading.pose.orientation.w = 1.0
+    tip = (position[0] + 0.3 * math.cos(yaw), position[1] + 0.3 * math.sin(yaw), position[2])
+    heading.points = [_point(position), _point(tip)]
+    heading.scale.x, heading.scale.y, heading.scale.z = 0.015, 0.04, 0.06
+    return MarkerArray(markers=[point, heading])

@@ -134,11 +134,7 @@ def test_telemetry_layout():
     assert 'eps_z' not in controllers.telemetry_labels(no_gains)
 
 
-def test_path_and_stamps():
-    state = [0.0] * 12
-    state[6], state[8], state[10] = 1.0, 2.0, 3.0
-    p = messages.path([messages.pose_stamped(state, 0.1), messages.pose_stamped(state, 0.2)], 0.2)
-    assert len(p.poses) == 2 and p.poses[1].pose.position.z == 3.0
+def test_stamps_and_sample_indices():
     assert topics.sample_index(messages.nanoseconds(messages.stamp(7 * 0.004)), 250.0) == 7
     # Every sample instant k / rate maps to k, and a /clock between two instants to the earlier.
     for rate in (250.0, 1000.0, 333.0):

@@ -5,6 +5,7 @@ Bytes are compared through deserialization (and length): rclpy leaves its CDR
 padding bytes uninitialised, ours are zero.
 """
 
+import collections
 import math
 import struct
 
@@ -16,7 +17,7 @@ from quad_smc_nn.core import controllers
 from quad_smc_nn.core.controllers import make_controller
 from quad_smc_nn.core.params import ControllerParams, VehicleParams
 from quad_smc_nn.core.trajectories import Reference
-from quad_smc_nn.ros import messages, wire
+from quad_smc_nn.ros import markers, messages, wire
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -27,9 +28,10 @@ SEEDS = range(25)
 
 
 def same_message(data, message):
-    """Assert that ``data`` deserializes to ``message`` and has rclpy's length."""
-    assert deserialize_message(data, type(message)) == message
-    assert len(data) == len(serialize_message(message))
+    """Assert that ``data`` deserializes to ``message`` as rclpy sends it, and has its length."""
+    sent = serialize_message(message)  # float32 fields rounded as on the wire
+    assert deserialize_message(data, type(message)) == deserialize_message(sent, type(message))
+    assert len(data) == len(sent)
 
 
 def random_state(rng):
@@ -200,3 +202,39 @@ def test_walkers_refuse_truncated_and_big_endian_data():
         wire.wrench_cdr(data[:-8])
     with pytest.raises(ValueError):
         wire.wrench_cdr(b'\x00\x00' + data[2:])
+
+
+@pytest.mark.parametrize('seed', SEEDS)
+def test_vehicle_markers_bytes_equal_rclpy_serialization(seed):
+    rng = np.random.default_rng(seed)
+    state, t = random_state(rng), random_time(rng)
+    speeds = list(rng.uniform(-50.0, 1200.0, 4))  # below 0 and above w_max: clipped levels
+    speed_max, weight, arm = 1000.0, float(rng.uniform(5.0, 30.0)), float(rng.uniform(0.1, 0.5))
+    thrust = float(rng.uniform(-5.0, 60.0))
+    args = (state, speeds, speed_max, thrust, weight, arm, t)
+    data = markers.vehicle_markers(*args)
+    same_message(data, oracles.vehicle_markers(*args))
+    if seed == 0:  # no rotor speed limit nor weight: every level and the arrow are 0
+        args = (state, speeds, 0.0, thrust, 0.0, arm, t)
+        same_message(markers.vehicle_markers(*args), oracles.vehicle_markers(*args))
+
+
+@pytest.mark.parametrize('seed', SEEDS)
+def test_reference_markers_bytes_equal_rclpy_serialization(seed):
+    rng = np.random.default_rng(seed)
+    position, yaw, t = list(rng.normal(0.0, 3.0, 3)), float(rng.normal(0.0, 3.0)), random_time(rng)
+    same_message(markers.reference_markers(position, yaw, t),
+                 oracles.reference_markers(position, yaw, t))
+
+
+@pytest.mark.parametrize('length', [1, 2, 3, 300])
+def test_path_bytes_equal_rclpy_serialization(length):
+    rng = np.random.default_rng(length)
+    encoder, poses = wire.PathEncoder(length), collections.deque(maxlen=length)
+    assert len(encoder.encode(0.0)) == len(serialize_message(oracles.path([], 0.0)))
+    for k in range(2 * length + 1):  # past the length: the oldest poses are dropped
+        state, t = random_state(rng), k * 0.1
+        encoder.append(state, t)
+        poses.append(oracles.pose_stamped(state, t))
+        if k in (0, 1, length - 1, length, 2 * length):
+            same_message(encoder.encode(t + 0.004), oracles.path(poses, t + 0.004))

@@ -13,23 +13,27 @@ namespace and id, so a viewer (RViz, Foxglove) updates it in place:
 Rotor positions follow from the mixer's signs (eq. 7): U2 = Kp (w3^2 - w1^2) rolls
 about +x, so rotor 3 is at +y and rotor 1 at -y; U3 = Kp (w4^2 - w2^2) pitches about
 +y, so rotor 4 is at -x and rotor 2 at +x (a moment about +y comes from thrust at -x).
+
+The arrays are written as CDR bytes (:class:`quad_smc_nn.ros.wire.CdrLayout`): building
+the seven Marker objects and having rclpy convert them took about a sixth of the sim's
+Python time in a lockstep flight.
 """
 
 import math
 from typing import Sequence
 
-from geometry_msgs.msg import Point
 from quad_smc_nn.core.attitude import body_to_world, euler_to_quaternion
 from quad_smc_nn.core.state import PHI, PSI, THETA, X, Y, Z
-from quad_smc_nn.ros.messages import stamp
+from quad_smc_nn.ros import wire
 from quad_smc_nn.ros.topics import WORLD_FRAME
-from std_msgs.msg import ColorRGBA
-from visualization_msgs.msg import Marker, MarkerArray
 
 VEHICLE, REFERENCE = 'vehicle', 'reference'
 BODY, ARMS, ROTORS, THRUST = 0, 1, 2, 6  # ids; the rotors are 2..5
 POINT, HEADING = 0, 1
 THRUST_LENGTH = 0.5  # m at hover thrust (U1 = m g)
+ARROW, CUBE, SPHERE, CYLINDER, LINE_LIST = 0, 1, 2, 3, 5  # visualization_msgs/Marker types
+ADD = 0
+UNIT = (0.0, 0.0, 0.0, 1.0)  # the identity quaternion (x, y, z, w)
 
 
 def rotor_offsets(arm: float):
@@ -37,65 +41,81 @@ def rotor_offsets(arm: float):
     return ((0.0, -arm, 0.0), (arm, 0.0, 0.0), (0.0, arm, 0.0), (-arm, 0.0, 0.0))
 
 
-def _marker(ns: str, marker_id: int, kind: int, t: float, rgba) -> Marker:
-    m = Marker(ns=ns, id=marker_id, type=kind, action=Marker.ADD)
-    m.header.frame_id = WORLD_FRAME
-    m.header.stamp = stamp(t)
-    m.color = ColorRGBA(r=rgba[0], g=rgba[1], b=rgba[2], a=rgba[3])
-    return m
+def _marker_layout(layout: wire.CdrLayout, ns: str, marker_id: int, kind: int, points: int):
+    """
+    Append one visualization_msgs/Marker: in ``world``, ADD, shown until replaced.
+
+    Its values at encoding: the stamp, then pose, scale and colour (7 + 3 double,
+    4 float), then ``points`` points (3 double each) if any. Every other field is
+    empty: no lifetime, not frame-locked, no colours, texture, text or mesh.
+    """
+    layout.var('iI', 4)  # header.stamp
+    layout.string(WORLD_FRAME)  # header.frame_id
+    layout.string(ns)
+    layout.const('iii', marker_id, kind, ADD, align=4)
+    layout.var('10d4f', 8)  # pose (position, orientation), scale, color (r, g, b, a)
+    layout.const('iI', 0, 0, align=4)  # lifetime 0: forever
+    layout.const('?', False, align=1)  # frame_locked
+    layout.const('I', points, align=4)
+    if points:
+        layout.var(f'{3 * points}d', 8)
+    layout.const('I', 0, align=4)  # colors
+    layout.string('')  # texture_resource
+    layout.const('iI', 0, 0, align=4)  # texture: sensor_msgs/CompressedImage header stamp,
+    layout.string('')  # its frame_id,
+    layout.string('')  # format
+    layout.const('I', 0, align=4)  # and data
+    layout.const('I', 0, align=4)  # uv_coordinates
+    layout.string('')  # text
+    layout.string('')  # mesh_resource
+    layout.string('')  # mesh_file.filename
+    layout.const('I', 0, align=4)  # mesh_file.data
+    layout.const('?', False, align=1)  # mesh_use_embedded_materials
 
 
-def _place(m: Marker, position, quaternion) -> Marker:
-    p, q = m.pose.position, m.pose.orientation
-    p.x, p.y, p.z = (float(v) for v in position)
-    q.x, q.y, q.z, q.w = quaternion
-    return m
+def _array_layout(*markers) -> wire.CdrLayout:
+    """Return the layout of a MarkerArray of (ns, id, type, points) markers."""
+    layout = wire.CdrLayout()
+    layout.const('I', len(markers), align=4)
+    for marker in markers:
+        _marker_layout(layout, *marker)
+    return layout
 
 
-def _point(xyz) -> Point:
-    return Point(x=float(xyz[0]), y=float(xyz[1]), z=float(xyz[2]))
+_VEHICLE = _array_layout((VEHICLE, BODY, CUBE, 0), (VEHICLE, ARMS, LINE_LIST, 4),
+                         *((VEHICLE, ROTORS + i, CYLINDER, 0) for i in range(4)),
+                         (VEHICLE, THRUST, ARROW, 2))
+_REFERENCE = _array_layout((REFERENCE, POINT, SPHERE, 0), (REFERENCE, HEADING, ARROW, 2))
 
 
 def vehicle_markers(state: Sequence[float], speeds: Sequence[float], speed_max: float,
-                    thrust: float, weight: float, arm: float, t: float) -> MarkerArray:
-    """Return the vehicle's markers for a state, its rotor speeds (rad/s) and thrust U1 (N)."""
+                    thrust: float, weight: float, arm: float, t: float) -> bytes:
+    """Return the serialized MarkerArray of a state, its rotor speeds (rad/s) and U1 (N)."""
     state = [float(v) for v in state]
+    stamp = wire.stamp_values(t)
     center = (state[X], state[Y], state[Z])
     attitude = euler_to_quaternion(state[PHI], state[THETA], state[PSI])
-    body = _place(_marker(VEHICLE, BODY, Marker.CUBE, t, (0.2, 0.2, 0.25, 1.0)), center,
-                  attitude)
-    body.scale.x = body.scale.y = 0.6 * arm
-    body.scale.z = 0.08
-    rotors = [body_to_world(state, offset) for offset in rotor_offsets(arm)]
-    arms = _marker(VEHICLE, ARMS, Marker.LINE_LIST, t, (0.1, 0.1, 0.1, 1.0))
-    arms.pose.orientation.w = 1.0
-    arms.scale.x = 0.03
-    arms.points = [_point(rotors[0]), _point(rotors[2]), _point(rotors[1]), _point(rotors[3])]
-    markers = [body, arms]
-    for i, (position, w) in enumerate(zip(rotors, speeds)):
+    rotors = [tuple(float(c) for c in body_to_world(state, offset))
+              for offset in rotor_offsets(arm)]
+    groups = [stamp, (*center, *attitude, 0.6 * arm, 0.6 * arm, 0.08, 0.2, 0.2, 0.25, 1.0),
+              stamp, (0.0, 0.0, 0.0, *UNIT, 0.03, 0.0, 0.0, 0.1, 0.1, 0.1, 1.0),
+              (*rotors[0], *rotors[2], *rotors[1], *rotors[3])]
+    for position, w in zip(rotors, speeds):
         level = min(max(float(w) / speed_max, 0.0), 1.0) if speed_max > 0 else 0.0
-        disc = _place(_marker(VEHICLE, ROTORS + i, Marker.CYLINDER, t,
-                              (level, 0.2, 1.0 - level, 0.8)), position, attitude)
-        disc.scale.x = disc.scale.y = 0.4 * arm * (0.5 + level)
-        disc.scale.z = 0.01
-        markers.append(disc)
+        size = 0.4 * arm * (0.5 + level)
+        groups += [stamp, (*position, *attitude, size, size, 0.01, level, 0.2, 1.0 - level, 0.8)]
     length = THRUST_LENGTH * max(float(thrust), 0.0) / weight if weight > 0 else 0.0
-    arrow = _marker(VEHICLE, THRUST, Marker.ARROW, t, (1.0, 0.6, 0.0, 1.0))
-    arrow.pose.orientation.w = 1.0
-    arrow.points = [_point(center), _point(body_to_world(state, (0.0, 0.0, length)))]
-    arrow.scale.x, arrow.scale.y, arrow.scale.z = 0.02, 0.05, 0.08
-    markers.append(arrow)
-    return MarkerArray(markers=markers)
+    tip = tuple(float(c) for c in body_to_world(state, (0.0, 0.0, length)))
+    groups += [stamp, (0.0, 0.0, 0.0, *UNIT, 0.02, 0.05, 0.08, 1.0, 0.6, 0.0, 1.0),
+               (*center, *tip)]
+    return _VEHICLE.pack(*groups)
 
 
-def reference_markers(position, yaw: float, t: float) -> MarkerArray:
-    """Return the reference point and its heading."""
-    point = _place(_marker(REFERENCE, POINT, Marker.SPHERE, t, (0.1, 0.8, 0.1, 0.9)),
-                   position, (0.0, 0.0, 0.0, 1.0))
-    point.scale.x = point.scale.y = point.scale.z = 0.1
-    heading = _marker(REFERENCE, HEADING, Marker.ARROW, t, (0.1, 0.8, 0.1, 0.9))
-    heading.pose.orientation.w = 1.0
+def reference_markers(position, yaw: float, t: float) -> bytes:
+    """Return the serialized MarkerArray of the reference point and its heading."""
+    stamp = wire.stamp_values(t)
+    position = tuple(float(c) for c in position)
     tip = (position[0] + 0.3 * math.cos(yaw), position[1] + 0.3 * math.sin(yaw), position[2])
-    heading.points = [_point(position), _point(tip)]
-    heading.scale.x, heading.scale.y, heading.scale.z = 0.015, 0.04, 0.06
-    return MarkerArray(markers=[point, heading])
+    return _REFERENCE.pack(
+        stamp, (*position, *UNIT, 0.1, 0.1, 0.1, 0.1, 0.8, 0.1, 0.9),
+        stamp, (0.0, 0.0, 0.0, *UNIT, 0.015, 0.04, 0.06, 0.1, 0.8, 0.1, 0.9), (*position, *tip))

@@ -1,5 +1,5 @@
 """
-Message objects of the graph: stamps, paths, and decoders of foreign layouts.
+Message objects of the graph: stamps and decoders of foreign layouts.
 
 Our nodes exchange the per-sample messages as CDR bytes (:mod:`.wire`); a subscriber
 of ours that gets another layout (another publisher's) deserializes it with rclpy
@@ -7,16 +7,15 @@ and reads it with the decoders here. Conventions: docs/graph.md.
 """
 
 import math
-from typing import Sequence, Tuple
+from typing import Tuple
 
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import PoseStamped, WrenchStamped
-from nav_msgs.msg import Odometry, Path
+from geometry_msgs.msg import WrenchStamped
+from nav_msgs.msg import Odometry
 from quad_smc_nn.core import attitude
-from quad_smc_nn.core.attitude import euler_to_quaternion, quaternion_to_euler
-from quad_smc_nn.core.state import PHI, PSI, THETA, X, Y, Z
+from quad_smc_nn.core.attitude import quaternion_to_euler
 from quad_smc_nn.core.trajectories import Reference
-from quad_smc_nn.ros.topics import ROTOR_NAMES, WORLD_FRAME
+from quad_smc_nn.ros.topics import ROTOR_NAMES
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
@@ -103,24 +102,3 @@ def wrench_values(msg: WrenchStamped) -> Tuple[float, ...]:
     """Return (fx, fy, fz, tx, ty, tz) of a WrenchStamped."""
     f, t = msg.wrench.force, msg.wrench.torque
     return (f.x, f.y, f.z, t.x, t.y, t.z)
-
-
-def pose_stamped(state: Sequence[float], t: float) -> PoseStamped:
-    """Return the world-frame PoseStamped of a 12-state at sim time t."""
-    msg = PoseStamped()
-    msg.header.stamp = stamp(t)
-    msg.header.frame_id = WORLD_FRAME
-    p, q = msg.pose.position, msg.pose.orientation
-    p.x, p.y, p.z = float(state[X]), float(state[Y]), float(state[Z])
-    q.x, q.y, q.z, q.w = euler_to_quaternion(float(state[PHI]), float(state[THETA]),
-                                             float(state[PSI]))
-    return msg
-
-
-def path(poses: Sequence[PoseStamped], t: float) -> Path:
-    """Return a nav_msgs/Path of the poses, stamped with sim time t."""
-    msg = Path()
-    msg.header.stamp = stamp(t)
-    msg.header.frame_id = WORLD_FRAME
-    msg.poses = list(poses)
-    return msg

@@ -12,12 +12,14 @@ walkers at the end decode any frame ids or joint names (the evaluation reads a
 bag's 75,000 samples with them, 20x faster than rclpy).
 """
 
+import collections
 import struct
 from typing import Mapping, Sequence, Tuple
 
 from quad_smc_nn.core import attitude
 from quad_smc_nn.core.attitude import euler_to_quaternion, quaternion_to_euler
 from quad_smc_nn.core.controllers import TELEMETRY_SECTIONS
+from quad_smc_nn.core.state import PHI, PSI, THETA, X, Y, Z
 from quad_smc_nn.core.trajectories import Reference
 from quad_smc_nn.ros import messages
 from quad_smc_nn.ros.topics import BODY_FRAME, ROTOR_NAMES, WORLD_FRAME
@@ -201,6 +203,92 @@ def disturbance_to_wrench_cdr(disturbance: Sequence[float], mass: float,
                               t: float) -> bytes:
     """Return the serialized WrenchStamped (base_link, N and N m) of the disturbance."""
     return _body_wrench_cdr(*attitude.disturbance_wrench(disturbance, mass, inertia, state), t)
+
+
+class CdrLayout:
+    """
+    A fixed-layout message, built field by field: constant bytes between packed values.
+
+    Offsets count from the payload's start (after the 4-byte encapsulation header), so
+    the CDR alignment (to each primitive's size, zero padding) is known when building.
+    ``var`` marks a run of values packed at encoding (aligned once, contiguous inside);
+    ``pack(*groups)`` fills them in order.
+    """
+
+    def __init__(self, offset: int = None):
+        """Begin a message (its encapsulation header first), or a part at payload ``offset``."""
+        head = _CDR_HEADER if offset is None else b''
+        self.offset, self._chunks, self._structs = offset or 0, [head], []
+
+    def const(self, fmt: str, *values, align: int):
+        """Append constant primitives: ``fmt`` in struct codes, at the alignment ``align``."""
+        self._put(struct.pack('<' + fmt, *values), align)
+
+    def string(self, text: str):
+        """Append a constant CDR string: its length with the NUL, its bytes, the NUL."""
+        data = text.encode() + b'\x00'
+        self._put(struct.pack('<I', len(data)) + data, 4)
+
+    def var(self, fmt: str, align: int):
+        """Append a run of values packed at encoding, aligned to ``align``."""
+        self._put(b'', align)
+        layout = struct.Struct('<' + fmt)
+        self._structs.append(layout)
+        self._chunks.append(b'')
+        self.offset += layout.size
+
+    def pack(self, *groups) -> bytes:
+        """Return the message with each ``var`` run filled from its group of values."""
+        chunks = self._chunks
+        out = [chunks[0]]
+        for i, (layout, values) in enumerate(zip(self._structs, groups), 1):
+            out.append(layout.pack(*values))
+            out.append(chunks[i])
+        return b''.join(out)
+
+    def _put(self, data: bytes, align: int):
+        pad = -self.offset % align
+        self._chunks[-1] += b'\x00' * pad + data
+        self.offset += pad + len(data)
+
+
+def stamp_values(t: float) -> Tuple[int, int]:
+    """Return (sec, nanosec) of sim time t (s), rounded to the nanosecond."""
+    ns = int(round(t * 1e9))
+    return ns // 1_000_000_000, ns % 1_000_000_000
+
+
+class PathEncoder:
+    """
+    nav_msgs/Path of the last ``length`` poses: ``append(state, t)``, then ``encode(t)``.
+
+    Each PoseStamped (stamp, 'world', pose) is serialized once, when appended: all of
+    them share one layout (each is a multiple of 8 bytes long, so every one starts at
+    the same alignment) and the Path is its header, the count and the poses' bytes.
+    """
+
+    def __init__(self, length: int):
+        head = CdrLayout()
+        head.var('iI', 4)
+        head.string(WORLD_FRAME)
+        head.var('I', 4)
+        pose = CdrLayout(head.offset)
+        pose.var('iI', 4)
+        pose.string(WORLD_FRAME)
+        pose.var('7d', 8)
+        assert (pose.offset - head.offset) % 8 == 0, 'poses of different layouts'
+        self._head, self._pose = head, pose
+        self.poses = collections.deque(maxlen=length)
+
+    def append(self, state: Sequence[float], t: float):
+        """Add the world-frame pose of a 12-state at sim time t."""
+        x, y, z = float(state[X]), float(state[Y]), float(state[Z])
+        q = euler_to_quaternion(float(state[PHI]), float(state[THETA]), float(state[PSI]))
+        self.poses.append(self._pose.pack(stamp_values(t), (x, y, z, *q)))
+
+    def encode(self, t: float) -> bytes:
+        """Return the serialized Path of the kept poses, stamped with sim time t."""
+        return self._head.pack(stamp_values(t), (len(self.poses),)) + b''.join(self.poses)
 
 
 # Generic little-endian CDR walkers of the recorded types (any frame ids or joint names):
