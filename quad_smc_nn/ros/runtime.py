@@ -1,5 +1,6 @@
 """How every node of the package runs: executor, SCHED_FIFO, the canonical main loop."""
 
+import gc
 import os
 import signal
 from typing import Any, Callable, Optional
@@ -103,6 +104,9 @@ def run_node(factory: Callable[[], Any], name: str, args=None, **defaults) -> in
                                           f'refused ({error}); the default scheduler runs on')
             else:
                 node.get_logger().info(f'SCHED_FIFO priority {priority} for every thread')
+        # Everything built so far lives as long as the node: out of the collector's sight,
+        # a full collection (9 ms for the 35,000 objects of a node here) is no pause.
+        gc.freeze()
         done = getattr(node, 'done', None)
         step = getattr(node, 'spin_step', None) or (
             lambda executor, timeout: executor.spin_once(timeout_sec=timeout))
