@@ -166,6 +166,7 @@ def run_study(args) -> int:
         for i, scenario, result in _flights(scenarios, args):
             say(f'[{i}/{len(scenarios)}] {scenario.name}: {result["wall_time"]:.1f} s wall, '
                 f'{result["bag_check"]["samples"][topics.ODOM]} states recorded'
+                + (f', on CPU {",".join(map(str, result["cpus"]))}' if result.get('cpus') else '')
                 + (f' (Ray node {result["node"][:12]} on {result["host"]}, domain '
                    f'{result["domain"]})'
                    if 'node' in result else ''))

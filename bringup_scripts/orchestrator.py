@@ -15,7 +15,7 @@ import shutil
 import signal
 import sys
 import time
-from typing import Dict, List, Optional
+from typing import Dict, List, Optional, Sequence
 
 from bringup_scripts.bag_check import check_samples, judge_flight, MissingSamples
 from quad_smc_nn import scenario_file
@@ -133,6 +133,14 @@ class Observer:
         self._rclpy.try_shutdown(context=self.context)
 
 
+def _affinity(pid: int) -> Optional[List[int]]:
+    """Return the CPUs a process may run on, None if it is gone."""
+    try:
+        return sorted(os.sched_getaffinity(pid))
+    except OSError:
+        return None
+
+
 class Stopped(Exception):
     """SIGINT or SIGTERM reached the orchestrator."""
 
@@ -142,8 +150,10 @@ class Run:
 
     def __init__(self, scenario: Scenario, out_dir: str, time_mode: str = 'lockstep',
                  domain: Optional[int] = None, progress: bool = True,
-                 connect_timeout: float = 60.0, realtime_priority: int = 0):
+                 connect_timeout: float = 60.0, realtime_priority: int = 0,
+                 cpus: Optional[Sequence[int]] = None):
         self.scenario, self.out_dir, self.time_mode = scenario, out_dir, time_mode
+        self.cpus = sorted(cpus) if cpus else None  # the graph's processes run on these only
         self.realtime_priority = realtime_priority
         self.domain = domain_id(os.environ.get('ROS_DOMAIN_ID')) if domain is None else domain
         self.progress, self.connect_timeout = progress, connect_timeout
@@ -201,7 +211,11 @@ class Run:
         observer = None
         failure: Optional[BaseException] = None
         start = time.monotonic()
+        own_cpus = os.sched_getaffinity(0)
+        sim_cpus = None
         try:
+            if self.cpus:  # inherited by every process started from this thread from now on
+                os.sched_setaffinity(0, self.cpus)
             observer = Observer(self.domain)
             supervisor.start(RECORDER, argv[RECORDER] + [
                 '--ros-args', '-p', f'output:={self.bag_dir}', '-p', 'discovery_period:=0.05'])
@@ -212,7 +226,8 @@ class Run:
                                                for t in EARLY_TOPICS),
                        'the recorder to subscribe to the controller and the reference',
                        self.connect_timeout)
-            supervisor.start(SIM, argv[SIM] + ['--ros-args', '--params-file', params[SIM]])
+            sim = supervisor.start(SIM, argv[SIM] + ['--ros-args', '--params-file', params[SIM]])
+            sim_cpus = _affinity(sim.process.pid) if self.cpus else None
             self._fly(supervisor, observer)
         except (RunError, LaunchError, Stopped) as error:
             failure = error
@@ -222,9 +237,11 @@ class Run:
                 observer.close()
             for s, handler in previous.items():
                 signal.signal(s, handler)
+            os.sched_setaffinity(0, own_cpus)
             self.wall_time = time.monotonic() - start
         result = {'bag': self.bag_dir, 'wall_time': self.wall_time, 'domain': self.domain,
-                  'exit_codes': codes, 'logs': self.log_dir}
+                  'exit_codes': codes, 'logs': self.log_dir,
+                  'cpus': sim_cpus}  # the sim's CPUs (the graph's) if pinned, else None
         if failure is None:
             result['bag_check'] = self.check_bag(complete=True)
             result['flight'] = judge_flight(self.bag_dir, self.scenario)  # None: it flew

@@ -8,7 +8,8 @@ graphs at once on the 2 cores here flew two 30 s flights in 10.9-11.7 s against
 :class:`bringup_scripts.orchestrator.Run` in a worker process of its own (its signal
 handlers need a main thread); the first graph takes the study's domain, the others
 claim free ones (:class:`bringup_scripts.remote.DomainClaim`, the locks the Ray
-tasks use, within ``QUAD_TEST_DOMAINS`` when set), all on loopback.
+tasks use, within ``QUAD_TEST_DOMAINS`` when set), all on loopback. Lockstep graphs
+each run on CPUs of their own (:func:`cpu_shares`).
 
 Ctrl-C or SIGTERM to the orchestrator stops every flight in order (each worker stops
 its graph and finalizes its bag), then :class:`~bringup_scripts.orchestrator.Stopped`
@@ -20,7 +21,7 @@ import multiprocessing
 import os
 import signal
 import threading
-from typing import Dict, Iterator, List, Sequence, Tuple
+from typing import Dict, Iterator, List, Optional, Sequence, Tuple
 
 from bringup_scripts.orchestrator import Run, RunError, Stopped
 from bringup_scripts.remote import domain_range, DomainClaim
@@ -47,9 +48,25 @@ def _worker_init(stop, parent: int):
 
 
 def _fly(scenario: Scenario, out_dir: str, domain: int, time_mode: str,
-         realtime_priority: int) -> Dict:
+         realtime_priority: int, cpus: Optional[List[int]]) -> Dict:
     return Run(scenario, out_dir, time_mode=time_mode, domain=domain, progress=False,
-               realtime_priority=realtime_priority).execute()
+               realtime_priority=realtime_priority, cpus=cpus).execute()
+
+
+def cpu_shares(cpus: Sequence[int], jobs: int) -> List[Optional[List[int]]]:
+    """
+    Return the CPUs of each of ``jobs`` lockstep graphs: disjoint equal shares of ``cpus``.
+
+    A lockstep graph is one chain of hops, state to command to state: on a CPU of its
+    own its processes hand over to each other without waking another CPU (two 30 s
+    flights at once: median 10.1 s for both pinned, 11.1 s not, five pairs alternated).
+    With more graphs than CPUs none is pinned (None).
+    """
+    cpus = sorted(cpus)
+    if jobs < 2 or jobs > len(cpus):
+        return [None] * jobs
+    size = len(cpus) // jobs
+    return [cpus[k * size:(k + 1) * size] for k in range(jobs)]
 
 
 def claim_domains(first: int, count: int) -> Tuple[List[int], List[DomainClaim]]:
@@ -86,6 +103,9 @@ def fly_parallel(flights: Sequence[Tuple[Scenario, str]], jobs: int, domain: int
     """
     jobs = max(1, min(jobs, len(flights)))
     domains, claims = claim_domains(domain, jobs)
+    # Realtime graphs are left to the scheduler: each has three nodes at the control rate.
+    shares = dict(zip(domains, cpu_shares(os.sched_getaffinity(0), jobs) if (
+        time_mode == 'lockstep') else [None] * jobs))
     context = multiprocessing.get_context('forkserver')
     stop = context.Event()
     signals: List[int] = []
@@ -107,7 +127,7 @@ def fly_parallel(flights: Sequence[Tuple[Scenario, str]], jobs: int, domain: int
                 i, where = queue.pop(0), free.pop(0)
                 scenario, out_dir = flights[i]
                 running[pool.submit(_fly, scenario, out_dir, where, time_mode,
-                                    realtime_priority)] = (i, where)
+                                    realtime_priority, shares[where])] = (i, where)
                 if started is not None:
                     started(i, where)
             if not running:

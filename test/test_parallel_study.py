@@ -6,7 +6,7 @@ import re
 import subprocess
 import sys
 
-from bringup_scripts.parallel import claim_domains
+from bringup_scripts.parallel import claim_domains, cpu_shares
 from bringup_scripts.remote import DomainClaim
 from domains import next_domain
 import numpy as np
@@ -45,6 +45,17 @@ def test_a_study_flies_two_graphs_at_once_each_in_its_own_domain(tmp_path):
     names = [name for name, _ in order]
     assert sorted(names) == sorted(['smc_nn-circle-d0', 'smc-circle-d0.8', 'smc_nn-circle-d0.8'])
     assert order[0][1] == env['ROS_DOMAIN_ID'] != order[1][1]  # one domain each
+    # Each lockstep graph on CPUs of its own: the sims' affinities, read as they started.
+    cpus = dict(re.findall(r'\] (\S+): [\d.]+ s wall, \d+ states recorded(?:, on CPU ([\d,]+))?',
+                           proc.stdout))
+    assert sorted(cpus) == sorted(names), proc.stdout
+    machine = sorted(os.sched_getaffinity(0))
+    if len(machine) >= 2:
+        first, second = ({int(c) for c in cpus[n].split(',')} for n in names[:2])
+        assert first and second and not first & second, cpus
+        assert first | second <= set(machine)
+    else:
+        assert not any(cpus.values()), cpus  # one CPU: nothing to pin to
     # The first two graphs were up at once (their nodes' logs overlap in wall time; one
     # sim may still wait to start flying, see docs/graph.md#time-modes).
     (start_a, end_a), (start_b, end_b) = (_graph_interval(out / 'runs' / n) for n in names[:2])
@@ -96,3 +107,14 @@ def test_the_first_domain_is_locked_so_that_other_claimers_pass_it_by(monkeypatc
     finally:
         for claim in claims:
             claim.release()
+
+
+@pytest.mark.parametrize('cpus, jobs, shares', [
+    ([0, 1], 2, [[0], [1]]),
+    ([3, 1, 2, 0], 2, [[0, 1], [2, 3]]),  # sorted, contiguous halves
+    (list(range(5)), 2, [[0, 1], [2, 3]]),  # equal shares; the odd one is left over
+    ([0, 1], 3, [None, None, None]),  # more graphs than CPUs: none is pinned
+    ([0, 1, 2], 1, [None]),  # one graph: the whole machine
+])
+def test_each_lockstep_graph_gets_cpus_of_its_own(cpus, jobs, shares):
+    assert cpu_shares(cpus, jobs) == shares
