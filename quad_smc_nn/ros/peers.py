@@ -38,24 +38,39 @@ def named_peers(infos, now: float, unnamed_since: float,
 
 
 class PeerParameter:
-    """One parameter of another node, asked through its parameter service (non-blocking)."""
+    """
+    One parameter of another node, asked through its parameter service (non-blocking).
 
-    def __init__(self, node, peer: str, name: str, timeout: float = 5.0):
+    A question unanswered after ``retry`` s is asked again: a service that has just
+    been discovered may not have discovered the asker's reply reader yet, and then its
+    reply is lost (one sim in a fresh-clone suite waited for the 5 s timeout with every
+    peer named). Reading a parameter twice changes nothing.
+    """
+
+    def __init__(self, node, peer: str, name: str, timeout: float = 5.0, retry: float = 0.25):
         from rclpy.parameter_client import AsyncParameterClient
-        self.peer, self.name = peer, name
+        self.peer, self.name, self.retry = peer, name, retry
         self._client = AsyncParameterClient(node, peer)
         self._future = None
+        self._asked = 0.0
         self._deadline = time.monotonic() + timeout
         self.value: Optional[str] = None
         self.done = False
+        self.questions = 0  # how many times it was asked
 
     def poll(self) -> bool:
         """Advance the question; return True once answered or given up (see ``value``)."""
         if self.done:
             return True
+        now = time.monotonic()
+        if self._future is not None and not self._future.done() and (
+                now - self._asked > self.retry):
+            self._future = None  # its reply may be lost: ask again
         if self._future is None:
             if self._client.services_are_ready():
                 self._future = self._client.get_parameters([self.name])
+                self._asked = now
+                self.questions += 1
         elif self._future.done():
             result = self._future.result()
             values = result.values if result is not None else []
