@@ -18,6 +18,10 @@ import pytest
 from quad_smc_nn.ros import topics
 
 FREEZE = 0.3  # s wall (and sim: realtime)
+# The sim must fly on while the node is frozen; once (a fresh-clone suite) it published
+# no state during the 0.3 s, as if the machine itself had stalled: the freeze is then
+# done again, up to this many times in all.
+ATTEMPTS = 2
 PERIOD = 0.004  # s, 250 Hz
 
 
@@ -57,22 +61,27 @@ def test_a_frozen_node_answers_the_newest_at_once(node, topic):
     try:
         gh.wait_for(lambda: observer.last_stamp(topics.ODOM) > 4.0, 90, 'four seconds of flight')
         pid = graph.processes[node].pid
-        stopped_wall = time.time_ns()  # the writers' source timestamps are system time
-        os.kill(pid, signal.SIGSTOP)
-        time.sleep(FREEZE)  # the fault itself: the node is frozen this long
-        resumed_wall = time.time_ns()
-        os.kill(pid, signal.SIGCONT)
-        seen = observer.last_stamp(topics.ODOM)
-        gh.wait_for(lambda: observer.last_stamp(topics.ODOM) > seen + 2.0, 30,
-                    'two more seconds of flight')
-        assert graph.alive()
-        # Judged by when each message was published (the writer's source timestamp), not
-        # by when this observer got to it: the observer may lag on a busy machine.
-        states = _published(observer, topics.ODOM)
-        stopped_at = _newest_before(states, stopped_wall)
-        resumed_at = _newest_before(states, resumed_wall)
+        for attempt in range(ATTEMPTS):
+            stopped_wall = time.time_ns()  # the writers' source timestamps are system time
+            os.kill(pid, signal.SIGSTOP)
+            time.sleep(FREEZE)  # the fault itself: the node is frozen this long
+            resumed_wall = time.time_ns()
+            os.kill(pid, signal.SIGCONT)
+            seen = observer.last_stamp(topics.ODOM)
+            gh.wait_for(lambda: observer.last_stamp(topics.ODOM) > seen + 2.0, 30,
+                        'two more seconds of flight')
+            assert graph.alive()
+            # Judged by when each message was published (the writer's source timestamp),
+            # not by when this observer got to it: the observer may lag on a busy machine.
+            states = _published(observer, topics.ODOM)
+            stopped_at = _newest_before(states, stopped_wall)
+            resumed_at = _newest_before(states, resumed_wall)
+            if resumed_at - stopped_at > 0.8 * FREEZE:
+                break  # the sim flew on meanwhile: the fault is the node's alone
+        assert resumed_at - stopped_at > 0.8 * FREEZE, (
+            f'in {ATTEMPTS} freezes no state was seen published meanwhile '
+            f'({stopped_at} .. {resumed_at}): the whole machine stalled, not the node')
         late = [stamp for src, stamp in sorted(_published(observer, topic)) if src >= resumed_wall]
-        assert resumed_at - stopped_at > 0.8 * FREEZE  # the sim flew on meanwhile
         # What the node published after it resumed, in order: at most a few of the frozen
         # window (those its DDS threads delivered before the newer ones: on a busy machine
         # they drain the frozen backlog while the node already runs), then the newest on.
