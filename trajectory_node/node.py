@@ -38,6 +38,7 @@ PARAMETERS = NODE_PARAMETERS['trajectory_node']
 RESTART = 500_000_000
 # A /clock standing still this long (s wall) is republished by a waiting sim: publish again.
 RESEND = 0.1
+IDLE_POLL = 0.02  # s wall: how often /clock is looked for before its first tick
 
 
 class TrajectoryNode(Node):
@@ -71,7 +72,11 @@ class TrajectoryNode(Node):
         self.last_poll = time.monotonic()  # wall time of the previous poll
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(1.0, self.single_clock.check, clock=steady)
-        self.create_timer(self.params['trajectory_node'].poll_period, self._poll, clock=steady)
+        # Until the first /clock (a graph brought up before its sim), look every IDLE_POLL s
+        # only: a timer event costs about 0.2 ms of CPU here, 500 a second at poll_period.
+        self.steady = steady
+        self.poll_timer = self.create_timer(IDLE_POLL, self._poll, clock=steady)
+        self.polling_fast = False
 
     def _poll(self):
         """Read the newest /clock; publish what it calls for (nothing when it stood still)."""
@@ -81,6 +86,11 @@ class TrajectoryNode(Node):
         ns = self.clock_reader.now()
         if not self.clock_reader.seen:
             return
+        if not self.polling_fast:
+            self.polling_fast = True
+            self.destroy_timer(self.poll_timer)
+            self.poll_timer = self.create_timer(self.params['trajectory_node'].poll_period,
+                                                self._poll, clock=self.steady)
         if stalled:  # frozen or starved: else the frozen window's samples could go out
             ns = self.clock_reader.fresh(ns)
         if ns == self.last_clock:

@@ -14,7 +14,7 @@ bag's 75,000 samples with them, 20x faster than rclpy).
 
 import collections
 import struct
-from typing import Mapping, Sequence, Tuple
+from typing import Mapping, Optional, Sequence, Tuple
 
 from quad_smc_nn.core import attitude
 from quad_smc_nn.core.attitude import euler_to_quaternion, quaternion_to_euler
@@ -215,7 +215,7 @@ class CdrLayout:
     ``pack(*groups)`` fills them in order.
     """
 
-    def __init__(self, offset: int = None):
+    def __init__(self, offset: Optional[int] = None):
         """Begin a message (its encapsulation header first), or a part at payload ``offset``."""
         head = _CDR_HEADER if offset is None else b''
         self.offset, self._chunks, self._structs = offset or 0, [head], []
