@@ -16,6 +16,6 @@
     trajectory_node:
       lead: 0.04  # publish each reference this long before its sample time (at least one control period): a late or starved trajectory node still finds the controller covered [s (sim)]; range [0.0, 0.25]
       backlog: 0.1  # after a /clock gap (the node was busy or frozen), the references missed in the last this long are still published: the controller answers states up to controller_node.state_timeout old (older ones are never replayed) [s (sim)]; range [0.0, 1.0]
-      poll_period: 0.002  # how often the newest /clock is read (one wake-up per period, not one per tick: 1000 ticks per second in realtime); lead covers it [s (wall)]; range [0.0002, 0.02]
+      poll_period: 0.002  # how often the newest /clock is read (one wake-up per period, not one per tick: 1000 ticks per second in realtime; every 0.02 s until the first tick); lead covers it [s (wall)]; range [0.0002, 0.02]
     viz:
       marker_rate: 20.0  # rate of /quad/markers in wall time (a viewer takes 10-30 Hz); 0: no markers [Hz (wall)]; range [0.0, 100.0]; settable at runtime

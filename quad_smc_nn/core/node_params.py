@@ -82,7 +82,8 @@ class TrajectoryNodeParams(ParamGroup):
                           'old (older ones are never replayed)', 0.0, 1.0)
     poll_period: float = spec(0.002, 's (wall)', 'how often the newest /clock is read (one '
                               'wake-up per period, not one per tick: 1000 ticks per second in '
-                              'realtime); lead covers it', 0.0002, 0.02)
+                              'realtime; every 0.02 s until the first tick); lead covers it',
+                              0.0002, 0.02)
 
 
 @dataclass(frozen=True)
