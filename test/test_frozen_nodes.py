@@ -38,11 +38,13 @@ def _newest_before(records, wall_ns):
 
 
 # What a node may still send of the frozen window once it runs again: the controller a
-# few states in flight (up to 0.05 s old on a busy machine); the trajectory node also
-# the references of the last trajectory_node.backlog (0.1 s: 25 samples), which a
-# lagging controller can still use.
+# few states in flight, each at most controller_node.state_timeout (0.1 s) old, as its
+# contract allows (its DDS threads drain the frozen backlog while it already runs, and
+# /clock drains with it: a fresh-clone suite saw one command for a state 0.072 s old);
+# the trajectory node also the references of the last trajectory_node.backlog (0.1 s:
+# 25 samples), which a lagging controller can still use.
 # (+2: the tick it resumes on may be a sample or two past resumed_at).
-ALLOWED = {'smc_nn_controller_node': (4, 0.05), 'trajectory_node': (4 + 25 + 2, 0.1)}
+ALLOWED = {'smc_nn_controller_node': (4, 0.1), 'trajectory_node': (4 + 25 + 2, 0.1)}
 # How far past the state of the freeze a message in flight may be stamped: a command
 # answers a state; a reference is published trajectory_node.lead (0.04 s) ahead of the
 # /clock its poll read, and a poll frozen between that read and its publish sends the
