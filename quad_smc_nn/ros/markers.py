@@ -15,8 +15,8 @@ about +x, so rotor 3 is at +y and rotor 1 at -y; U3 = Kp (w4^2 - w2^2) pitches a
 +y, so rotor 4 is at -x and rotor 2 at +x (a moment about +y comes from thrust at -x).
 
 The arrays are written as CDR bytes (:class:`quad_smc_nn.ros.wire.CdrLayout`): building
-the seven Marker objects and having rclpy convert them took about a sixth of the sim's
-Python time in a lockstep flight.
+the seven Marker objects and having rclpy convert them took 0.34 ms here, 20 times a
+wall second in the thread of the sim's 1 kHz loop; the bytes take 32 us.
 """
 
 import math
@@ -26,13 +26,12 @@ from quad_smc_nn.core.attitude import body_to_world, euler_to_quaternion
 from quad_smc_nn.core.state import PHI, PSI, THETA, X, Y, Z
 from quad_smc_nn.ros import wire
 from quad_smc_nn.ros.topics import WORLD_FRAME
+from visualization_msgs.msg import Marker
 
 VEHICLE, REFERENCE = 'vehicle', 'reference'
 BODY, ARMS, ROTORS, THRUST = 0, 1, 2, 6  # ids; the rotors are 2..5
 POINT, HEADING = 0, 1
 THRUST_LENGTH = 0.5  # m at hover thrust (U1 = m g)
-ARROW, CUBE, SPHERE, CYLINDER, LINE_LIST = 0, 1, 2, 3, 5  # visualization_msgs/Marker types
-ADD = 0
 UNIT = (0.0, 0.0, 0.0, 1.0)  # the identity quaternion (x, y, z, w)
 
 
@@ -52,7 +51,7 @@ def _marker_layout(layout: wire.CdrLayout, ns: str, marker_id: int, kind: int, p
     layout.var('iI', 4)  # header.stamp
     layout.string(WORLD_FRAME)  # header.frame_id
     layout.string(ns)
-    layout.const('iii', marker_id, kind, ADD, align=4)
+    layout.const('iii', marker_id, kind, Marker.ADD, align=4)
     layout.var('10d4f', 8)  # pose (position, orientation), scale, color (r, g, b, a)
     layout.const('iI', 0, 0, align=4)  # lifetime 0: forever
     layout.const('?', False, align=1)  # frame_locked
@@ -82,10 +81,11 @@ def _array_layout(*markers) -> wire.CdrLayout:
     return layout
 
 
-_VEHICLE = _array_layout((VEHICLE, BODY, CUBE, 0), (VEHICLE, ARMS, LINE_LIST, 4),
-                         *((VEHICLE, ROTORS + i, CYLINDER, 0) for i in range(4)),
-                         (VEHICLE, THRUST, ARROW, 2))
-_REFERENCE = _array_layout((REFERENCE, POINT, SPHERE, 0), (REFERENCE, HEADING, ARROW, 2))
+_VEHICLE = _array_layout((VEHICLE, BODY, Marker.CUBE, 0), (VEHICLE, ARMS, Marker.LINE_LIST, 4),
+                         *((VEHICLE, ROTORS + i, Marker.CYLINDER, 0) for i in range(4)),
+                         (VEHICLE, THRUST, Marker.ARROW, 2))
+_REFERENCE = _array_layout((REFERENCE, POINT, Marker.SPHERE, 0),
+                           (REFERENCE, HEADING, Marker.ARROW, 2))
 
 
 def vehicle_markers(state: Sequence[float], speeds: Sequence[float], speed_max: float,
