@@ -67,4 +67,4 @@
       hover_z: 1.0  # hover point z [m]; range [0.0, 10000.0]
       hover_yaw: 0.0  # hover yaw [rad]; range [-3.141592653589793, 3.141592653589793]
       time_offset: 0.0  # reference time = sim time + this [s]; range [-10000.0, 10000.0]
-      takeoff_blend: 0.0  # smooth take-off: blend from rest at the origin into the reference over this long (quintic); 0 = the paper (none) [s]; range [0.0, 1000.0]
+      takeoff_blend: 0.0  # smooth take-off: blend from rest at the origin into the reference over this long (quintic), at least 0.001 s; 0 = the paper (none) [s]; range [0.0, 1000.0]

@@ -7,7 +7,7 @@
       hover_z: 1.0  # hover point z [m]; range [0.0, 10000.0]; settable at runtime
       hover_yaw: 0.0  # hover yaw [rad]; range [-3.141592653589793, 3.141592653589793]; settable at runtime
       time_offset: 0.0  # reference time = sim time + this [s]; range [-10000.0, 10000.0]; settable at runtime
-      takeoff_blend: 0.0  # smooth take-off: blend from rest at the origin into the reference over this long (quintic); 0 = the paper (none) [s]; range [0.0, 1000.0]
+      takeoff_blend: 0.0  # smooth take-off: blend from rest at the origin into the reference over this long (quintic), at least 0.001 s; 0 = the paper (none) [s]; range [0.0, 1000.0]
     sim:
       physics_rate: 1000.0  # RK4 physics rate [Hz]; range [10.0, 20000.0]
       control_rate: 250.0  # control rate; must divide the physics rate [Hz]; range [1.0, 20000.0]

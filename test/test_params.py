@@ -5,7 +5,7 @@ import math
 
 import pytest
 from quad_smc_nn.core.params import (ControllerParams, GROUPS, ParameterError, SimParams,
-                                     VehicleParams)
+                                     TrajectoryParams, VehicleParams)
 
 
 @pytest.mark.parametrize('group', GROUPS, ids=[g.GROUP for g in GROUPS])
@@ -69,6 +69,18 @@ def test_projection_bounds_must_be_ordered():
         ControllerParams(eps_min=5.0, eps_max=1.0)
     with pytest.raises(ParameterError, match='w_min'):
         ControllerParams(w_min=5.0, w_max=1.0)
+
+
+@pytest.mark.parametrize('blend, valid', [(0.0, True), (1e-3, True), (2.5, True),
+                                          (5e-4, False), (7.6e-261, False)])
+def test_a_takeoff_blend_is_none_or_at_least_a_millisecond(blend, valid):
+    # 7.6e-261 s (found by test_cli_properties) squared is 0: the blend divided by it.
+    if valid:
+        TrajectoryParams(takeoff_blend=blend)
+    else:
+        with pytest.raises(ParameterError, match='takeoff_blend.*give 0') as err:
+            TrajectoryParams(takeoff_blend=blend)
+        assert '\n' not in str(err.value)
 
 
 def test_rotor_limit_follows_thrust_to_weight():

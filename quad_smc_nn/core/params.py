@@ -343,6 +343,9 @@ class ControllerParams(ParamGroup):
 TRAJECTORY_KINDS = tuple(TRAJECTORIES)  # the registry's
 
 
+MIN_TAKEOFF_BLEND = 1e-3  # s: the shortest take-off blend (0 is none)
+
+
 @dataclass(frozen=True)
 class TrajectoryParams(ParamGroup):
     """Which reference to fly (Table 3), and the hover point."""
@@ -356,8 +359,17 @@ class TrajectoryParams(ParamGroup):
     hover_yaw: float = spec(0.0, 'rad', 'hover yaw', -math.pi, math.pi)
     time_offset: float = spec(0.0, 's', 'reference time = sim time + this', -1e4, 1e4)
     takeoff_blend: float = spec(0.0, 's', 'smooth take-off: blend from rest at the origin into '
-                                'the reference over this long (quintic); 0 = the paper (none)',
-                                0.0, 1e3)
+                                'the reference over this long (quintic), at least 0.001 s; '
+                                '0 = the paper (none)', 0.0, 1e3)
+
+    def check(self):
+        # The blend's second derivative divides by its duration squared: a positive one
+        # below a millisecond (shorter than any control period) is a typo, and under
+        # about 1e-154 s it even makes that square zero.
+        if 0.0 < self.takeoff_blend < MIN_TAKEOFF_BLEND:
+            raise ParameterError(f'trajectory.takeoff_blend: {short(self.takeoff_blend)} s is '
+                                 f'shorter than {MIN_TAKEOFF_BLEND} s; give 0 (no blend) or at '
+                                 f'least {MIN_TAKEOFF_BLEND}')
 
 
 @dataclass(frozen=True)
