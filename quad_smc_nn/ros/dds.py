@@ -5,7 +5,7 @@ One function, :func:`graph_env`, used by the orchestrator, the tests and the ben
 the network rule (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and the graph's own
 ``ROS_DOMAIN_ID``), the ament prefix of this installation, and the Fast DDS profile
 ``fastdds_profile.xml`` (faster participant announcements and reliable heartbeats, see
-the file) unless the user already chose a profile.
+the file) unless the user already chose a profile, and one OpenBLAS thread (unless set).
 """
 
 import os
@@ -16,6 +16,10 @@ from typing import Dict, Mapping, Optional
 # user wins over ours.
 PROFILE_VARIABLES = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
 PROFILE = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'fastdds_profile.xml')
+# The nodes' math is on vectors of 4 to 12: numpy's OpenBLAS thread pool does nothing for
+# them but start, and its thread spins at import: importing quad_sim_node.node took 0.32-0.34
+# s of CPU here with it, 0.21-0.25 s with one thread (ten starts each).
+BLAS_THREADS = {'OPENBLAS_NUM_THREADS': '1'}
 
 
 def use_profile(env) -> None:
@@ -43,5 +47,7 @@ def graph_env(domain: int, base: Optional[Mapping[str, str]] = None,
                                                                  'ament_index')):
         env['AMENT_PREFIX_PATH'] = os.pathsep.join(prefixes + [sys.prefix])
     env['PYTHONUNBUFFERED'] = '1'
+    for name, value in BLAS_THREADS.items():
+        env.setdefault(name, value)
     use_profile(env)
     return env
