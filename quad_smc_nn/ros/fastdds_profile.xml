@@ -3,7 +3,7 @@
   Fast DDS profile of the quad_smc_nn graph (loaded through FASTRTPS_DEFAULT_PROFILES_FILE;
   quad_smc_nn.ros.dds.graph_env sets it for every process the project starts).
 
-  Only two timings change; every ROS QoS (reliability, history, depth) still comes from the
+  Only three timings change; every ROS QoS (reliability, history, depth) still comes from the
   nodes. The defaults make a fresh graph wait for the next 3 s announcement before a new
   participant is matched, and a reliable writer waits for its 3 s heartbeat before a reader
   acknowledges (or repairs a lost sample). Measured with quad_bringup run -duration 5:
@@ -32,6 +32,13 @@
            sample is repaired within about 50 ms, and a clean stop's wait for the readers'
            acknowledgements ends within about 50 ms. -->
       <heartbeatPeriod><sec>0</sec><nanosec>50000000</nanosec></heartbeatPeriod>
+      <!-- A NACK within 10 ms of a sample's send is ignored (default 0 s). With 0, every
+           sample sent to each reliable reader armed a timer that expired at once, waking
+           the participant's event thread: in a lockstep flight 28,700 wake-ups a second
+           over the four nodes (20,200 in the sim alone, 13 per control cycle); with 10 ms
+           the timer of a reader stays armed while samples follow, and a NACK (a sample
+           the reader lacks) is answered at the next heartbeat as before (docs/graph.md). -->
+      <nackSupressionDuration><sec>0</sec><nanosec>10000000</nanosec></nackSupressionDuration>
     </times>
   </data_writer>
 </profiles>
