@@ -20,7 +20,7 @@ from quad_smc_nn.bag.schema import BagError, qos_profile_dict
 from quad_smc_nn.bag.writer import BagWriter
 from quad_smc_nn.core.params import ParameterError
 from quad_smc_nn.ros.parameters import LiveParameters, NODE_PARAMETERS
-from quad_smc_nn.ros.runtime import lower_priority, run_node
+from quad_smc_nn.ros.runtime import batch_scheduling, lower_priority, run_node
 import rclpy
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
@@ -75,6 +75,10 @@ class McapRecorder(Node):
         error = lower_priority(options.nice) if options.nice else None
         if error:
             self.get_logger().warning(f'nice {options.nice}: {error}')
+        error = batch_scheduling() if options.batch else None
+        if error:
+            self.get_logger().warning(f'batch: SCHED_BATCH refused ({error}); the default '
+                                      'policy runs on')
         try:
             self.bag = BagWriter(options.output, compression=options.compression,
                                  chunk_size=options.chunk_size)

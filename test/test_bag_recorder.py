@@ -199,6 +199,36 @@ def test_the_recorder_yields_the_cpu_to_the_flight(tmp_path, nice):
     assert threads and set(threads.values()) == {want}, threads
 
 
+def _policies(pid: int) -> dict:
+    """Return {thread name: scheduling policy} of a process."""
+    found = {}
+    for tid in os.listdir(f'/proc/{pid}/task'):
+        with open(f'/proc/{pid}/task/{tid}/comm') as stream:
+            name = stream.read().strip()
+        try:
+            found[f'{name} {tid}'] = os.sched_getscheduler(int(tid))
+        except ProcessLookupError:
+            continue  # the thread ended meanwhile
+    return found
+
+
+@pytest.mark.parametrize('batch', [None, False])
+def test_a_woken_recorder_does_not_preempt_the_flight(tmp_path, batch):
+    # Every thread, the middleware's too, runs SCHED_BATCH (default) or, batch false, the
+    # default policy (the bag directory exists once the node set it; later threads inherit).
+    params = [] if batch is None else ['batch:=false']
+    recorder = start_recorder(tmp_path / 'bag', ros_env(5), *params)
+    try:
+        gh.wait_for(lambda: (tmp_path / 'bag').is_dir()
+                    and any(n.startswith('dds') for n in _policies(recorder.pid)), 30,
+                    'the recorder and its middleware threads')
+        threads = _policies(recorder.pid)
+    finally:
+        stop_recorder(recorder)
+    want = os.SCHED_OTHER if batch is False else os.SCHED_BATCH
+    assert len(threads) > 3 and set(threads.values()) == {want}, threads
+
+
 def test_quad_bag_errors_are_one_line_exit_2(tmp_path):
     (tmp_path / 'junk.mcap').write_bytes(b'not an mcap file')
     for path in (tmp_path / 'missing', tmp_path / 'junk.mcap'):

@@ -118,6 +118,9 @@ class RecorderParams(ParamGroup):
     nice: int = spec(5, '', 'niceness added at start: a CPU weight below the flight nodes (the '
                      'recorder, with its queues, can wait when the CPU is short); 0: the '
                      'default weight', 0, 19)
+    batch: bool = spec(True, '', 'SCHED_BATCH for every thread: a woken recorder thread does '
+                       'not preempt a running flight node, so a burst of messages is taken '
+                       'in one wake-up (its CPU share is unchanged); false: the default policy')
     poll_period: float = spec(0.01, 's (wall)', 'how often every queued message is taken and '
                               'written, all at once (a delay into the bag, not a loss: the '
                               'queues keep them)', 0.0005, 1.0)

@@ -66,6 +66,28 @@ def lower_priority(niceness: int) -> Optional[str]:
     return None
 
 
+def batch_scheduling() -> Optional[str]:
+    """
+    Run every thread of this process under SCHED_BATCH (its niceness kept); return the error.
+
+    A woken SCHED_BATCH thread does not preempt the running one (Linux's fair scheduler:
+    "batch tasks do not preempt non-batch tasks"), so a consumer that need not answer at
+    once (the recorder) takes a writer's burst of messages in one wake-up when the writer
+    blocks, instead of taking the CPU from it at each message. Its share of the CPU is
+    unchanged. Threads started later inherit it from their creator.
+    """
+    try:
+        param = os.sched_param(0)
+        for tid in sorted(os.listdir('/proc/self/task')):
+            try:
+                os.sched_setscheduler(int(tid), os.SCHED_BATCH, param)
+            except ProcessLookupError:
+                continue  # the thread ended meanwhile
+    except (OSError, AttributeError, ValueError) as error:
+        return str(error)
+    return None
+
+
 def run_node(factory: Callable[[], Any], name: str, args=None, **defaults) -> int:
     """
     Run a node in the canonical main() style: init, build, spin, clean up; return the exit code.
