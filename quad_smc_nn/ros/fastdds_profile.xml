@@ -36,8 +36,8 @@
            sample sent to each reliable reader armed a timer that expired at once, waking
            the participant's event thread: in a lockstep flight 28,700 wake-ups a second
            over the four nodes (20,200 in the sim alone, 13 per control cycle); with 10 ms
-           the timer of a reader stays armed while samples follow, and a NACK (a sample
-           the reader lacks) is answered at the next heartbeat as before (docs/graph.md). -->
+           the timer of a reader stays armed while samples follow; a sample the reader
+           lacks is sent again when it asks in its answer to a later heartbeat. -->
       <nackSupressionDuration><sec>0</sec><nanosec>10000000</nanosec></nackSupressionDuration>
     </times>
   </data_writer>
