@@ -47,15 +47,19 @@ class Graph:
                  before_sim=None):
         self.domain, self.processes, self.logs = domain, {}, {}
         per_node = per_node or {}
-        for node in nodes:
-            if node == 'quad_sim_node' and before_sim is not None:
-                before_sim()
-            log = tempfile.TemporaryFile(mode='w+')
-            merged = {'use_sim_time': True, **params, **per_node.get(node, {})}
-            self.processes[node] = subprocess.Popen(
-                [str(VENV / 'bin' / node), *ros_args(merged)], env=node_env(domain),
-                stdout=log, stderr=subprocess.STDOUT, text=True)
-            self.logs[node] = log
+        try:
+            for node in nodes:
+                if node == 'quad_sim_node' and before_sim is not None:
+                    before_sim()
+                log = tempfile.TemporaryFile(mode='w+')
+                merged = {'use_sim_time': True, **params, **per_node.get(node, {})}
+                self.processes[node] = subprocess.Popen(
+                    [str(VENV / 'bin' / node), *ros_args(merged)], env=node_env(domain),
+                    stdout=log, stderr=subprocess.STDOUT, text=True)
+                self.logs[node] = log
+        except BaseException:
+            self.stop()  # a failed before_sim must not leave the nodes started so far running
+            raise
 
     def output(self, node: str) -> str:
         """Return what a node printed so far."""
