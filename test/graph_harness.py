@@ -24,6 +24,7 @@ from quad_smc_nn.ros.parameters import ros_args
 ROOT = Path(__file__).resolve().parents[1]
 VENV = Path(sys.prefix)
 NODES = ('trajectory_node', 'smc_nn_controller_node', 'quad_sim_node')
+RETRY = 1.0  # s: Observer.set_parameters asks again after this long unanswered
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'  # this process's observer too
 dds.use_profile(os.environ)
 
@@ -231,9 +232,21 @@ class Observer:
         client = AsyncParameterClient(self.node, node)
         if not client.wait_for_services(timeout_sec=timeout):
             raise AssertionError(f'{node}: parameter services not available')
-        future = client.set_parameters([Parameter(k, value=v) for k, v in values.items()])
-        wait_for(future.done, timeout, f'set_parameters on {node}')
-        return future.result().results
+        parameters = [Parameter(k, value=v) for k, v in values.items()]
+        # A service just discovered may drop a request or its reply (the server's reply
+        # writer not matched yet): ask again each RETRY s, as PeerParameter does; setting the
+        # same values twice is the same as once.
+        deadline = time.monotonic() + timeout
+        while True:
+            future = client.set_parameters(parameters)
+            try:
+                wait_for(future.done, min(RETRY, max(0.0, deadline - time.monotonic())),
+                         f'set_parameters on {node}')
+                return future.result().results
+            except AssertionError:
+                if time.monotonic() >= deadline:
+                    raise AssertionError(f'timed out after {timeout:g} s waiting for '
+                                         f'set_parameters on {node}') from None
 
     def close(self):
         """Shut the observer down."""
