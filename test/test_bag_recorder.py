@@ -171,60 +171,48 @@ def test_log_time_is_the_reception_and_publish_time_the_writers_stamp(recording)
     assert sum(1 for gap in gaps if gap > 0) >= 0.9 * len(gaps), 'times of one instant'
 
 
-def _niceness(pid: int) -> dict:
-    """Return {thread name: niceness} of a process."""
+def _thread_values(pid: int, read) -> dict:
+    """Return {thread name and id: read(tid)} of a process (threads that ended left out)."""
     found = {}
     for tid in os.listdir(f'/proc/{pid}/task'):
-        with open(f'/proc/{pid}/task/{tid}/stat') as stream:
-            text = stream.read()
-        name = text[text.index('(') + 1:text.rindex(')')]
-        found[f'{name} {tid}'] = int(text.rsplit(')', 1)[1].split()[16])
+        try:
+            with open(f'/proc/{pid}/task/{tid}/comm') as stream:
+                name = stream.read().strip()
+            found[f'{name} {tid}'] = read(int(tid))
+        except (FileNotFoundError, ProcessLookupError):
+            continue  # the thread ended meanwhile
     return found
+
+
+def _recorder_threads(tmp_path, params, read) -> dict:
+    """Start a recorder with ``params``; return ``read`` of each thread once it has them all."""
+    recorder = start_recorder(tmp_path / 'bag', ros_env(5), *params)
+    try:
+        # The bag directory exists once the node set its threads up (later ones inherit).
+        gh.wait_for(lambda: (tmp_path / 'bag').is_dir()
+                    and any(n.startswith('dds') for n in _thread_values(recorder.pid, read)),
+                    30, 'the recorder and its middleware threads')
+        return _thread_values(recorder.pid, read)
+    finally:
+        stop_recorder(recorder)
 
 
 @pytest.mark.parametrize('nice', [None, 0, 12])
 def test_the_recorder_yields_the_cpu_to_the_flight(tmp_path, nice):
     # Every thread, the middleware's too, gets the recorder's `nice` (default 5) added.
     own = os.getpriority(os.PRIO_PROCESS, 0)
-    params = [] if nice is None else [f'nice:={nice}']
-    recorder = start_recorder(tmp_path / 'bag', ros_env(5), *params)
-    try:
-        gh.wait_for(lambda: (tmp_path / 'bag').is_dir()
-                    and any(n.startswith('dds') for n in _niceness(recorder.pid)), 30,
-                    'the recorder and its middleware threads')
-        threads = _niceness(recorder.pid)
-    finally:
-        stop_recorder(recorder)
+    threads = _recorder_threads(tmp_path, [] if nice is None else [f'nice:={nice}'],
+                                lambda tid: os.getpriority(os.PRIO_PROCESS, tid))
     want = min(19, own + (5 if nice is None else nice))
     assert threads and set(threads.values()) == {want}, threads
-
-
-def _policies(pid: int) -> dict:
-    """Return {thread name: scheduling policy} of a process."""
-    found = {}
-    for tid in os.listdir(f'/proc/{pid}/task'):
-        with open(f'/proc/{pid}/task/{tid}/comm') as stream:
-            name = stream.read().strip()
-        try:
-            found[f'{name} {tid}'] = os.sched_getscheduler(int(tid))
-        except ProcessLookupError:
-            continue  # the thread ended meanwhile
-    return found
 
 
 @pytest.mark.parametrize('batch', [None, False])
 def test_a_woken_recorder_does_not_preempt_the_flight(tmp_path, batch):
     # Every thread, the middleware's too, runs SCHED_BATCH (default) or, batch false, the
-    # default policy (the bag directory exists once the node set it; later threads inherit).
-    params = [] if batch is None else ['batch:=false']
-    recorder = start_recorder(tmp_path / 'bag', ros_env(5), *params)
-    try:
-        gh.wait_for(lambda: (tmp_path / 'bag').is_dir()
-                    and any(n.startswith('dds') for n in _policies(recorder.pid)), 30,
-                    'the recorder and its middleware threads')
-        threads = _policies(recorder.pid)
-    finally:
-        stop_recorder(recorder)
+    # default policy.
+    threads = _recorder_threads(tmp_path, [] if batch is None else ['batch:=false'],
+                                os.sched_getscheduler)
     want = os.SCHED_OTHER if batch is False else os.SCHED_BATCH
     assert len(threads) > 3 and set(threads.values()) == {want}, threads
 

@@ -29,6 +29,19 @@ def make_executor(context=None, kind: str = 'events'):
     return SingleThreadedExecutor(context=context)
 
 
+def _each_thread(action: Callable[[int], None]) -> Optional[str]:
+    """Call ``action(tid)`` for every thread of this process; return the error, if any."""
+    try:
+        for tid in sorted(os.listdir('/proc/self/task')):
+            try:
+                action(int(tid))
+            except ProcessLookupError:
+                continue  # the thread ended meanwhile
+    except (OSError, AttributeError, ValueError) as error:
+        return str(error)
+    return None
+
+
 def set_fifo_priority(priority: int) -> Optional[str]:
     """
     Run every thread of this process under SCHED_FIFO at ``priority``; return the error, if any.
@@ -37,14 +50,9 @@ def set_fifo_priority(priority: int) -> Optional[str]:
     """
     try:
         param = os.sched_param(priority)
-        for tid in sorted(os.listdir('/proc/self/task')):
-            try:
-                os.sched_setscheduler(int(tid), os.SCHED_FIFO, param)
-            except ProcessLookupError:
-                continue  # the thread ended meanwhile
-    except (OSError, AttributeError, ValueError) as error:
+    except (AttributeError, ValueError, OverflowError) as error:
         return str(error)
-    return None
+    return _each_thread(lambda tid: os.sched_setscheduler(tid, os.SCHED_FIFO, param))
 
 
 def lower_priority(niceness: int) -> Optional[str]:
@@ -53,17 +61,8 @@ def lower_priority(niceness: int) -> Optional[str]:
 
     Linux keeps a niceness per thread; threads started later inherit their creator's.
     """
-    try:
-        for tid in sorted(os.listdir('/proc/self/task')):
-            try:
-                tid = int(tid)
-                os.setpriority(os.PRIO_PROCESS, tid,
-                               min(19, os.getpriority(os.PRIO_PROCESS, tid) + niceness))
-            except ProcessLookupError:
-                continue  # the thread ended meanwhile
-    except (OSError, AttributeError, ValueError) as error:
-        return str(error)
-    return None
+    return _each_thread(lambda tid: os.setpriority(
+        os.PRIO_PROCESS, tid, min(19, os.getpriority(os.PRIO_PROCESS, tid) + niceness)))
 
 
 def batch_scheduling() -> Optional[str]:
@@ -76,16 +75,8 @@ def batch_scheduling() -> Optional[str]:
     blocks, instead of taking the CPU from it at each message. Its share of the CPU is
     unchanged. Threads started later inherit it from their creator.
     """
-    try:
-        param = os.sched_param(0)
-        for tid in sorted(os.listdir('/proc/self/task')):
-            try:
-                os.sched_setscheduler(int(tid), os.SCHED_BATCH, param)
-            except ProcessLookupError:
-                continue  # the thread ended meanwhile
-    except (OSError, AttributeError, ValueError) as error:
-        return str(error)
-    return None
+    return _each_thread(lambda tid: os.sched_setscheduler(tid, os.SCHED_BATCH,
+                                                          os.sched_param(0)))
 
 
 def run_node(factory: Callable[[], Any], name: str, args=None, **defaults) -> int:
