@@ -3,6 +3,7 @@
 import os
 import signal
 import subprocess
+import sys
 import time
 
 from bag_harness import (BIN, check_message, index_of, ROOT, ros_env, run_publisher,
@@ -12,6 +13,7 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 import pytest
 from quad_smc_nn.bag import reader as bag_reader
+from quad_smc_nn.ros.runtime import can_leave_idle
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import get_types_from_msg, get_typestore, Stores
 
@@ -207,14 +209,73 @@ def test_the_recorder_yields_the_cpu_to_the_flight(tmp_path, nice):
     assert threads and set(threads.values()) == {want}, threads
 
 
-@pytest.mark.parametrize('batch', [None, False])
-def test_a_woken_recorder_does_not_preempt_the_flight(tmp_path, batch):
-    # Every thread, the middleware's too, runs SCHED_BATCH (default) or, batch false, the
-    # default policy.
-    threads = _recorder_threads(tmp_path, [] if batch is None else ['batch:=false'],
-                                os.sched_getscheduler)
-    want = os.SCHED_OTHER if batch is False else os.SCHED_BATCH
+@pytest.mark.parametrize('params, want', [
+    (['idle:=false'], os.SCHED_BATCH), (['idle:=false', 'batch:=false'], os.SCHED_OTHER)])
+def test_a_woken_recorder_does_not_preempt_the_flight(tmp_path, params, want):
+    # Without SCHED_IDLE every thread, the middleware's too, runs SCHED_BATCH or, batch
+    # false, the default policy.
+    threads = _recorder_threads(tmp_path, params, os.sched_getscheduler)
     assert len(threads) > 3 and set(threads.values()) == {want}, threads
+
+
+def _children(pid: int) -> list:
+    """Return the command lines of a process's children."""
+    found = []
+    for tid in os.listdir(f'/proc/{pid}/task'):
+        try:
+            with open(f'/proc/{pid}/task/{tid}/children') as stream:
+                children = stream.read().split()
+        except FileNotFoundError:
+            continue
+        for child in children:
+            with open(f'/proc/{child}/cmdline', 'rb') as stream:
+                found.append(stream.read().replace(b'\0', b' ').decode())
+    return found
+
+
+@pytest.mark.skipif(not can_leave_idle(), reason='leaving SCHED_IDLE needs CAP_SYS_NICE')
+def test_the_recorder_runs_on_the_cpu_time_the_flight_leaves(tmp_path):
+    # By default every thread runs SCHED_IDLE, watched by an idle_watch process of its own.
+    recorder = start_recorder(tmp_path / 'bag', ros_env(6))
+    try:
+        gh.wait_for(lambda: (tmp_path / 'bag').is_dir() and set(
+            _thread_values(recorder.pid, os.sched_getscheduler).values()) == {os.SCHED_IDLE},
+            30, 'every recorder thread under SCHED_IDLE')
+        watches = [c for c in _children(recorder.pid) if 'quad_smc_nn.ros.idle_watch' in c]
+        assert len(watches) == 1 and f' {recorder.pid} 0.5' in watches[0], watches
+    finally:
+        log = stop_recorder(recorder)
+    assert recorder.returncode == 0 and 'fell behind' not in log, log
+
+
+@pytest.mark.skipif(not can_leave_idle(), reason='leaving SCHED_IDLE needs CAP_SYS_NICE')
+def test_a_starved_recorder_returns_to_sched_batch_and_loses_nothing(tmp_path):
+    # Its threads and a busy process share one CPU: under SCHED_IDLE the recorder would
+    # get none of it; the watch returns it to SCHED_BATCH and every message is in the bag.
+    env = ros_env(7)
+    cpu = min(os.sched_getaffinity(0))
+    recorder = start_recorder(tmp_path / 'bag', env)
+    hog = None
+    try:
+        gh.wait_for(lambda: (tmp_path / 'bag').is_dir() and set(
+            _thread_values(recorder.pid, os.sched_getscheduler).values()) == {os.SCHED_IDLE},
+            30, 'every recorder thread under SCHED_IDLE')
+        _thread_values(recorder.pid, lambda tid: os.sched_setaffinity(tid, {cpu}))
+        hog = subprocess.Popen([sys.executable, '-c', f'import os\nos.sched_setaffinity(0, '
+                                f'{{{cpu}}})\nwhile True:\n    pass'])
+        sent = run_publisher(env, COUNT, RATE)
+        gh.wait_for(lambda: set(_thread_values(recorder.pid, os.sched_getscheduler).values())
+                    == {os.SCHED_BATCH}, 30, 'the recorder back under SCHED_BATCH')
+    finally:
+        if hog is not None:
+            hog.kill()
+            hog.wait()
+        log = stop_recorder(recorder)
+    assert recorder.returncode == 0, log
+    assert log.count('fell behind under SCHED_IDLE (thread ') == 1, log
+    info = bag_reader.summary(str(tmp_path / 'bag'))
+    for topic, count in sent.items():
+        assert info['topics'][topic]['count'] == count, (topic, log)
 
 
 def test_quad_bag_errors_are_one_line_exit_2(tmp_path):

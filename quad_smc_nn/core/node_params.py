@@ -124,6 +124,15 @@ class RecorderParams(ParamGroup):
     poll_period: float = spec(0.01, 's (wall)', 'how often every queued message is taken and '
                               'written, all at once (a delay into the bag, not a loss: the '
                               'queues keep them)', 0.0005, 1.0)
+    idle: bool = spec(True, '', 'SCHED_IDLE for every thread while the recorder keeps up: it '
+                      'runs on CPU time the flight leaves and a woken flight thread preempts '
+                      'it at once; once it falls behind (idle_lag) it returns to the batch '
+                      'policy for the rest of the recording. Without the right to return '
+                      '(CAP_SYS_NICE, as root, or RLIMIT_NICE) it stays in the batch policy')
+    idle_lag: float = spec(0.5, 's (wall)', 'under SCHED_IDLE, how long one of its threads '
+                           'may wait for a CPU on end before the recorder returns to the batch '
+                           "policy (its queues and its writers' keep-all histories hold what "
+                           'arrives meanwhile)', 0.05, 10.0)
 
 
 NODE_GROUPS = (GraphParams, SimNodeParams, ControllerNodeParams, TrajectoryNodeParams, VizParams,

@@ -65,7 +65,7 @@ def lower_priority(niceness: int) -> Optional[str]:
         os.PRIO_PROCESS, tid, min(19, os.getpriority(os.PRIO_PROCESS, tid) + niceness)))
 
 
-def batch_scheduling() -> Optional[str]:
+def batch_scheduling(batch: bool = True) -> Optional[str]:
     """
     Run every thread of this process under SCHED_BATCH (its niceness kept); return the error.
 
@@ -73,10 +73,46 @@ def batch_scheduling() -> Optional[str]:
     "batch tasks do not preempt non-batch tasks"), so a consumer that need not answer at
     once (the recorder) takes a writer's burst of messages in one wake-up when the writer
     blocks, instead of taking the CPU from it at each message. Its share of the CPU is
-    unchanged. Threads started later inherit it from their creator.
+    unchanged. Threads started later inherit it from their creator. ``batch`` False:
+    the default policy (SCHED_OTHER) instead.
     """
-    return _each_thread(lambda tid: os.sched_setscheduler(tid, os.SCHED_BATCH,
-                                                          os.sched_param(0)))
+    policy = os.SCHED_BATCH if batch else os.SCHED_OTHER
+    return _each_thread(lambda tid: os.sched_setscheduler(tid, policy, os.sched_param(0)))
+
+
+def idle_scheduling() -> Optional[str]:
+    """
+    Run every thread of this process under SCHED_IDLE; return the error, if any.
+
+    A SCHED_IDLE thread runs on the CPU time the other threads leave (its weight is 3,
+    a nice-0 thread's 1,024) and any other thread that wakes preempts it at once. It can
+    starve: leave it with :func:`batch_scheduling`, which needs :func:`can_leave_idle`.
+    """
+    return _each_thread(lambda tid: os.sched_setscheduler(tid, os.SCHED_IDLE, os.sched_param(0)))
+
+
+def can_leave_idle() -> bool:
+    """
+    Return whether a thread of this process may go from SCHED_IDLE back to SCHED_BATCH.
+
+    Linux counts SCHED_IDLE as niceness 20: leaving it needs CAP_SYS_NICE (root) or an
+    RLIMIT_NICE that allows the thread's niceness. Tried on a thread of its own, which
+    then ends, so that no thread of the caller is left under SCHED_IDLE.
+    """
+    import threading
+    allowed = []
+
+    def probe():
+        try:
+            os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+            os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
+            allowed.append(True)
+        except (OSError, AttributeError):
+            allowed.append(False)
+    thread = threading.Thread(target=probe, name='idle_probe')
+    thread.start()
+    thread.join()
+    return allowed == [True]
 
 
 def run_node(factory: Callable[[], Any], name: str, args=None, **defaults) -> int:
