@@ -48,6 +48,7 @@ import threading
 import time
 
 from common import env
+from quad_smc_nn.procs import thread_files
 
 VENV = Path(sys.prefix)
 TICK = os.sysconf('SC_CLK_TCK')
@@ -124,19 +125,11 @@ def _role(pid: int, root: int):
 def _threads(pid: int) -> dict:
     """Return {tid: (name, cpu seconds)} of a process's threads."""
     found = {}
-    try:
-        tids = os.listdir(f'/proc/{pid}/task')
-    except OSError:
-        return found
-    for tid in tids:
-        try:
-            with open(f'/proc/{pid}/task/{tid}/stat') as f:
-                text = f.read()
-        except OSError:
-            continue
+    for tid, raw in thread_files(pid, 'stat').items():
+        text = raw.decode(errors='replace')
         name = text[text.index('(') + 1:text.rindex(')')]
         fields = text.rsplit(')', 1)[1].split()
-        found[int(tid)] = (name, (int(fields[11]) + int(fields[12])) / TICK)
+        found[tid] = (name, (int(fields[11]) + int(fields[12])) / TICK)
     return found
 
 

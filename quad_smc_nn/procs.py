@@ -6,7 +6,7 @@ domain or process group) and read their state.
 """
 
 import os
-from typing import Iterator, List, NamedTuple
+from typing import Dict, Iterator, List, NamedTuple
 
 
 class Process(NamedTuple):
@@ -34,6 +34,26 @@ def cpu_seconds(pid: int) -> float:
     with open(f'/proc/{pid}/stat') as stream:
         fields = stream.read().rsplit(')', 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def thread_files(pid: int, name: str) -> Dict[int, bytes]:
+    """
+    Return {tid: the bytes of /proc/<pid>/task/<tid>/<name>} of a process's threads.
+
+    Threads that end meanwhile are left out; empty once the process has ended.
+    """
+    found = {}
+    try:
+        tids = os.listdir(f'/proc/{pid}/task')
+    except OSError:
+        return found
+    for tid in tids:
+        try:
+            with open(f'/proc/{pid}/task/{tid}/{name}', 'rb') as stream:
+                found[int(tid)] = stream.read()
+        except OSError:
+            continue
+    return found
 
 
 def processes() -> Iterator[Process]:

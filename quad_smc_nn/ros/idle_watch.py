@@ -23,6 +23,8 @@ import sys
 import time
 from typing import Dict, Optional, Tuple
 
+from quad_smc_nn.procs import thread_files
+
 # A thread counts as waiting through a period when it waited this share of it.
 WAITING_SHARE = 0.8
 
@@ -64,18 +66,8 @@ class Starvation:
 
 def run_delays(pid: int) -> Dict[int, int]:
     """Return each thread's cumulative run delay (ns) of process ``pid`` (empty: it ended)."""
-    delays = {}
-    try:
-        tids = os.listdir(f'/proc/{pid}/task')
-    except OSError:
-        return delays
-    for tid in tids:
-        try:
-            with open(f'/proc/{pid}/task/{tid}/schedstat', 'rb') as stream:
-                delays[int(tid)] = int(stream.read().split()[1])
-        except (OSError, IndexError, ValueError):
-            continue  # the thread ended meanwhile
-    return delays
+    return {tid: int(text.split()[1])
+            for tid, text in thread_files(pid, 'schedstat').items()}
 
 
 def is_idle(pid: int) -> bool:
