@@ -6,7 +6,7 @@
     controller_node:
       reference_timeout: 0.1  # realtime: a reference older than this than the state is stale (hold position) [s (sim)]; range [0.0, 3600.0]; settable at runtime
       reference_wait: 2.0  # lockstep: wait this long for the reference of the state, then hold position [s (wall)]; range [0.01, 3600.0]; settable at runtime
-      state_timeout: 0.1  # a state older than this (against /clock) is stale: no command, and say so [s (sim)]; range [0.0, 3600.0]; settable at runtime
+      state_timeout: 0.1  # a state older than this (against /clock; realtime, for 0.1 s after a stall, against the later of it and the /clock before the stall plus the wall time since) is stale: no command, and say so [s (sim)]; range [0.0, 3600.0]; settable at runtime
       reference_source: ''  # the node whose /quad/reference the controller follows (one source at a time); empty: the first publisher
     sim:
       physics_rate: 1000.0  # RK4 physics rate [Hz]; range [10.0, 20000.0]

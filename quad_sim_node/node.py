@@ -21,10 +21,10 @@ import threading
 import time
 import traceback
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry, Path
-from quad_smc_nn.core.params import DisturbanceParams, SimParams, VehicleParams
+from quad_smc_nn.core.params import DisturbanceParams, FlightDiverged, SimParams, VehicleParams
 from quad_smc_nn.core.plant import Quadrotor
 from quad_smc_nn.core.trajectories import make_trajectory
 from quad_smc_nn.ros import messages, topics, wire
@@ -72,9 +72,7 @@ class QuadSimNode(Node):
         self.speed_max = max(self.vehicle.rotor_speed_max,
                              self.plant.coefficients.rotor_speed_max) * (1.0 + 1e-9)
         self.samples = int(round(self.sim.duration * self.sim.control_rate))  # 0: unbounded
-        self.sample = 0
-        self.done = Future()
-        self.exit_code = 0
+        self.sample, self.exit_code, self.done = 0, 0, Future()
 
         pub = lambda kind, topic: self.create_publisher(kind, topic, topics.qos(topic))  # noqa
         self.clock_pub = pub(ClockMessage, topics.CLOCK)
@@ -108,9 +106,7 @@ class QuadSimNode(Node):
         self.timed_out = self.stalled = False
         self.cached = None  # (clock, odom) serialized messages of the awaited state, resends
         # realtime
-        self.lock = threading.Lock()
-        self.latest = None
-        self.thread = None
+        self.lock, self.latest, self.thread = threading.Lock(), None, None
         self.stop = threading.Event()
         self.peer_modes = {}  # command publisher -> PeerParameter of its graph.time_mode
         self.unnamed_since = 0.0  # monotonic time a command publisher was first seen unnamed
@@ -265,9 +261,18 @@ class QuadSimNode(Node):
     def _advance(self):
         """Step one control period with the command in force and publish the next state."""
         inputs, t = self.plant.inputs, self.plant.time
-        self.plant.step(self.sim.steps_per_control)
+        try:
+            self.plant.step_finite(self.sim.steps_per_control)
+        except FlightDiverged as error:
+            return self._fail(str(error))
         self.sample += 1
         self._publish_sample(inputs, t)
+
+    def _fail(self, message):
+        """End the node on a failure of the flight itself: one FATAL line, exit 1."""
+        self.get_logger().fatal(message)
+        self.exit_code, self.finished = 1, True
+        self.done.set_result(True)
 
     def _publish_sample(self, inputs=None, inputs_time=0.0):
         """Publish the state and /clock of sample k first (the critical path), then the rest."""
@@ -347,10 +352,9 @@ class QuadSimNode(Node):
         try:
             self._run_realtime()
         except Exception as error:  # noqa: B902 - reported, and the node exits 1
-            self.get_logger().fatal(f'the physics thread failed at t = {self.plant.time:.3f} s: '
-                                    f'{error!r}\n{traceback.format_exc()}')
-            self.exit_code, self.finished = 1, True
-            self.done.set_result(True)
+            self._fail(f'the physics thread stopped: {error}' if isinstance(error, FlightDiverged)
+                       else f'the physics thread failed at t = {self.plant.time:.3f} s: '
+                       f'{error!r}\n{traceback.format_exc()}')
 
     def _run_realtime(self):
         steps = self.sim.steps_per_control
@@ -378,7 +382,7 @@ class QuadSimNode(Node):
             if speeds is not None:
                 self._apply(speeds)
             self._check_command_timeout()
-            self.plant.step(1)
+            self.plant.step_finite(1)
             control_instant = self.plant.steps % steps == 0
             if control_instant:
                 self.sample += 1
@@ -429,14 +433,9 @@ class QuadSimNode(Node):
         }
         warn = (self.idle or c['rejected'] or (self.lockstep and self.timed_out)
                 or self.command_sub.arbiter.refused)
-        status = DiagnosticStatus(
-            level=DiagnosticStatus.WARN if warn else DiagnosticStatus.OK,
-            name='quad_sim_node: simulation', hardware_id='quad_sim',
-            message=values['state'] + (', motors idle' if self.idle else ''),
-            values=[KeyValue(key=k, value=v) for k, v in values.items()])
-        msg = DiagnosticArray(status=[status])
-        msg.header.stamp = messages.stamp(self.plant.time)
-        self.diagnostics_pub.publish(msg)
+        self.diagnostics_pub.publish(messages.diagnostics(
+            'quad_sim_node: simulation', values['state'] + (', motors idle' if self.idle else ''),
+            warn, values, messages.stamp(self.plant.time)))
 
 
 def main(args=None):

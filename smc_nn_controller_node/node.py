@@ -8,7 +8,9 @@ telemetry. lockstep: if the reference of the state is not there yet it waits for
 of the state's sample, else the newest one no older than
 ``controller_node.reference_timeout``. Without a usable reference it holds the
 position measured when the reference went missing; a state older than
-``controller_node.state_timeout`` against /clock is not answered. Both are logged
+``controller_node.state_timeout`` against /clock is not answered (realtime, for a
+moment after this node was stalled, against the /clock before the stall plus the wall
+time since, if that is later). Both are logged
 and counted on /diagnostics. A repeated state (the sim resends while it waits) is
 answered with the same command, without a second adaptation step.
 """
@@ -16,7 +18,7 @@ answered with the same command, without a second adaptation step.
 import collections
 import time
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from quad_smc_nn.core.controllers import make_controller, telemetry_labels
 from quad_smc_nn.core.params import ControllerParams, SimParams, VehicleParams
@@ -38,6 +40,9 @@ PARAMETERS = NODE_PARAMETERS['smc_nn_controller_node']
 CARRIED = ('roll_filter', 'pitch_filter', 'omega_bar', 'integral')  # controller state kept
 KEPT_REFERENCES = 512  # references kept by sample (trajectory_node.lead: up to 0.25 s ahead)
 REFERENCE_DEPTH = 256  # queued references at most (a burst at the start: the lead's samples)
+# After a stall, states are also judged against the sim time the wall time allows for this
+# long (s): the middleware hands on the states and ticks queued meanwhile oldest first.
+RECOVERY = 0.1
 # Lockstep, a state whose reference has not come: look again for this long (s, wall), then
 # leave it pending (the watchdog looks every 0.05 s, until controller_node.reference_wait).
 REFERENCE_POLL = 0.005
@@ -80,6 +85,9 @@ class ControllerNode(Node):
         self.clock_reader = ClockReader(self.context, f'_{self.get_name()}_clock')
         self.node_clock = NodeClockFeed(self)
         self.last_state_wall = None  # realtime: monotonic time of the previous state (s)
+        self.last_state_clock_ns = 0  # realtime: the /clock the previous state was judged by
+        self.before_stall = (0, 0.0)  # realtime: (/clock ns, wall s) of the last state before
+        self.recovering_until = 0.0  # realtime: ... it, against which states are judged until
         self.references = collections.OrderedDict()  # sample index -> Reference
         self.pending = None  # lockstep: (index, (stamp ns, state), wall time) awaiting its ref.
         self.answered, self.command = -1, None
@@ -210,13 +218,23 @@ class ControllerNode(Node):
         same age, an old state would look fresh and be answered. So when the wall time
         since the previous state exceeds STALL, the clock is read for FRESH_CLOCK
         s more (ticks come at the physics rate), and the state is judged against that.
+        On a slow machine the middleware may still be handing on queued ticks after
+        FRESH_CLOCK, so for RECOVERY s the states are judged against at least the /clock of
+        the last state before the stall plus the wall time since: as far as a realtime sim's
+        time can have gone on meanwhile. (If the sim was stalled too, its states of those
+        RECOVERY s look old and go unanswered; it holds the last command meanwhile.)
         """
         wall = time.monotonic()
         stalled = self.last_state_wall is not None and wall - self.last_state_wall > STALL
-        self.last_state_wall = wall
         if stalled:
+            self.before_stall = (self.last_state_clock_ns, self.last_state_wall)
+            self.recovering_until = wall + RECOVERY
             clock_ns = self.clock_reader.fresh(clock_ns)
             self.node_clock.set_time(clock_ns)
+        self.last_state_wall, self.last_state_clock_ns = wall, clock_ns
+        if wall < self.recovering_until:
+            then_ns, then_wall = self.before_stall
+            return max(clock_ns, then_ns + int((wall - then_wall) * 1e9))
         return clock_ns
 
     def _sim_now(self) -> int:
@@ -298,15 +316,10 @@ class ControllerNode(Node):
             values.update({n: f'{v:.6g}' for n, v in zip(
                 self.labels[1:], self.controller.gains())})
         warn = self.hold is not None or self.state_missing
-        status = DiagnosticStatus(
-            level=DiagnosticStatus.WARN if warn else DiagnosticStatus.OK,
-            name='smc_nn_controller_node: controller', hardware_id='quad_sim',
-            message='holding position' if self.hold is not None else (
-                'no state' if self.state_missing else 'tracking'),
-            values=[KeyValue(key=k, value=v) for k, v in values.items()])
-        msg = DiagnosticArray(status=[status])
-        msg.header.stamp = self.get_clock().now().to_msg()
-        self.diagnostics_pub.publish(msg)
+        self.diagnostics_pub.publish(messages.diagnostics(
+            'smc_nn_controller_node: controller', 'holding position' if self.hold is not None
+            else 'no state' if self.state_missing else 'tracking', warn, values,
+            self.get_clock().now().to_msg()))
 
 
 def main(args=None):

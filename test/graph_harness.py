@@ -92,6 +92,29 @@ class Graph:
         self.stop()
 
 
+def stop_bringup(proc: subprocess.Popen, grace: float = 60.0):
+    """
+    End a ``quad_bringup`` process that is still running as a user would: SIGINT.
+
+    It then stops its nodes itself (each runs in a session of its own, so a SIGKILL of
+    quad_bringup alone would leave them flying); SIGKILL only after ``grace`` s.
+    """
+    if proc.poll() is not None:
+        return
+    proc.send_signal(signal.SIGINT)
+    try:
+        proc.communicate(timeout=grace)  # drains its pipes, so a full one cannot hold it
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+    except ValueError:  # its pipes were already closed by the caller
+        try:
+            proc.wait(timeout=grace)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
 def wait_for(condition, timeout: float, what, poll: float = 0.05):
     """
     Poll ``condition()`` until it is true; raise AssertionError after ``timeout`` s.

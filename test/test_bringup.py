@@ -9,6 +9,7 @@ import time
 
 from bringup_scripts.orchestrator import executable
 from domains import next_domain
+from graph_harness import stop_bringup
 import pytest
 from quad_smc_nn import procs
 from quad_smc_nn.bag import reader
@@ -93,8 +94,7 @@ def test_a_killed_controller_is_named_and_the_bag_survives(tmp_path):
         os.kill(controllers[0], signal.SIGKILL)
         stdout, stderr = proc.communicate(timeout=60)
     finally:
-        if proc.poll() is None:
-            proc.kill()
+        stop_bringup(proc)
     assert proc.returncode == 1
     assert 'smc_nn_controller_node' in stderr and 'SIGKILL' in stderr
     info = reader.summary(str(out / 'bag'))
@@ -113,8 +113,7 @@ def test_a_signal_to_the_orchestrator_leaves_no_child_and_a_valid_bag(tmp_path, 
         stdout, stderr = proc.communicate(timeout=30)
         stopped_in = time.monotonic() - started
     finally:
-        if proc.poll() is None:
-            proc.kill()
+        stop_bringup(proc)
     assert proc.returncode == 130, stderr
     assert signal.Signals(sig).name in stderr
     assert stopped_in < 20.0

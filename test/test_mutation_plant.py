@@ -14,8 +14,9 @@ import numpy as np
 import pytest
 from quad_smc_nn.core.model import ground_contact
 from quad_smc_nn.core.ops import ARRAY
-from quad_smc_nn.core.params import DisturbanceParams, SimParams, VehicleParams
+from quad_smc_nn.core.params import DisturbanceParams, FlightDiverged, SimParams, VehicleParams
 from quad_smc_nn.core.plant import Quadrotor
+from quad_smc_nn.core.state import PHI, Z_DOT
 
 VEHICLE = VehicleParams()
 H = 1e-3  # the default physics step (1 kHz)
@@ -272,3 +273,34 @@ def test_batched_ground_contact_holds_only_the_worlds_below_the_ground():
             0.0, 0.0]
     assert [float(v[0]) for v in got] == held
     assert [float(v[1]) for v in got] == [float(v[1]) for v in new]
+
+
+# --- A state that stops being finite (the sim node's step) ------------------------------------
+
+DIVERGED = r'^the flight diverged \(its state is no longer finite\) after t = 0\.004 s$'
+
+
+def test_step_finite_steps_a_finite_state_as_step_does():
+    checked, plain = (Quadrotor(VehicleParams(), SimParams(), DisturbanceParams())
+                      for _ in range(2))
+    for plant in (checked, plain):
+        plant.command((600.0, 610.0, 600.0, 590.0))
+    checked.step_finite(40)
+    plain.step(40)
+    assert checked.state == plain.state and checked.time == plain.time
+
+
+def test_step_finite_names_an_overflow_that_raised_no_error():
+    plant = Quadrotor(VehicleParams(), SimParams(), DisturbanceParams())
+    plant.step_finite(4)
+    plant.state[Z_DOT] = 1e308  # RK4's sums overflow to inf, and float + raises nothing
+    with pytest.raises(FlightDiverged, match=DIVERGED):
+        plant.step_finite(1)
+
+
+def test_step_finite_names_the_math_error_of_an_infinite_state():
+    plant = Quadrotor(VehicleParams(), SimParams(), DisturbanceParams())
+    plant.step_finite(4)
+    plant.state[PHI] = math.inf  # math.cos(inf) raises ValueError
+    with pytest.raises(FlightDiverged, match=DIVERGED):
+        plant.step_finite(1)

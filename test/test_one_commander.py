@@ -84,6 +84,7 @@ def test_a_rogue_publisher_cannot_take_the_vehicle(tmp_path, mode):
     try:
         _, stderr = proc.communicate(timeout=300)
     finally:
+        gh.stop_bringup(proc)
         rogue.close()
     assert proc.returncode == 0, stderr[-3000:]
     sim_log = (out / 'logs' / 'quad_sim_node.log').read_text()
@@ -111,6 +112,7 @@ def test_a_second_controller_is_reported_and_not_followed(tmp_path):
             stderr=subprocess.DEVNULL)
         _, stderr = proc.communicate(timeout=300)
     finally:
+        gh.stop_bringup(proc)
         if second is not None:
             second.terminate()
             second.wait(timeout=20)
@@ -124,7 +126,10 @@ def test_a_crash_fails_the_run_naming_the_fall(tmp_path):
     out = tmp_path / 'run'
     proc = _run(out, gh.next_domain(), '--with', 'payload=30', '--set',
                 'disturbance.payload_time=3', duration=8.0)
-    _, stderr = proc.communicate(timeout=300)
+    try:
+        _, stderr = proc.communicate(timeout=300)
+    finally:
+        gh.stop_bringup(proc)
     assert proc.returncode == 1, stderr
     lines = [line for line in stderr.splitlines() if 'flight failed' in line]
     assert len(lines) == 1 and 'the vehicle fell' in lines[0], stderr

@@ -12,6 +12,7 @@ takes control again, in lockstep and in realtime.
 """
 
 import os
+import re
 import signal
 import subprocess
 import time
@@ -64,9 +65,7 @@ def test_kill_9_mid_flight_names_the_culprit_and_keeps_the_bag(tmp_path, node):
         killed_at = time.monotonic()
         _, stderr = proc.communicate(timeout=90)
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+        gh.stop_bringup(proc)
         observer.close()
     assert proc.returncode == 1, stderr
     assert node in stderr and 'SIGKILL' in stderr, stderr
@@ -157,3 +156,21 @@ def _restart(mode):
 @pytest.mark.parametrize('mode', ['lockstep', 'realtime'])
 def test_a_restarted_controller_takes_control_again(mode):
     _restart(mode)
+
+
+# SPEC 4's roll drag a2 p^2 = -(Kfax/Ix) p^2 pushes a negative roll rate further down: with
+# Kfax at the top of its range (the sim's plant only) the vehicle spins up until its state
+# is no longer finite, as test_mutation_offline.py shows for the offline core.
+@pytest.mark.parametrize('mode', ['lockstep', 'realtime'])
+def test_a_diverging_sim_says_so_in_one_line_and_exits_1(mode):
+    params = {'graph.time_mode': mode, 'sim.duration': 30.0, 'trajectory.kind': 'circle'}
+    with gh.Graph(gh.next_domain(), params,
+                  per_node={'quad_sim_node': {'vehicle.kfax': 1.0}}) as graph:
+        sim = graph.processes['quad_sim_node']
+        gh.wait_for(lambda: sim.poll() is not None, 120, 'the sim to stop',)
+        output = graph.output('quad_sim_node')
+    assert sim.returncode == 1, output[-2000:]
+    (line,) = [x for x in output.splitlines() if '[FATAL]' in x] or [output[-3000:]]
+    assert re.search(r'the flight diverged \(its state is no longer finite\) after '
+                     r't = \d+\.\d{3} s$', line), output[-3000:]
+    assert 'Traceback' not in output, output[-2000:]

@@ -62,7 +62,9 @@ class ControllerNodeParams(ParamGroup):
                                     'than the state is stale (hold position)', 0.0, 3600.0)
     reference_wait: float = spec(2.0, 's (wall)', 'lockstep: wait this long for the reference '
                                  'of the state, then hold position', 0.01, 3600.0)
-    state_timeout: float = spec(0.1, 's (sim)', 'a state older than this (against /clock) is '
+    state_timeout: float = spec(0.1, 's (sim)', 'a state older than this (against /clock; '
+                                'realtime, for 0.1 s after a stall, against the later of it '
+                                'and the /clock before the stall plus the wall time since) is '
                                 'stale: no command, and say so', 0.0, 3600.0)
     reference_source: str = spec('', '', 'the node whose /quad/reference the controller follows '
                                  '(one source at a time); empty: the first publisher')

@@ -11,7 +11,7 @@ from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 from quad_smc_nn.core.controllers import CONTROLLERS, make_controller
-from quad_smc_nn.core.params import ParameterError, SimParams
+from quad_smc_nn.core.params import FlightDiverged, ParameterError, SimParams
 from quad_smc_nn.core.plant import Quadrotor
 from quad_smc_nn.core.scenario import Scenario
 from quad_smc_nn.core.state import PSI, X, Y, Z
@@ -21,16 +21,6 @@ from quad_smc_nn.core.trajectories import make_trajectory
 LOG_KEYS = ('t', 'state', 'position', 'position_ref', 'velocity_ref', 'yaw', 'yaw_ref',
             'thrust_torques', 'rotor_speeds', 'gains', 'surfaces', 'errors', 'demand',
             'disturbance', 'adaptive')
-
-
-class FlightDiverged(ArithmeticError):
-    """A one-world flight whose state stopped being finite (one line for the user)."""
-
-    @classmethod
-    def at(cls, scenario: 'Scenario', t: float) -> 'FlightDiverged':
-        """Return the error of ``scenario`` diverging after sim time t."""
-        return cls(f'{scenario.name}: the flight diverged (its state is no longer finite) '
-                   f'after t = {t:.3f} s')
 
 
 def shared_sim(sim: SimParams) -> SimParams:

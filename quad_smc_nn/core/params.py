@@ -25,6 +25,21 @@ class ParameterError(ValueError):
     """A parameter value outside its declared type or range."""
 
 
+class FlightDiverged(ArithmeticError):
+    """A one-world flight whose state stopped being finite (one line for the user)."""
+
+    @classmethod
+    def at(cls, scenario, t: float) -> 'FlightDiverged':
+        """Return the error of ``scenario`` (a Scenario) diverging after sim time t."""
+        return cls.after(t, scenario.name)
+
+    @classmethod
+    def after(cls, t: float, name: str = '') -> 'FlightDiverged':
+        """Return the error of a flight (named ``name``, if any) diverging after sim time t."""
+        return cls(f'{name}: ' * bool(name) + 'the flight diverged (its state is no longer '
+                   f'finite) after t = {t:.3f} s')
+
+
 def short(value: Any, limit: int = 60) -> str:
     """Return repr(value) on one line, cut to ``limit`` characters (for error messages)."""
     text = repr(value)

@@ -13,7 +13,7 @@ from typing import Sequence
 import numpy as np
 from quad_smc_nn.core.model import Coefficients, ground_contact, mix, rk4_step
 from quad_smc_nn.core.ops import ARRAY, is_batch, SCALAR
-from quad_smc_nn.core.params import SimParams
+from quad_smc_nn.core.params import FlightDiverged, SimParams
 from quad_smc_nn.core.state import (PHI, PSI, PSI_DOT, STATE_SIZE, THETA, X, X_DOT, Y, Y_DOT, Z,
                                     Z_DOT)
 
@@ -169,6 +169,16 @@ class Quadrotor:
     def external_force(self):
         """Wind force (N) on the vehicle now: constant part plus gust, world frame."""
         return tuple(w + g for w, g in zip(self._wind, self.gust))
+
+    def step_finite(self, count: int = 1):
+        """:meth:`step` one world; a state no longer finite raises :class:`FlightDiverged`."""
+        t = self.time
+        try:
+            self.step(count)
+        except (ValueError, OverflowError):  # only a non-finite state makes RK4's math raise
+            raise FlightDiverged.after(t) from None
+        if not math.isfinite(sum(self.state)):  # or it overflowed to inf or nan
+            raise FlightDiverged.after(t)
 
     def step(self, count: int = 1):
         """Advance the physics by ``count`` fixed steps."""

@@ -10,6 +10,7 @@ import math
 from typing import Tuple
 
 from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 from quad_smc_nn.core import attitude
@@ -24,6 +25,16 @@ def stamp(t: float) -> Time:
     """Return the builtin_interfaces/Time of sim time t (s), rounded to the nanosecond."""
     ns = int(round(t * 1e9))
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def diagnostics(name: str, message: str, warn: bool, values: dict, when: Time) -> DiagnosticArray:
+    """Return a /diagnostics array of one status of the graph (hardware_id quad_sim)."""
+    status = DiagnosticStatus(level=DiagnosticStatus.WARN if warn else DiagnosticStatus.OK,
+                              name=name, hardware_id='quad_sim', message=message,
+                              values=[KeyValue(key=k, value=v) for k, v in values.items()])
+    msg = DiagnosticArray(status=[status])
+    msg.header.stamp = when
+    return msg
 
 
 def nanoseconds(time_msg) -> int:
