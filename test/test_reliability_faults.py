@@ -167,10 +167,11 @@ def test_a_diverging_sim_says_so_in_one_line_and_exits_1(mode):
     with gh.Graph(gh.next_domain(), params,
                   per_node={'quad_sim_node': {'vehicle.kfax': 1.0}}) as graph:
         sim = graph.processes['quad_sim_node']
-        gh.wait_for(lambda: sim.poll() is not None, 120, 'the sim to stop',)
+        gh.wait_for(lambda: sim.poll() is not None, 120, 'the sim to stop')
         output = graph.output('quad_sim_node')
     assert sim.returncode == 1, output[-2000:]
-    (line,) = [x for x in output.splitlines() if '[FATAL]' in x] or [output[-3000:]]
+    fatal = [x for x in output.splitlines() if '[FATAL]' in x]
+    assert len(fatal) == 1, output[-3000:]
     assert re.search(r'the flight diverged \(its state is no longer finite\) after '
-                     r't = \d+\.\d{3} s$', line), output[-3000:]
+                     r't = \d+\.\d{3} s$', fatal[0]), output[-3000:]
     assert 'Traceback' not in output, output[-2000:]
