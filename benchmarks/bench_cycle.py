@@ -99,7 +99,7 @@ def _descendants(root: int) -> list:
 
 
 def _role(pid: int, root: int):
-    """Return the process's part of the run, or None for a helper (forkserver, tracker)."""
+    """Return the process's part of the run, or None for a helper (the resource tracker)."""
     try:
         with open(f'/proc/{pid}/cmdline', 'rb') as f:
             argv = f.read().split(b'\0')
@@ -111,14 +111,8 @@ def _role(pid: int, root: int):
     for node in NODES:
         if f'/{node}' in text:
             return node
-    if 'forkserver' in text:  # the server itself, or a worker it forked
-        try:
-            with open(f'/proc/{pid}/stat') as f:
-                parent = int(f.read().rsplit(')', 1)[1].split()[1])
-            with open(f'/proc/{parent}/cmdline', 'rb') as f:
-                return 'evaluation worker' if b'forkserver' in f.read() else None
-        except (OSError, ValueError):
-            return None
+    if 'multiprocessing.spawn' in text:  # a pool's worker (quad_smc_nn/workers.py)
+        return 'evaluation worker'
     return None
 
 

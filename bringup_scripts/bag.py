@@ -23,6 +23,7 @@ import numpy as np
 from quad_smc_nn.bag.export import flatten_message
 from quad_smc_nn.bag.reader import read_messages, summary
 from quad_smc_nn.bag.schema import BagError
+from quad_smc_nn.files import atomic_path
 
 
 def _when(ns) -> str:
@@ -56,11 +57,34 @@ def format_info(info: dict) -> str:
     ]
     width = max([len(t) for t in info['topics']] + [5])
     type_width = max([len(e['type']) for e in info['topics'].values()] + [4])
-    lines.append(f'  {"topic":<{width}}  {"type":<{type_width}}  {"count":>8}  {"rate":>10}')
+    lines.append(f'  {"topic":<{width}}  {"type":<{type_width}}  {"count":>8}  '
+                 f'{"rate (sim)":>12}  {"rate (wall)":>12}')
     for topic, entry in info['topics'].items():
+        sim = entry.get('sim_rate_hz')
+        sim = '-' if sim is None else f'{sim:.1f} Hz'
+        wall = f'{entry["rate_hz"]:.1f} Hz'
         lines.append(f'  {topic:<{width}}  {entry["type"]:<{type_width}}  '
-                     f'{entry["count"]:>8}  {entry["rate_hz"]:>7.1f} Hz')
+                     f'{entry["count"]:>8}  {sim:>12}  {wall:>12}')
+    lines += record_lines(info.get('record'))
     return '\n'.join(lines)
+
+
+def record_lines(record) -> list:
+    """Return the lines that say whether the recording is complete, and its gaps."""
+    if record is None:
+        return ['record:      no record of completeness (a bag of another recorder, or '
+                'an older one)']
+    if record['complete']:
+        return ['record:      complete (every message its writers published)']
+    lines = ['record:      INCOMPLETE' + (f' (the writing stopped: {record["write_error"]})'
+                                          if record.get('write_error') else '')]
+    for gap in record['gaps']:
+        after = '' if gap.get('after_s') is None else f' after t = {gap["after_s"]:.3f} s'
+        before = ' to the end' if gap.get('to_end') else (
+            '' if gap.get('before_s') is None else f' before t = {gap["before_s"]:.3f} s')
+        lines.append(f'  {gap["topic"]}: {gap["missing"]:,} messages {gap["cause"]}'
+                     f'{after}{before}')
+    return lines
 
 
 def collect(path: str, topics=None) -> dict:
@@ -102,7 +126,8 @@ def export(path: str, fmt: str, out: str, topics=None) -> list:
     if fmt == 'csv':
         for topic, (columns, rows) in sorted(tables.items()):
             target = os.path.join(out, file_stem(topic) + '.csv')
-            with open(target, 'w', newline='', encoding='utf-8') as stream:
+            with atomic_path(target) as temporary, open(temporary, 'w', newline='',
+                                                        encoding='utf-8') as stream:
                 writer = csv.writer(stream)
                 writer.writerow(columns)
                 for row in rows:
@@ -116,7 +141,8 @@ def export(path: str, fmt: str, out: str, topics=None) -> list:
                     [row.get(column) for row in rows])
         name = os.path.basename(os.path.normpath(path))
         target = os.path.join(out, os.path.splitext(name)[0] + '.npz')
-        np.savez(target, **arrays)
+        with atomic_path(target) as temporary:
+            np.savez(temporary, **arrays)
         written.append(target)
     return written
 

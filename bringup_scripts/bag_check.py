@@ -12,7 +12,7 @@ sim's own reliable streams must be complete, 0..N.
 """
 
 import struct
-from typing import Dict, List, Optional, Set
+from typing import Dict, List, Optional, Set, Tuple
 
 from quad_smc_nn.bag import reader
 from quad_smc_nn.core.params import SimParams
@@ -49,8 +49,9 @@ def sample_indices(bag_dir: str, names, rate: float) -> Dict[str, Set[int]]:
     return found
 
 
-def check_samples(bag_dir: str, sim: SimParams, time_mode: str) -> Dict[str, int]:
-    """Return the distinct samples per topic; raise MissingSamples naming the first gap."""
+def missing_samples(bag_dir: str, sim: SimParams, time_mode: str
+                    ) -> Tuple[Dict[str, int], List[str]]:
+    """Return the distinct samples per topic and one line per topic that lacks some."""
     required = REALTIME if time_mode == 'realtime' else LOCKSTEP
     last = int(round(sim.duration * sim.control_rate))
     found = sample_indices(bag_dir, tuple(required), sim.control_rate)
@@ -62,9 +63,15 @@ def check_samples(bag_dir: str, sim: SimParams, time_mode: str) -> Dict[str, int
             k = missing[0]
             gaps.append(f'{topic} lacks the sample of t = {k / sim.control_rate:.3f} s '
                         f'(k = {k}; {len(missing)} of samples 0..{want[-1]} missing)')
+    return {t: len(v) for t, v in found.items()}, gaps
+
+
+def check_samples(bag_dir: str, sim: SimParams, time_mode: str) -> Dict[str, int]:
+    """Return the distinct samples per topic; raise MissingSamples naming the first gap."""
+    found, gaps = missing_samples(bag_dir, sim, time_mode)
     if gaps:
         raise MissingSamples('the bag lacks samples: ' + '; '.join(gaps))
-    return {t: len(v) for t, v in found.items()}
+    return found
 
 
 def judge_flight(bag_dir: str, scenario) -> Optional[str]:

@@ -10,12 +10,12 @@ numbers, and the figures) into one folder.
 
 import os
 import sys
-import time
 from typing import Dict, List, Sequence
 
 from bringup_scripts import cli
 from bringup_scripts import evaluate as evaluation
-from bringup_scripts.orchestrator import domain_id, Run, RunError, Stopped
+from bringup_scripts.orchestrator import (check_free_space, domain_id, RecordStopped, Run,
+                                          RunError, Stopped)
 from bringup_scripts.scenario_args import add_scenario_options, scenario_from_args
 from quad_smc_nn.analysis.campaign import CampaignError
 from quad_smc_nn.analysis.study import (PAPER_CASES, paper_matrix, PAPER_TRAJECTORIES, parse_case,
@@ -25,6 +25,8 @@ from quad_smc_nn.core.controllers import CONTROLLERS
 from quad_smc_nn.core.params import ParameterError
 from quad_smc_nn.core.scenario import Scenario
 from quad_smc_nn.core.trajectories import TRAJECTORIES
+from quad_smc_nn.protocols.outcome import Outcome
+from quad_smc_nn.protocols.stops import for_process, StopRequested
 from quad_smc_nn.ros import topics
 from quad_smc_nn.supervisor import LaunchError
 
@@ -42,10 +44,11 @@ def run_scenario(args) -> Scenario:
     return scenario.with_(name=name)
 
 
-def evaluate(bag_dir: str, out_dir: str, name: str, plots: bool):
+def evaluate(bag_dir: str, out_dir: str, name: str, plots: bool, stops=None):
     """Evaluate one bag into ``out_dir``; return its metrics dict."""
     try:
-        return evaluation.evaluate_bags([bag_dir], out_dir, plots=plots, names=[name])[0]
+        return evaluation.evaluate_bags([bag_dir], out_dir, plots=plots, names=[name],
+                                        stops=stops)[0]
     except EvaluationError as err:
         raise RunError(f'evaluation failed: {err}') from None
 
@@ -55,15 +58,29 @@ def fly(scenario: Scenario, out_dir: str, args) -> Dict:
     say(f'{scenario.name}: {args.time_mode}, {scenario.sim.duration:g} s sim, '
         f'domain {args.domain}, output {out_dir}')
     result = Run(scenario, out_dir, time_mode=args.time_mode, domain=args.domain,
-                 progress=not args.quiet, realtime_priority=args.realtime_priority).execute()
-    check = result['bag_check']
+                 progress=not args.quiet, realtime_priority=args.realtime_priority,
+                 writer_history=args.writer_history, stops=args.stops).execute()
+    args.flown = result['bag']
+    check, record = result['bag_check'], result['record']
     say(f'{scenario.name}: flew in {result["wall_time"]:.1f} s wall (real-time factor '
         f'{scenario.sim.duration / result["wall_time"]:.2f} including start and stop); bag '
-        f'finalized, {check["samples"][topics.ODOM]} states, '
-        f'{sum(check["counts"].values())} messages')
+        f'{"finalized" if check["finalized"] else "NOT finalized"}, '
+        f'{check["samples"][topics.ODOM]} states, {sum(check["counts"].values())} messages')
+    for problem in record['problems']:
+        print(f'quad_bringup: {scenario.name}: record incomplete: {problem}', file=sys.stderr,
+              flush=True)
+    for note in record['notes']:
+        say(f'{scenario.name}: {note}')
     if not args.no_eval:
-        result['metrics'] = evaluate(result['bag'], os.path.join(out_dir, 'eval'),
-                                     scenario.name, not args.no_plots)
+        args.stops.check()
+        try:
+            result['metrics'] = evaluate(result['bag'], os.path.join(out_dir, 'eval'),
+                                         scenario.name, not args.no_plots, args.stops)
+        except RunError as error:
+            if record['complete']:
+                raise
+            record['problems'].append(str(error))  # what is there could not be evaluated
+            print(f'quad_bringup: {scenario.name}: {error}', file=sys.stderr, flush=True)
     return result
 
 
@@ -83,6 +100,8 @@ def add_flight_options(parser):
     parser.add_argument('--no-eval', action='store_true', help='skip the evaluation')
     parser.add_argument('--no-plots', action='store_true', help='skip the figures')
     parser.add_argument('--quiet', action='store_true', help='no progress bar')
+    parser.add_argument('--no-space-check', action='store_true',
+                        help='fly even if the free disk space looks too small for the bags')
 
 
 def parse_args(argv):
@@ -96,6 +115,9 @@ def parse_args(argv):
                      default=None)
     run.add_argument('--gains', type=float, default=None,
                      help="the paper's disturbance gains A = B = C = D")
+    run.add_argument('--writer-history', type=float, default=None, metavar='S',
+                     help='graph.writer_history: realtime, how many seconds of each stream its '
+                     'writer keeps for a recorder that falls behind (default 5)')
     run.add_argument('--name', default=None, help='run name (default from the scenario)')
     run.add_argument('--out', default=None, help='output folder (default: results/runs/NAME)')
     study = sub.add_parser('study', help='fly a study matrix through the graph')
@@ -129,6 +151,9 @@ def parse_args(argv):
         parser.error(f'--realtime-priority must be 0-98, got {args.realtime_priority}')
     if args.duration is not None and not args.duration > 0:
         parser.error(f'--duration must be positive, got {args.duration}')
+    history = getattr(args, 'writer_history', None)
+    if history is not None and not 0.01 <= history <= 60.0:
+        parser.error(f'--writer-history must be 0.01-60 s, got {history}')
     if getattr(args, 'jobs', 1) < 1:
         parser.error(f'--jobs must be at least 1, got {args.jobs}')
     return args
@@ -147,121 +172,66 @@ def study_scenarios(args) -> List[Scenario]:
     return paper_matrix(base, cases=cases, trajectories=args.trajectories)
 
 
-def run_study(args) -> int:
-    """Fly the study matrix, one bag per run, then the comparison report."""
-    scenarios = study_scenarios(args)
-    if os.path.exists(args.out) and os.listdir(args.out):
-        raise LaunchError(f'{args.out} exists and is not empty: choose another --out')
-    jobs = min(args.jobs, len(scenarios))
-    say(f'study: {len(scenarios)} runs through the graph ({args.time_mode}'
-        + (f', {jobs} graphs at once' if jobs > 1 and args.engine == 'local' else '')
-        + f'), into {args.out}')
-    start = time.monotonic()
-    # Each bag is evaluated (in a worker process, nice 19) as soon as its flight ended,
-    # while the next ones fly.
-    pipeline = None if args.no_eval else evaluation.evaluation_for(
-        os.path.join(args.out, 'report'), plots=not args.no_plots)
-    crashed: List[str] = []
-    try:
-        for i, scenario, result in _flights(scenarios, args):
-            say(f'[{i}/{len(scenarios)}] {scenario.name}: {result["wall_time"]:.1f} s wall, '
-                f'{result["bag_check"]["samples"][topics.ODOM]} states recorded'
-                + (f', on CPU {",".join(map(str, result["cpus"]))}' if result.get('cpus') else '')
-                + (f' (Ray node {result["node"][:12]} on {result["host"]}, domain '
-                   f'{result["domain"]})'
-                   if 'node' in result else ''))
-            if result['flight']:
-                crashed.append(scenario.name)
-                print(f'quad_bringup: [{i}/{len(scenarios)}] {scenario.name}: flight failed: '
-                      f'{result["flight"]}', file=sys.stderr, flush=True)
-            if pipeline is not None:
-                pipeline.report_ready()
-                pipeline.add(result['bag'], scenario.name)
-        flown = time.monotonic() - start
-        if pipeline is None:
-            say(f'study: {len(scenarios)} runs flown in {flown:.1f} s; evaluation skipped')
-            return _failed_flights(crashed, len(scenarios))
-        results, failed = pipeline.finish(
-            title=f"Graph study ({args.time_mode}): the paper's Table 4 beside ours",
-            extra={'time_mode': args.time_mode, 'flight_wall_time': flown, 'graphs_at_once': jobs
-                   if args.engine == 'local' else None},
-            order=[s.name for s in scenarios])
-    finally:
-        if pipeline is not None:
-            pipeline.pool.shutdown(cancel_futures=True)
-    if failed:
-        raise RunError(f'evaluation failed: {failed[0]}')
-    from quad_smc_nn.analysis.study import text_table
-    print()
-    print(text_table(results))
-    say(f'study: {len(scenarios)} runs in {time.monotonic() - start:.1f} s wall '
-        f'({flown:.1f} s flying); report in {os.path.join(args.out, "report")}')
-    return _failed_flights(crashed, len(scenarios))
-
-
-def _flights(scenarios: List[Scenario], args):
-    """Yield (number, scenario, result) of each flight: one after another, or as Ray tasks."""
-    out = [os.path.join(args.out, 'runs', s.name) for s in scenarios]
-    if args.engine == 'ray':
-        from bringup_scripts.remote import fly_graph
-        say(f'study: {len(scenarios)} Ray tasks, one graph flight each')
-        for i, result in fly_graph(list(zip(scenarios, out)), address=args.address,
-                                   time_mode=args.time_mode,
-                                   realtime_priority=args.realtime_priority, cpus=args.jobs):
-            yield i + 1, scenarios[i], result
-        return
-    if min(args.jobs, len(scenarios)) > 1:
-        from bringup_scripts.parallel import fly_parallel
-        started = lambda i, domain: say(  # noqa: E731
-            f'[{i + 1}/{len(scenarios)}] {scenarios[i].name} (domain {domain})')
-        for i, result in fly_parallel(list(zip(scenarios, out)), args.jobs, args.domain,
-                                      args.time_mode, args.realtime_priority, started):
-            yield i + 1, scenarios[i], result
-        return
-    for i, scenario in enumerate(scenarios, start=1):
-        say(f'[{i}/{len(scenarios)}] {scenario.name}')
-        yield i, scenario, Run(scenario, out[i - 1], time_mode=args.time_mode,
-                               domain=args.domain, progress=not args.quiet,
-                               realtime_priority=args.realtime_priority).execute()
-
-
-def _failed_flights(crashed: List[str], total: int) -> int:
-    """Say how many flights failed (the table marks them); return the exit code."""
-    if not crashed:
-        return 0
-    print(f'quad_bringup: study: {len(crashed)} of {total} flights failed: '
-          f'{", ".join(crashed)}', file=sys.stderr)
-    return 1
-
-
-def main(argv=None) -> int:
-    """Run quad_bringup; return the exit code."""
-    args = parse_args(sys.argv[1:] if argv is None else argv)
-    try:
-        if args.command == 'study':
-            return run_study(args)
-        scenario = run_scenario(args)
-        out_dir = args.out or os.path.join('results', 'runs', scenario.name)
-        result = fly(scenario, out_dir, args)
-        if 'metrics' in result:
-            from quad_smc_nn.analysis.study import text_table
-            print()
-            print(text_table([result['metrics']]))
-        if result['flight']:
-            print(f'quad_bringup: flight failed: {result["flight"]}; bag and logs in {out_dir}',
-                  file=sys.stderr)
-            return 1
+def run_one(args, outcome: Outcome) -> None:
+    """``quad_bringup run``: fly, evaluate, and say what happened (into ``outcome``)."""
+    scenario = run_scenario(args)
+    out_dir = args.out or os.path.join('results', 'runs', scenario.name)
+    if not args.no_space_check:
+        check_free_space([scenario], out_dir, args.time_mode)
+    result = fly(scenario, out_dir, args)
+    if 'metrics' in result:
+        from quad_smc_nn.analysis.study import text_table
+        print()
+        print(text_table([result['metrics']]))
+    for problem in result['record']['problems']:
+        outcome.record_incomplete(problem)
+    if result['flight']:
+        outcome.flight_failed(result['flight'])
+        print(f'quad_bringup: flight failed: {result["flight"]}; bag and logs in {out_dir}',
+              file=sys.stderr)
+    elif outcome.record_problems:
+        print(f'quad_bringup: flight complete, record incomplete (exit 3): bag and logs in '
+              f'{out_dir}', file=sys.stderr)
+    else:
         say(f'done: {out_dir}')
-        return 0
+
+
+def main(argv=None, stops=None) -> int:
+    """Run quad_bringup; return the exit code (docs/graph.md, "Exit codes")."""
+    stops = stops or for_process()  # SIGINT and SIGTERM are recorded, never raised
+    args = parse_args(sys.argv[1:] if argv is None else argv)
+    args.stops = stops
+    outcome = Outcome()
+    try:
+        stops.check()
+        if args.command == 'study':
+            from bringup_scripts.graph_study import run_study
+            scenarios = study_scenarios(args)
+            if not args.no_space_check:
+                check_free_space(scenarios, args.out, args.time_mode)
+            return run_study(args, scenarios)
+        run_one(args, outcome)
     except (ParameterError, LaunchError, CampaignError) as err:
         print(f'quad_bringup: {err}', file=sys.stderr)
-        return 2
-    except Stopped as err:
-        print(f'quad_bringup: {err}', file=sys.stderr)
-        return 130
+        outcome.refused(str(err))
+    except (Stopped, StopRequested) as err:
+        kept = (str(err) if isinstance(err, Stopped) and str(err) else
+                'nothing had flown' if not getattr(args, 'flown', None) else
+                f'the bag in {args.flown} is finalized')
+        print(stops.line('quad_bringup', kept, 'the same command flies it again'
+                         if args.command == 'run' else ''), file=sys.stderr, flush=True)
+        outcome.stopped(stops.signum)
+    except RecordStopped as err:
+        print(f'quad_bringup: record incomplete: {err}', file=sys.stderr)
+        outcome.record_incomplete(str(err))
     except RunError as err:
         print(f'quad_bringup: run failed: {err}', file=sys.stderr)
-        return 1
+        outcome.flight_failed(str(err))
+    if stops.requested and outcome.signal is None:  # after the last look: all was done
+        print(stops.line('quad_bringup', 'it had done its work: '
+                         + outcome.describe()), file=sys.stderr, flush=True)
+        outcome.stopped(stops.signum)
+    return outcome.code()
 
 
 if __name__ == '__main__':

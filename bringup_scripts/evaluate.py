@@ -14,21 +14,23 @@ scenario of a bag comes from ``--scenario``, else its ``scenario.yaml``, else th
 defaults. Exit 0 when every bag was evaluated, 2 otherwise (one line per problem).
 """
 
-from concurrent.futures import as_completed, ProcessPoolExecutor
+from concurrent.futures import CancelledError, FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 import json
 import multiprocessing
 import os
-import signal
 import sys
-import threading
 import time
 
 from bringup_scripts import cli
 from quad_smc_nn.analysis import plots
 from quad_smc_nn.analysis.study import (CONTROLLER_LABELS, evaluate_run, markdown_table, NOTES,
                                         text_table, write_report)
-from quad_smc_nn.bag.flight_log import bag_scenario, EvaluationError, flight_log
+from quad_smc_nn.bag.flight_log import bag_scenario, EvaluationError, flight_log, gap_text
 from quad_smc_nn.core.params import ParameterError
+from quad_smc_nn.files import atomic_write
+from quad_smc_nn.protocols.stops import for_process, StopRequested
+from quad_smc_nn.workers import leave_signals_to_parent, starting_workers, stop_pool
 
 ERROR_EXIT = 2
 
@@ -91,6 +93,18 @@ def _label(result) -> str:
             f', A..D = {s["gains"][0]:g}')
 
 
+def record_text(info) -> str:
+    """Return what the bag's record says of its completeness, and what the log lacks."""
+    record = info.get('record')
+    state = ('no record of completeness' if record is None else 'complete' if record['complete']
+             else 'INCOMPLETE: ' + '; '.join(
+                 f'{g["topic"]} lacks {g["missing"]:,}' for g in record['gaps'][:6])
+             + (f'; the writing stopped: {record["write_error"]}'
+                if record['write_error'] else ''))
+    missing = gap_text(info)
+    return state + (f'; {missing}' if missing else '')
+
+
 def bag_markdown(result) -> str:
     """Return the Markdown report of one evaluated bag."""
     info, s = result['bag'], result['scenario']
@@ -103,7 +117,8 @@ def bag_markdown(result) -> str:
              f'{info["t_end"]:.3f} s; dropped {info["dropped"]["total"]} '
              f'(lacking: {json.dumps(info["dropped"]["lacking"])}); '
              f'{info["clipped_commands"]} commands clipped to w_max = '
-             f'{info["rotor_speed_max"]:.6g} rad/s', '',
+             f'{info["rotor_speed_max"]:.6g} rad/s',
+             f'- record: {record_text(info)}', '',
              markdown_table([result]), '', '## Tracking', '',
              '| error | whole run | after transient |', '|---|---|---|']
     tracking = result['tracking']
@@ -155,10 +170,8 @@ def evaluate_bag(bag, name, args):
         result['files']['figure'] = plots.flight_figure(
             log, f'{name}: {scenario.controller.kind}, {scenario.trajectory.kind}',
             os.path.join(out_dir, 'flight.png'))
-    with open(result['files']['json'], 'w', encoding='utf-8') as stream:
-        json.dump(result, stream, indent=2)
-    with open(result['files']['markdown'], 'w', encoding='utf-8') as stream:
-        stream.write(bag_markdown(result))
+    atomic_write(result['files']['json'], json.dumps(result, indent=2))
+    atomic_write(result['files']['markdown'], bag_markdown(result))
     return result, log
 
 
@@ -180,16 +193,22 @@ def comparison_figures(results, logs, out_dir):
     return paths
 
 
-def evaluation_for(out_dir, plots=True, transient=10.0, jobs=None) -> 'Evaluation':
-    """Return an :class:`Evaluation` into ``out_dir`` with quad_eval's default options."""
+def evaluation_for(out_dir, plots=True, transient=10.0, jobs=None,
+                   reuse=False) -> 'Evaluation':
+    """
+    Return an :class:`Evaluation` into ``out_dir`` with quad_eval's default options.
+
+    ``reuse``: a bag whose evaluation is already in ``out_dir`` (a resumed study) is
+    not evaluated again; its metrics are read back and its log taken from the bag.
+    """
     args = parse_args(['--out', out_dir, '--transient', str(transient)]
                       + ([] if plots else ['--no-plots']) + ['--', 'none'])
-    args.bags = []
+    args.bags, args.reuse = [], reuse
     return Evaluation(args, jobs)
 
 
 def evaluate_bags(bags, out_dir, plots=True, names=None, title='Evaluation of recorded flights',
-                  extra=None, transient=10.0):
+                  extra=None, transient=10.0, stops=None):
     """
     Evaluate bags as ``quad_eval`` does (the orchestrator's entry point); return the results.
 
@@ -199,7 +218,7 @@ def evaluate_bags(bags, out_dir, plots=True, names=None, title='Evaluation of re
                                                                     os.cpu_count() or 1))
     for bag, name in zip(bags, names or _names(bags)):
         evaluation.add(bag, name)
-    results, failed = evaluation.finish(title, extra or {})
+    results, failed = evaluation.finish(title, extra or {}, stops=stops)
     if failed:
         raise EvaluationError(failed[0])
     return results
@@ -208,35 +227,41 @@ def evaluate_bags(bags, out_dir, plots=True, names=None, title='Evaluation of re
 WORKER_NICE = 19  # the evaluation of one bag yields the CPU to the flight of the next
 
 
-def _leave_signals_to_the_parent(parent: int):
+def _leave_signals_to_the_parent():
     """
-    Ignore Ctrl-C in a worker; end it when the orchestrator is gone; yield to the flight.
+    Leave SIGINT and SIGTERM to the parent; die with it; yield the CPU to the flight.
 
-    The orchestrator gets Ctrl-C too and shuts the pool down. Killed, it leaves the
-    worker's result undeliverable: the worker would block forever writing it, and keep
-    the forkserver alive. A study evaluates each bag while the next flight flies: at
-    the lowest CPU weight (nice 19) the evaluation takes only the CPU the flight's
-    nodes leave, and runs at full speed once they are done.
+    The parent's stop rule decides and stops the pool (quad_smc_nn/workers.py); killed,
+    it leaves no worker behind (the kernel's parent-death signal). A study evaluates
+    each bag while the next flight flies: at the lowest CPU weight (nice 19) the
+    evaluation takes only the CPU the flight's nodes leave, and runs at full speed once
+    they are done.
     """
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    leave_signals_to_parent()
     try:
         os.nice(WORKER_NICE)
     except OSError:
         pass
-    threading.Thread(target=_exit_with, args=(parent,), daemon=True).start()
 
 
-def _exit_with(parent: int, period: float = 0.5):
-    while True:
-        time.sleep(period)  # polling a process that is not ours: no event to wait on
-        try:
-            os.kill(parent, 0)
-        except ProcessLookupError:
-            os._exit(1)
+def _kept_evaluation(bag, name, args):
+    """Return (result, log) of an evaluation already written for ``bag``, else None."""
+    try:
+        with open(os.path.join(args.out, name, 'metrics.json'), encoding='utf-8') as stream:
+            result = json.load(stream)
+        if os.path.abspath(result['bag']['bag']) != os.path.abspath(bag):
+            return None
+        scenario, _ = _scenario(bag, args)
+        return result, flight_log(bag, scenario)[0]
+    except (OSError, ValueError, KeyError, TypeError, EvaluationError):
+        return None
 
 
 def _timed_evaluation(bag, name, args):
     start = time.perf_counter()
+    kept = _kept_evaluation(bag, name, args) if getattr(args, 'reuse', False) else None
+    if kept is not None:
+        return (*kept, None, time.perf_counter() - start)
     try:
         result, log = evaluate_bag(bag, name, args)
     except (EvaluationError, OSError) as exc:
@@ -251,21 +276,21 @@ class Evaluation:
     A study adds each bag as its flight ends, so the evaluation overlaps the next
     flight; :meth:`finish` waits for all and writes the comparison report.
 
-    The workers come from a ``forkserver``: never forked from a process whose DDS
-    threads are running (the orchestrator's).
+    The workers are spawned (quad_smc_nn/workers.py): never forked from a process whose
+    DDS threads are running (the orchestrator's).
     """
 
     def __init__(self, args, jobs=None):
         self.args = args
         self.pool = ProcessPoolExecutor(max_workers=jobs or os.cpu_count() or 1,
-                                        mp_context=multiprocessing.get_context('forkserver'),
-                                        initializer=_leave_signals_to_the_parent,
-                                        initargs=(os.getpid(),))
+                                        mp_context=multiprocessing.get_context('spawn'),
+                                        initializer=_leave_signals_to_the_parent)
         self.futures, self.names, self.outcomes, self.reported = [], [], [], set()
 
     def add(self, bag: str, name: str) -> None:
         """Start evaluating ``bag`` into ``args.out/name``."""
-        self.futures.append(self.pool.submit(_timed_evaluation, bag, name, self.args))
+        with starting_workers():  # a submit may start a worker
+            self.futures.append(self.pool.submit(_timed_evaluation, bag, name, self.args))
         self.names.append(name)
         self.outcomes.append(None)
 
@@ -277,30 +302,59 @@ class Evaluation:
 
     def _report(self, i: int) -> None:
         self.reported.add(i)
-        self.outcomes[i] = result, _, error, wall = self.futures[i].result()
+        try:
+            self.outcomes[i] = result, _, error, wall = self.futures[i].result()
+        except (BrokenProcessPool, CancelledError) as exc:  # a worker killed (a stop)
+            self.outcomes[i] = result, _, error, wall = None, None, f'{type(exc).__name__}: ' \
+                f'{exc}'.splitlines()[0], 0.0
         if error is not None:
             print(f'quad_eval: error: {error}', file=sys.stderr, flush=True)
             return
         info = result['bag']
+        missing = gap_text(info)  # the samples dropped are among those missing
         _progress(f'[{len(self.reported)}/{len(self.futures)}] {self.names[i]}: '
-                  f'{info["samples"]} samples ({info["dropped"]["total"]} dropped), T_osc U1 '
-                  f'{result["oscillation"]["u1"]["seconds"]:g} s, RMSE 3D '
+                  f'{info["samples"]} samples'
+                  + (f' ({missing})' if missing else '')
+                  + f', T_osc U1 {result["oscillation"]["u1"]["seconds"]:g} s, RMSE 3D '
                   f'{result["tracking"]["all"]["rmse_3d"]:.4g} m ({wall:.1f} s) -> '
                   f'{os.path.join(self.args.out, self.names[i])}')
 
-    def finish(self, title='Evaluation of recorded flights', extra=None, order=None):
+    def stop(self, stops=None) -> None:
+        """
+        Stop the pool: the evaluations not started are dropped.
+
+        Those running end (each writes whole files), or are killed once the stop is hurried.
+        """
+        stop_pool(self.pool, (lambda: stops.hurried) if stops is not None else lambda: False)
+
+    def done(self) -> int:
+        """Return how many evaluations finished without error."""
+        return sum(1 for f in self.futures if f.done() and not f.cancelled()
+                   and f.exception() is None and f.result()[2] is None)
+
+    def finish(self, title='Evaluation of recorded flights', extra=None, order=None,
+               stops=None):
         """
         Wait for every evaluation, write the comparison; return (results, errors).
 
-        ``order``: the names in the order of the report (default: as added).
+        ``order``: the names in the order of the report (default: as added). With
+        ``stops`` (a StopRule), a stop asked meanwhile stops the pool and raises
+        StopRequested (the report is not written; the evaluations done are kept).
         """
+        index = {future: i for i, future in enumerate(self.futures)}
+        pending = set(self.futures)
         try:
-            index = {future: i for i, future in enumerate(self.futures)}
-            for future in as_completed(self.futures):
-                if index[future] not in self.reported:
-                    self._report(index[future])
+            while pending:
+                done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+                for future in done:
+                    if index[future] not in self.reported:
+                        self._report(index[future])
+                if stops is not None:
+                    stops.check()
         finally:
-            self.pool.shutdown(cancel_futures=True)
+            self.stop(stops)
+        if stops is not None:
+            stops.check()
         outcomes = self.outcomes
         if order is not None:
             rank = {name: k for k, name in enumerate(order)}
@@ -319,21 +373,43 @@ class Evaluation:
         return results, failed
 
 
-def evaluate_all(args, names=None, title='Evaluation of recorded flights', extra=None):
-    """Evaluate ``args.bags`` (in parallel processes when several); return (results, errors)."""
+def evaluate_all(args, names=None, title='Evaluation of recorded flights', extra=None,
+                 stops=None, started=None):
+    """
+    Evaluate ``args.bags`` (in parallel processes when several); return (results, errors).
+
+    ``started``: a list the :class:`Evaluation` is appended to (what a stop asks about).
+    """
     names = names or _names(args.bags)
     evaluation = Evaluation(args, jobs=min(len(args.bags), os.cpu_count() or 1))
+    if started is not None:
+        started.append(evaluation)
     for bag, name in zip(args.bags, names):
         evaluation.add(bag, name)
-    return evaluation.finish(title, extra)
+    return evaluation.finish(title, extra, stops=stops)
 
 
-def main(argv=None) -> int:
+def main(argv=None, stops=None) -> int:
     """Run quad_eval; return the exit code (0 only when every bag was evaluated)."""
+    stops = stops or for_process()  # SIGINT and SIGTERM are recorded, never raised
     args = parse_args(sys.argv[1:] if argv is None else argv)
-    results, failed = evaluate_all(args)
+    started = []
+    try:
+        stops.check()
+        results, failed = evaluate_all(args, stops=stops, started=started)
+    except StopRequested:
+        done = started[0].done() if started else 0
+        print(stops.line('quad_eval', f'{done} of {len(args.bags)} bags evaluated, each into '
+                         f'{args.out}/NAME whole; the comparison report not written',
+                         'the same command evaluates them again'), file=sys.stderr, flush=True)
+        return stops.code()
     if results:
         print(text_table(results))
+    if stops.requested:  # after the last check: everything was done, the stop is said
+        print(stops.line('quad_eval', f'{len(results)} of {len(args.bags)} bags were '
+                         f'evaluated into {args.out}, the report written'), file=sys.stderr,
+              flush=True)
+        return stops.code()
     if failed:
         _progress(f'{len(failed)} of {len(args.bags)} bags could not be evaluated')
         return ERROR_EXIT

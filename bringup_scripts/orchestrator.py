@@ -17,12 +17,16 @@ import sys
 import time
 from typing import Dict, List, Optional, Sequence
 
-from bringup_scripts.bag_check import check_samples, judge_flight, MissingSamples
+from bringup_scripts.bag_check import judge_flight, missing_samples
 from quad_smc_nn import scenario_file
 from quad_smc_nn.bag import reader, schema
 from quad_smc_nn.bag.flight_log import SCENARIO_FILE
 from quad_smc_nn.core.scenario import Scenario
+from quad_smc_nn.files import atomic_write
 from quad_smc_nn.progress import Progress
+from quad_smc_nn.protocols.outcome import RECORD_INCOMPLETE as INCOMPLETE
+from quad_smc_nn.protocols.recording import Gap, summary_line
+from quad_smc_nn.protocols.stops import install, restore, StopRule
 from quad_smc_nn.ros import dds, topics
 from quad_smc_nn.ros.clock_reader import DiagnosticsTimeReader
 from quad_smc_nn.supervisor import LaunchError, Supervisor
@@ -33,12 +37,20 @@ RECORDER, TRAJECTORY, CONTROLLER, SIM = ('mcap_recorder_node', 'trajectory_node'
                                          'smc_nn_controller_node', 'quad_sim_node')
 # Topics the recorder must have subscribed before the sim may start flying.
 EARLY_TOPICS = (topics.REFERENCE, topics.COMMAND, topics.TELEMETRY)
+# Streams for viewers, whose writers keep their newest only (topics.qos): a gap there is
+# said, but the flight's record is complete without them.
+VIEWER_TOPICS = (topics.PATH, topics.MARKERS)
+FLIGHT_NODES = (SIM, CONTROLLER, TRAJECTORY)
 # Publishers first (the controller and the trajectory node together), the recorder last.
 STOP_ORDER = (SIM, (CONTROLLER, TRAJECTORY), RECORDER)
 
 
 class RunError(RuntimeError):
     """The run failed: a child died, the graph never connected, the bag is bad."""
+
+
+class RecordStopped(RunError):
+    """Lockstep: the recorder could not go on (a full disk, killed), so the flight stopped."""
 
 
 def executable(name: str) -> str:
@@ -79,10 +91,12 @@ def graph_env(domain: int) -> Dict[str, str]:
     return dds.graph_env(domain, force_localhost=False)
 
 
-def node_parameters(scenario: Scenario, time_mode: str,
-                    realtime_priority: int = 0) -> Dict[str, Dict]:
+def node_parameters(scenario: Scenario, time_mode: str, realtime_priority: int = 0,
+                    writer_history: Optional[float] = None) -> Dict[str, Dict]:
     """Return each node's ``ros__parameters`` for a scenario (nested by group)."""
     graph = {'time_mode': time_mode, 'realtime_priority': realtime_priority}
+    if writer_history is not None:
+        graph['writer_history'] = writer_history
     sim = scenario.sim.as_dict()
     return {
         SIM: {'graph': graph, 'sim': sim, 'vehicle': scenario.vehicle.as_dict(),
@@ -90,12 +104,28 @@ def node_parameters(scenario: Scenario, time_mode: str,
               'sim_node': {'on_finish': 'exit', 'wait_for_subscribers': 2,
                            'wait_for_recorder': True, 'command_source': CONTROLLER}},
         TRAJECTORY: {'use_sim_time': True, 'trajectory': scenario.trajectory.as_dict(),
-                     'sim': sim, 'graph': {'realtime_priority': realtime_priority}},
+                     'sim': sim, 'graph': graph},
         CONTROLLER: {'use_sim_time': True, 'graph': graph, 'sim': sim,
                      'vehicle': scenario.vehicle.as_dict(),
                      'controller': scenario.controller.as_dict(),
                      'controller_node': {'reference_source': TRAJECTORY}},
     }
+
+
+def check_free_space(scenarios: Sequence[Scenario], out_dir: str, time_mode: str) -> None:
+    """Raise LaunchError (one line) if the disk under ``out_dir`` cannot hold the bags."""
+    from quad_smc_nn.bag.writer import estimated_size
+    need = sum(estimated_size(s.sim.duration, s.sim.control_rate, s.sim.physics_rate,
+                              time_mode == 'realtime') for s in scenarios)
+    folder = os.path.abspath(out_dir)
+    while not os.path.isdir(folder):
+        folder = os.path.dirname(folder)
+    free = shutil.disk_usage(folder).free
+    if free < need:
+        what = 'bags of this study need' if len(scenarios) > 1 else 'bag of this run needs'
+        raise LaunchError(f'{folder} has {free / 1e6:.1f} MB free and the {what} about '
+                          f'{need / 1e6:.1f} MB; free some, choose another --out, or go on '
+                          'anyway with --no-space-check')
 
 
 class Observer:
@@ -142,7 +172,14 @@ def _affinity(pid: int) -> Optional[List[int]]:
 
 
 class Stopped(Exception):
-    """SIGINT or SIGTERM reached the orchestrator."""
+    """SIGINT or SIGTERM reached the orchestrator (``signum`` says which)."""
+
+    def __init__(self, message: str = '', signum: int = signal.SIGINT):
+        super().__init__(message, signum)  # both in args: it crosses a process pool
+        self.message, self.signum = message, signum
+
+    def __str__(self) -> str:
+        return self.message
 
 
 class Run:
@@ -151,15 +188,18 @@ class Run:
     def __init__(self, scenario: Scenario, out_dir: str, time_mode: str = 'lockstep',
                  domain: Optional[int] = None, progress: bool = True,
                  connect_timeout: float = 60.0, realtime_priority: int = 0,
-                 cpus: Optional[Sequence[int]] = None):
+                 cpus: Optional[Sequence[int]] = None, writer_history: Optional[float] = None,
+                 stops: Optional[StopRule] = None):
         self.scenario, self.out_dir, self.time_mode = scenario, out_dir, time_mode
         self.cpus = sorted(cpus) if cpus else None  # the graph's processes run on these only
-        self.realtime_priority = realtime_priority
+        self.realtime_priority, self.writer_history = realtime_priority, writer_history
         self.domain = domain_id(os.environ.get('ROS_DOMAIN_ID')) if domain is None else domain
         self.progress, self.connect_timeout = progress, connect_timeout
         self.bag_dir = os.path.join(out_dir, 'bag')
         self.log_dir = os.path.join(out_dir, 'logs')
-        self.signal_received: Optional[int] = None
+        # The command's stop rule (its handlers record SIGINT and SIGTERM); None: this Run
+        # makes one and routes the signals to it while it runs.
+        self.stops, self._own_stops = stops or StopRule(), stops is None
         self.wall_time = 0.0
 
     def _wall_limit(self) -> float:
@@ -172,19 +212,28 @@ class Run:
         params_dir = os.path.join(self.out_dir, 'params')
         os.makedirs(params_dir, exist_ok=True)
         paths = {}
-        values_by_node = node_parameters(self.scenario, self.time_mode, self.realtime_priority)
+        values_by_node = node_parameters(self.scenario, self.time_mode, self.realtime_priority,
+                                         self.writer_history)
         for node, values in values_by_node.items():
             paths[node] = os.path.join(params_dir, f'{node}.yaml')
-            with open(paths[node], 'w') as f:
-                yaml.safe_dump({node: {'ros__parameters': values}}, f, sort_keys=False)
+            atomic_write(paths[node], yaml.safe_dump({node: {'ros__parameters': values}},
+                                                     sort_keys=False))
         return paths
 
     def _check_children(self, supervisor: Supervisor, allowed=()):
         for child in supervisor.dead():
             if child.name in allowed and child.returncode() == 0:
                 continue
+            if child.name == RECORDER:
+                if self.time_mode == 'realtime':  # an observer: the flight flies on
+                    continue
+                code = child.returncode()
+                how = (f'was killed by {signal.Signals(-code).name}' if code < 0
+                       else f'exited with code {code}')
+                raise RecordStopped(f'the recorder {how}, so the flight was stopped '
+                                    '(lockstep waits for its recorder)')
             raise RunError(child.describe())
-        if self.signal_received is not None:
+        if self.stops.requested:
             raise Stopped()
 
     def _wait(self, supervisor, condition, what: str, timeout: float, allowed=()):
@@ -195,9 +244,6 @@ class Run:
                 raise RunError(f'timed out after {timeout:g} s waiting for {what}')
             time.sleep(0.02)
 
-    def _on_signal(self, signum, frame):
-        self.signal_received = signum
-
     def execute(self) -> Dict:
         """Fly; return a dict with the bag path, wall time and checks; raise on failure."""
         if os.path.exists(self.bag_dir):
@@ -206,8 +252,7 @@ class Run:
         params = self._write_params()
         argv = {name: [executable(name)] for name in (RECORDER, TRAJECTORY, CONTROLLER, SIM)}
         supervisor = Supervisor(graph_env(self.domain), self.log_dir)
-        previous = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT,
-                                                                   signal.SIGTERM)}
+        previous = install(self.stops) if self._own_stops else {}
         observer = None
         failure: Optional[BaseException] = None
         start = time.monotonic()
@@ -218,7 +263,8 @@ class Run:
                 os.sched_setaffinity(0, self.cpus)
             observer = Observer(self.domain)
             supervisor.start(RECORDER, argv[RECORDER] + [
-                '--ros-args', '-p', f'output:={self.bag_dir}', '-p', 'discovery_period:=0.05'])
+                '--ros-args', '-p', f'output:={self.bag_dir}', '-p', 'discovery_period:=0.05',
+                '-p', f'on_write_error:={"stop" if self.time_mode == "lockstep" else "continue"}'])
             for name in (TRAJECTORY, CONTROLLER):
                 supervisor.start(name, argv[name] + ['--ros-args', '--params-file',
                                                      params[name]])
@@ -232,35 +278,75 @@ class Run:
         except (RunError, LaunchError, Stopped) as error:
             failure = error
         finally:
-            codes = supervisor.stop(STOP_ORDER[1:] if failure is None else STOP_ORDER)
+            codes = supervisor.stop(STOP_ORDER[1:] if failure is None else STOP_ORDER,
+                                    hurry=lambda: self.stops.hurried)
             if observer is not None:
                 observer.close()
-            for s, handler in previous.items():
-                signal.signal(s, handler)
             os.sched_setaffinity(0, own_cpus)
             self.wall_time = time.monotonic() - start
+        try:
+            return self._outcome(failure, supervisor, codes, sim_cpus)
+        finally:
+            restore(previous)
+
+    def _outcome(self, failure, supervisor, codes, sim_cpus) -> Dict:
+        """Check the bag after the flight; return the result, or raise what the run was."""
         result = {'bag': self.bag_dir, 'wall_time': self.wall_time, 'domain': self.domain,
                   'exit_codes': codes, 'logs': self.log_dir,
                   'cpus': sim_cpus}  # the sim's CPUs (the graph's) if pinned, else None
-        if failure is None:
+        if failure is None and not self.stops.requested:
             result['bag_check'] = self.check_bag(complete=True)
-            result['flight'] = judge_flight(self.bag_dir, self.scenario)  # None: it flew
-            return self._recorder_ok(supervisor, codes, result)
+            if not self.stops.requested:  # a stop during the check: said below
+                result['flight'] = judge_flight(self.bag_dir, self.scenario)  # None: it flew
+                result['record'] = self._record(supervisor, codes, result['bag_check'])
+                return result
+        if failure is None or self.stops.requested:
+            failure = Stopped()
         try:
             self.check_bag(complete=False)
             state = f'the bag in {self.bag_dir} is finalized'
         except (RunError, schema.BagError, OSError) as error:
             state = f'bag: {error}'
         if isinstance(failure, Stopped):
-            raise Stopped(f'stopped by {signal.Signals(self.signal_received).name}; '
-                          f'{state}') from None
+            raise Stopped(state, self.stops.signum) from None
+        if isinstance(failure, RecordStopped):
+            record = _record_of(self.bag_dir)
+            why = (f'the writing stopped ({record["write_error"]}): '
+                   if record and record['write_error'] else '')
+            raise RecordStopped(f'{why}{failure}; {state}; logs: {self.log_dir}')
         raise RunError(f'{failure}\n{state}; logs: {self.log_dir}')
 
-    def _recorder_ok(self, supervisor, codes, result):
-        recorder_code = codes.get(RECORDER)
-        if recorder_code != 0:
-            raise RunError(supervisor.children[RECORDER].describe())
-        return result
+    def _record(self, supervisor, codes, check) -> Dict:
+        """Return whether the record is complete and, if not, the one line that says why."""
+        problems = []
+        if codes.get(RECORDER) not in (0, INCOMPLETE):
+            problems.append(supervisor.children[RECORDER].describe(lines=2))
+        if not check['finalized']:
+            problems.append(f'the bag is not finalized: its {check["message_count"]} complete '
+                            'messages are readable')
+        record = check.get('record')
+        gaps = [Gap(g['topic'], g['missing'], _ns(g['after_s']), _ns(g['before_s']),
+                    g['cause'], bool(g.get('to_end')), g.get('writer', ''))
+                for g in (record or {}).get('gaps', ())]
+        # The flight's streams: those of its nodes (a writer not named: counted too).
+        flight = [g for g in gaps if g.topic not in VIEWER_TOPICS
+                  and (not g.writer or g.writer in FLIGHT_NODES)]
+        if flight:
+            problems.append(summary_line(flight))
+        others = [g for g in gaps if g not in flight]
+        notes = [f'{summary_line(others).replace("the record is incomplete: ", "")}: of '
+                 'viewer streams or foreign writers, which keep only their newest (the '
+                 'record of the flight does not count them)'] if others else []
+        if record is not None and record['write_error']:
+            problems.append(f'the writing stopped ({record["write_error"]}); the bag holds '
+                            f'the {check["message_count"]:,} messages before it'
+                            + ('; the flight flew on to its end unrecorded'
+                               if self.time_mode == 'realtime' else ''))
+        if check.get('missing') and (record is None or record['complete']
+                                     or record['write_error']):
+            # (a gap the recorder counted is said above; this one it could not know of)
+            problems.append('the bag lacks samples: ' + '; '.join(check['missing']))
+        return {'complete': not problems, 'problems': problems, 'notes': notes}
 
     def _fly(self, supervisor: Supervisor, observer: Observer):
         duration = self.scenario.sim.duration
@@ -283,23 +369,42 @@ class Run:
         self._check_children(supervisor, allowed=(SIM,))
 
     def check_bag(self, complete: bool) -> Dict:
-        """Check that the bag is finalized and, after a full flight, holds every sample."""
+        """
+        Check that the bag is readable and, after a full flight, which samples it holds.
+
+        Writes the scenario beside it (whole or not at all). A bag that lacks samples
+        (``missing``) or is not finalized is a record incomplete, not a failed flight.
+        """
         if not os.path.isdir(self.bag_dir):
             raise RunError(f'no bag was written in {self.bag_dir}')
-        scenario_file.write(self.scenario, os.path.join(self.bag_dir, SCENARIO_FILE),
-                            topics.CONVENTIONS)
+        try:
+            scenario_file.write(self.scenario, os.path.join(self.bag_dir, SCENARIO_FILE),
+                                topics.CONVENTIONS)
+        except OSError as error:
+            raise RunError(f'{SCENARIO_FILE} could not be written beside the bag: '
+                           f'{error}') from None
         info = reader.summary(self.bag_dir)
-        if not info.get('finalized'):
+        if not complete and not info.get('finalized'):
             raise RunError(f'{self.bag_dir} was not finalized (a crashed recorder); its '
                            f'{info["message_count"]} complete messages are readable')
         counts = {t: v['count'] for t, v in info['topics'].items()}
-        result = {'finalized': True, 'counts': counts,
+        result = {'finalized': bool(info.get('finalized')), 'counts': counts,
+                  'message_count': info['message_count'], 'record': info.get('record'),
                   'expected_samples': int(round(self.scenario.sim.duration
                                                 * self.scenario.sim.control_rate)) + 1}
         if complete:
-            try:
-                result['samples'] = check_samples(self.bag_dir, self.scenario.sim,
-                                                  self.time_mode)
-            except MissingSamples as error:
-                raise RunError(str(error)) from None
+            result['samples'], result['missing'] = missing_samples(
+                self.bag_dir, self.scenario.sim, self.time_mode)
         return result
+
+
+def _record_of(bag_dir: str) -> Optional[Dict]:
+    """Return the bag's record of completeness, None if it has none or is unreadable."""
+    try:
+        return reader.record(bag_dir)
+    except (schema.BagError, OSError):
+        return None
+
+
+def _ns(seconds: Optional[float]) -> Optional[int]:
+    return None if seconds is None else int(round(seconds * 1e9))

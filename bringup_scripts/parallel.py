@@ -11,46 +11,74 @@ claim free ones (:class:`bringup_scripts.remote.DomainClaim`, the locks the Ray
 tasks use, within ``QUAD_TEST_DOMAINS`` when set), all on loopback. Lockstep graphs
 each run on CPUs of their own (:func:`cpu_shares`).
 
-Ctrl-C or SIGTERM to the orchestrator stops every flight in order (each worker stops
-its graph and finalizes its bag), then :class:`~bringup_scripts.orchestrator.Stopped`
-is raised; a failed flight stops the others and its error is raised.
+SIGINT or SIGTERM, to the orchestrator or its process group, stops every flight in
+order: the orchestrator's stop rule (quad_smc_nn/protocols/stops.py) is looked at by
+its waiting loop, which tells the workers; each worker's own rule records the signals
+that reach it (a group's), and its Run stops its graph and finalizes its bag. Then
+:class:`~bringup_scripts.orchestrator.Stopped` is raised; a second signal kills what is
+left (each node still stops by itself: its parent-death signal). A failed flight stops
+the others and its error is raised; the flights that ended meanwhile are yielded.
 """
 
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 import multiprocessing
 import os
 import signal
 import threading
+import time
 from typing import Dict, Iterator, List, Optional, Sequence, Tuple
 
 from bringup_scripts.orchestrator import Run, RunError, Stopped
 from bringup_scripts.remote import domain_range, DomainClaim
 from quad_smc_nn.core.scenario import Scenario
+from quad_smc_nn.protocols.stops import install, StopRequested, StopRule
 from quad_smc_nn.supervisor import LaunchError
+from quad_smc_nn.workers import (alive, pool_processes, starting_workers, stop_pool,
+                                 unblock_stop_signals)
 
 WATCH_PERIOD = 0.2  # s: how often a worker looks whether it must stop (event, parent gone)
+_WORKER_STOPS = StopRule()  # a worker's stop rule: SIGINT and SIGTERM that reach it
+
+
+_FLYING = threading.Event()  # a worker's flight is in hand
 
 
 def _watch(stop, parent: int):
-    """Stop this worker's flight (SIGINT to itself: Run's handler) on ``stop`` or orphaned."""
-    while not stop.wait(WATCH_PERIOD):
-        try:
-            os.kill(parent, 0)
-        except ProcessLookupError:
-            break
-    os.kill(os.getpid(), signal.SIGINT)
+    """
+    Stop this worker's flight on ``stop``; end the worker once it is orphaned and idle.
+
+    The pool's workers share its queues, so one left behind never sees them close: a
+    worker whose orchestrator is gone stops its flight in order (its rule), then exits.
+    """
+    while not stop.wait(WATCH_PERIOD) and alive(parent):
+        pass
+    if not _WORKER_STOPS.requested:  # (a group's signal may have reached us already)
+        _WORKER_STOPS.received(signal.SIGINT)  # the flight in hand, if any, stops in order
+    while alive(parent):
+        time.sleep(WATCH_PERIOD)  # the orchestrator shuts the pool down (sentinels)
+    while _FLYING.is_set():
+        time.sleep(WATCH_PERIOD)
+    os._exit(0)
 
 
 def _worker_init(stop, parent: int):
-    """Leave Ctrl-C to each Run's own handler (and to the orchestrator between flights)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    """Record the signals that reach this worker; stop when told, or when the parent dies."""
+    install(_WORKER_STOPS)
+    unblock_stop_signals()  # (blocked while it was started: quad_smc_nn/workers.py)
     threading.Thread(target=_watch, args=(stop, parent), daemon=True).start()
 
 
 def _fly(scenario: Scenario, out_dir: str, domain: int, time_mode: str,
          realtime_priority: int, cpus: Optional[List[int]]) -> Dict:
-    return Run(scenario, out_dir, time_mode=time_mode, domain=domain, progress=False,
-               realtime_priority=realtime_priority, cpus=cpus).execute()
+    _FLYING.set()
+    try:
+        _WORKER_STOPS.check()  # a stop asked before this flight began: it does not
+        return Run(scenario, out_dir, time_mode=time_mode, domain=domain, progress=False,
+                   realtime_priority=realtime_priority, cpus=cpus,
+                   stops=_WORKER_STOPS).execute()
+    finally:
+        _FLYING.clear()
 
 
 def cpu_shares(cpus: Sequence[int], jobs: int) -> List[Optional[List[int]]]:
@@ -94,66 +122,77 @@ def claim_domains(first: int, count: int) -> Tuple[List[int], List[DomainClaim]]
 
 def fly_parallel(flights: Sequence[Tuple[Scenario, str]], jobs: int, domain: int,
                  time_mode: str = 'lockstep', realtime_priority: int = 0,
-                 started=None) -> Iterator[Tuple[int, Dict]]:
+                 started=None, stops: Optional[StopRule] = None) -> Iterator[Tuple[int, Dict]]:
     """
     Fly each (scenario, output folder), ``jobs`` graphs at once; yield (index, result).
 
     Results come as the flights end; ``started(index, domain)`` is called as each flight
-    is handed to a worker.
+    is handed to a worker. ``stops``: the command's stop rule (module doc).
     """
+    stops = stops or StopRule()
     jobs = max(1, min(jobs, len(flights)))
     domains, claims = claim_domains(domain, jobs)
     # Realtime graphs are left to the scheduler: each has three nodes at the control rate.
     shares = dict(zip(domains, cpu_shares(os.sched_getaffinity(0), jobs) if (
         time_mode == 'lockstep') else [None] * jobs))
-    context = multiprocessing.get_context('forkserver')
+    context = multiprocessing.get_context('spawn')  # quad_smc_nn/workers.py says why
     stop = context.Event()
-    signals: List[int] = []
-
-    def on_signal(signum, frame):
-        signals.append(signum)
-        stop.set()
-
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     pool = ProcessPoolExecutor(max_workers=jobs, mp_context=context, initializer=_worker_init,
                                initargs=(stop, os.getpid()))
     running: Dict = {}
     queue = list(range(len(flights)))
     free = list(domains)
-    failure = None
+    failure, hurried = None, False
     try:
         while queue or running:
             while queue and free and not stop.is_set():
                 i, where = queue.pop(0), free.pop(0)
                 scenario, out_dir = flights[i]
-                running[pool.submit(_fly, scenario, out_dir, where, time_mode,
-                                    realtime_priority, shares[where])] = (i, where)
+                with starting_workers():  # a submit may start a worker
+                    running[pool.submit(_fly, scenario, out_dir, where, time_mode,
+                                        realtime_priority, shares[where])] = (i, where)
                 if started is not None:
                     started(i, where)
             if not running:
                 break
-            done, _ = wait(list(running), timeout=0.5, return_when=FIRST_COMPLETED)
+            done, _ = wait(list(running), timeout=WATCH_PERIOD, return_when=FIRST_COMPLETED)
+            if stops.requested and not stop.is_set():
+                stop.set()  # the workers' watches stop their flights
+            if stops.hurried and not hurried:
+                hurried = True
+                _signal_workers(pool, signal.SIGTERM)  # their second signal: kill, not wait
             for future in done:
                 i, where = running.pop(future)
                 free.append(where)
                 try:
                     result = future.result()
-                except (RunError, Stopped, LaunchError) as error:
-                    if failure is None:
-                        failure = error
+                except (RunError, Stopped, StopRequested, LaunchError) as error:
+                    failure = failure or error
                     stop.set()  # the other flights stop too
                     continue
-                if failure is None and not signals:
-                    yield i, result
-        if signals:
-            raise Stopped(f'stopped by {signal.Signals(signals[0]).name}; each flight stopped '
-                          'in order and its bag was finalized')
-        if failure is not None:
+                except BrokenProcessPool:
+                    failure = failure or RunError('a worker process of the study died')
+                    stop.set()
+                    continue
+                yield i, result
+        if stops.requested:
+            raise Stopped('each flight stopped in order and its bag was finalized',
+                          stops.signum)
+        if failure is not None and not isinstance(failure, (Stopped, StopRequested)):
             raise failure
+        if failure is not None:  # a worker was stopped by a signal of its own (its group's)
+            raise Stopped('each flight stopped in order and its bag was finalized',
+                          getattr(failure, 'signum', signal.SIGINT))
     finally:
         stop.set()
-        pool.shutdown(wait=True, cancel_futures=True)
-        for s, handler in previous.items():
-            signal.signal(s, handler)
+        stop_pool(pool, lambda: stops.hurried)
         for claim in claims:
             claim.release()
+
+
+def _signal_workers(pool, signum: int) -> None:
+    for worker in pool_processes(pool):
+        try:
+            os.kill(worker.pid, signum)
+        except ProcessLookupError:
+            pass

@@ -123,11 +123,14 @@ def unpack(reply: Dict, out_dir: str) -> Dict:
 
 def fly_graph(flights: Sequence[Tuple[Scenario, str]], address: Optional[str] = None,
               time_mode: str = 'lockstep', realtime_priority: int = 0,
-              cpus: Optional[int] = None) -> Iterator[Tuple[int, Dict]]:
+              cpus: Optional[int] = None, stops=None) -> Iterator[Tuple[int, Dict]]:
     """
     Fly each (scenario, output folder) as one Ray task; yield (index, result) as they end.
 
-    The tasks run in parallel as far as the cluster's CPUs allow (one CPU each).
+    The tasks run in parallel as far as the cluster's CPUs allow (one CPU each). A stop
+    asked of ``stops`` (the command's StopRule) cancels the tasks not done (Ray's cancel
+    reaches a running one as SIGINT: its Run stops its graph in order) and raises
+    StopRequested; the flights that ended before are yielded.
     """
     ray = connect_ray(address, cpus)
     task = ray.remote(num_cpus=1, max_retries=0)(graph_task)
@@ -136,7 +139,11 @@ def fly_graph(flights: Sequence[Tuple[Scenario, str]], address: Optional[str] = 
                      for i, (s, _) in enumerate(flights)}
     try:
         while pending:
-            ready, _ = ray.wait(list(pending), num_returns=1)
+            ready, _ = ray.wait(list(pending), num_returns=1, timeout=0.2)
+            if stops is not None:
+                stops.check()
+            if not ready:
+                continue
             i = pending.pop(ready[0])
             try:
                 reply = ray.get(ready[0])
@@ -146,7 +153,7 @@ def fly_graph(flights: Sequence[Tuple[Scenario, str]], address: Optional[str] = 
             yield i, unpack(reply, flights[i][1])
     finally:
         for ref in pending:
-            ray.cancel(ref, force=True)
+            ray.cancel(ref, force=stops is None or stops.hurried)
 
 
 def nodes_of(results: List[Dict]) -> List[str]:

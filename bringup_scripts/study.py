@@ -6,13 +6,17 @@ with 0.8, and SMC with 0, on the circle, spiral and lemniscate (60 s each), and
 writes the table beside the paper's numbers as JSON and Markdown.
 """
 
-from concurrent.futures import as_completed, ProcessPoolExecutor
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+import hashlib
+import json
 import os
 import sys
 import time
 
 from bringup_scripts import cli
 from bringup_scripts.scenario_args import add_scenario_options, scenario_from_args
+import numpy as np
 from quad_smc_nn.analysis import beyond, campaign, plots, robustness
 from quad_smc_nn.analysis.flight_metrics import flight_metrics
 from quad_smc_nn.analysis.study import (evaluate_run, PAPER_CASES, paper_matrix,
@@ -21,6 +25,9 @@ from quad_smc_nn.analysis.study import (evaluate_run, PAPER_CASES, paper_matrix,
 from quad_smc_nn.core.offline import FlightDiverged, fly
 from quad_smc_nn.core.params import ParameterError
 from quad_smc_nn.core.scenario import Scenario
+from quad_smc_nn.files import atomic_path, atomic_write, remove_temporaries
+from quad_smc_nn.protocols.stops import for_process, StopRequested
+from quad_smc_nn.workers import leave_signals_to_parent, stop_pool
 
 
 ROBUSTNESS_DURATION = 40.0  # s: the robustness study's flights unless the scenario or a flag says
@@ -121,11 +128,48 @@ def campaign_arguments(args) -> dict:
             'physics_rate': args.physics_rate, 'control_rate': args.control_rate}
 
 
-def main(argv=None):
-    """Run the offline study; return the exit code."""
+def main(argv=None, stops=None):
+    """Run the offline or the robustness study; return the exit code."""
+    stops = stops or for_process()  # SIGINT and SIGTERM are recorded, never raised
     args = parse_args(sys.argv[1:] if argv is None else argv)
-    if args.robustness:
-        return robustness_main(args)
+    args.stops = stops
+    code = robustness_main(args) if args.robustness else offline_main(args)
+    if stops.requested and code not in (130, 143):  # after the last look: all was done
+        print(stops.line('quad_study', f'it had done its work (exit {code} otherwise)'),
+              file=sys.stderr, flush=True)
+        return stops.code()
+    return code
+
+
+def _flight_key(scenario: Scenario) -> str:
+    return hashlib.sha256(json.dumps(scenario.as_dict(), sort_keys=True,
+                                     default=str).encode()).hexdigest()
+
+
+def _kept_flight(folder: str, scenario: Scenario):
+    """Return the (result, plot log) of a flight kept in ``folder`` from before, else None."""
+    try:
+        with open(os.path.join(folder, f'{scenario.name}.json'), encoding='utf-8') as stream:
+            kept = json.load(stream)
+        if kept['key'] != _flight_key(scenario):
+            return None
+        with np.load(os.path.join(folder, f'{scenario.name}.npz')) as arrays:
+            return kept['result'], {k: arrays[k] for k in arrays.files}
+    except (OSError, ValueError, KeyError):
+        return None
+
+
+def _keep_flight(folder: str, scenario: Scenario, result, log) -> None:
+    """Keep a flown flight (its result and plot log), each file whole or not at all."""
+    with atomic_path(os.path.join(folder, f'{scenario.name}.npz')) as temporary:
+        np.savez(temporary, **log)
+    atomic_write(os.path.join(folder, f'{scenario.name}.json'),
+                 json.dumps({'key': _flight_key(scenario), 'result': result}, default=str))
+
+
+def offline_main(args):
+    """Fly the paper's matrix offline, each flight kept as it ends; return the exit code."""
+    stops = args.stops
     try:
         scenarios = paper_matrix(scenario_from_args(args), cases=args.cases or PAPER_CASES,
                                  trajectories=args.trajectories)
@@ -133,39 +177,65 @@ def main(argv=None):
         print(f'quad_study: {err}', file=sys.stderr)
         return 2
     duration = scenarios[0].sim.duration
-    print(f'quad_study: flying {len(scenarios)} runs of {duration:g} s offline '
-          f'on {args.jobs} process(es)', flush=True)
+    store = os.path.join(args.out, 'flights')
+    os.makedirs(store, exist_ok=True)
+    results, logs = [None] * len(scenarios), [None] * len(scenarios)
+    for i, scenario in enumerate(scenarios):
+        kept = _kept_flight(store, scenario)
+        if kept is not None:
+            results[i], logs[i] = kept
+    todo = [i for i, r in enumerate(results) if r is None]
+    print(f'quad_study: flying {len(todo)} runs of {duration:g} s offline on {args.jobs} '
+          'process(es)' + (f' ({len(scenarios) - len(todo)} kept from before in {store})'
+                           if len(todo) < len(scenarios) else ''), flush=True)
     start = time.perf_counter()
     figure_dir = None if args.no_plots else os.path.join(args.out, 'figures')
     if figure_dir:
         os.makedirs(figure_dir, exist_ok=True)
-    results, logs = [None] * len(scenarios), [None] * len(scenarios)
-    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-        futures = {pool.submit(_fly_and_evaluate, s, figure_dir): i
-                   for i, s in enumerate(scenarios)}
-        for done, future in enumerate(as_completed(futures), start=1):
-            i = futures[future]
-            try:
-                results[i], logs[i] = future.result()
-            except FlightDiverged as err:
-                print(f'quad_study: {err}', file=sys.stderr)
-                return 1
-            r = results[i]
-            after = r['tracking']['after_transient'] or {}
-            rmse = after.get('rmse_3d')
-            osc = r['oscillation']['u1']['seconds']
-            print(f'[{done:2d}/{len(scenarios)}] {scenarios[i].name:24s} '
-                  f'{r["wall_time"]:5.2f} s wall  T_osc(U1) {osc:4.0f} s  '
-                  f'RMSE>10s {rmse if rmse is None else f"{rmse:.2e}"} m', flush=True)
-    extra = {'duration': duration, 'mode': 'offline'}
-    if figure_dir:
-        print('quad_study: writing the comparison figures', flush=True)
-        written = write_figures(scenarios, results, logs, figure_dir)
-        extra['adaptation_figures'] = [os.path.relpath(p, args.out) for p in written
-                                       if p.endswith('adaptation.png')]
-    if args.cases is None:
-        print('quad_study: SMC-NN at 250 Hz and 1 kHz control (the rate dependence)', flush=True)
-        extra['control_rate'] = beyond.control_rate_check(scenario_from_args(args))
+    pool = ProcessPoolExecutor(max_workers=args.jobs, initializer=leave_signals_to_parent)
+    try:
+        futures = {pool.submit(_fly_and_evaluate, scenarios[i], figure_dir): i for i in todo}
+        pending, done = set(futures), len(scenarios) - len(todo)
+        while pending:
+            finished, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+            for future in finished:
+                i = futures[future]
+                try:
+                    results[i], logs[i] = future.result()
+                except FlightDiverged as err:
+                    print(f'quad_study: {err}', file=sys.stderr)
+                    return 1
+                except BrokenProcessPool:  # a worker killed while it started (a stop)
+                    stops.check()
+                    raise
+                _keep_flight(store, scenarios[i], results[i], logs[i])
+                done += 1
+                _say_flight(done, len(scenarios), scenarios[i], results[i])
+            stops.check()
+        extra = {'duration': duration, 'mode': 'offline'}
+        if figure_dir:
+            print('quad_study: writing the comparison figures', flush=True)
+            written = write_figures(scenarios, results, logs, figure_dir)
+            extra['adaptation_figures'] = [os.path.relpath(p, args.out) for p in written
+                                           if p.endswith('adaptation.png')]
+        stops.check()
+        if args.cases is None:
+            print('quad_study: SMC-NN at 250 Hz and 1 kHz control (the rate dependence)',
+                  flush=True)
+            extra['control_rate'] = beyond.control_rate_check(scenario_from_args(args))
+        stops.check()
+    except StopRequested:
+        stop_pool(pool, lambda: True)  # a flight is a few seconds of work: not waited for
+        for folder in (figure_dir, store):
+            if folder:
+                remove_temporaries(folder)  # what a killed worker was writing
+        flown = sum(r is not None for r in results)
+        print(stops.line('quad_study', f'{flown} of {len(scenarios)} flights flown, kept in '
+                         f'{store}; the report not written', 'the same command flies the '
+                         'rest and writes it'), file=sys.stderr, flush=True)
+        return stops.code()
+    finally:
+        stop_pool(pool, lambda: stops.hurried)
     extra['wall_time'] = time.perf_counter() - start
     wall = extra['wall_time']
     paths = write_report(results, args.out, "Offline study: the paper's Table 4 beside ours",
@@ -180,6 +250,15 @@ def main(argv=None):
               file=sys.stderr)
         return 1
     return 0
+
+
+def _say_flight(done: int, total: int, scenario: Scenario, r) -> None:
+    after = r['tracking']['after_transient'] or {}
+    rmse = after.get('rmse_3d')
+    osc = r['oscillation']['u1']['seconds']
+    print(f'[{done:2d}/{total}] {scenario.name:24s} {r["wall_time"]:5.2f} s wall  '
+          f'T_osc(U1) {osc:4.0f} s  RMSE>10s {rmse if rmse is None else f"{rmse:.2e}"} m',
+          flush=True)
 
 
 def robustness_main(args):
@@ -205,23 +284,36 @@ def robustness_main(args):
     try:
         results = robustness.run(flights, jobs=args.jobs, chunk=args.chunk, engine=args.engine,
                                  address=args.address, store=store,
-                                 arguments=campaign_arguments(args), nodes=nodes)
+                                 arguments=campaign_arguments(args), nodes=nodes,
+                                 stops=args.stops)
     except campaign.CampaignError as err:
         print(f'quad_study: {err}', file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f'\nquad_study: interrupted; the finished chunks are kept in {store}: the same '
-              'command flies the rest', file=sys.stderr)
-        return 130
+    except StopRequested:
+        print(args.stops.line('quad_study', f'the finished chunks are kept in {store}',
+                              'the same command flies the rest'), file=sys.stderr, flush=True)
+        return args.stops.code()
     wall = time.perf_counter() - start
     if args.engine == 'ray':
         print(f'quad_study: the chunks flew on {len(nodes)} Ray node(s): '
               f'{", ".join(sorted(n[:12] for n in nodes)) or "none (all stored)"}', flush=True)
+    if args.stops.requested:
+        print(args.stops.line('quad_study', f'every flight is kept in {store}; the report '
+                              'not written', 'the same command writes it'), file=sys.stderr,
+              flush=True)
+        return args.stops.code()
     paths = robustness.write_report(flights, results, args.out, args.seeds, args.duration, wall,
                                     figures=not args.no_plots)
     print(paths['conclusion'])
     if args.replay:
-        replay_through_graph(flights, results, args)
+        from bringup_scripts.orchestrator import Stopped
+        try:
+            replay_through_graph(flights, results, args)
+        except (Stopped, StopRequested):
+            print(args.stops.line('quad_study', f'the robustness report is written in '
+                                  f'{args.out}; the replay was stopped (its bags finalized)'),
+                  file=sys.stderr, flush=True)
+            return args.stops.code()
     print(f'quad_study: {len(flights)} flights in {wall:.1f} s; wrote {paths["markdown"]} and '
           f'{paths["json"]}')
     return 0
@@ -238,13 +330,14 @@ def replay_through_graph(flights, results, args):
         from bringup_scripts.remote import fly_graph
         print(f'quad_study: replaying {len(jobs)} flights through the graph as Ray tasks',
               flush=True)
-        runs = dict(fly_graph(jobs, address=args.address, cpus=args.jobs))
+        runs = dict(fly_graph(jobs, address=args.address, cpus=args.jobs, stops=args.stops))
     else:
         runs = {}
         for n, (scenario, out) in enumerate(jobs):
             print(f'quad_study: replay [{n + 1}/{len(jobs)}] {flights[chosen[n]].scenario.name} '
                   'through the graph', flush=True)
-            run = Run(scenario, out, progress=False)
+            args.stops.check()
+            run = Run(scenario, out, progress=False, stops=args.stops)
             runs[n] = {**run.execute(), 'wall_time': run.wall_time}
     rows = []
     for n, i in enumerate(chosen):
@@ -255,8 +348,7 @@ def replay_through_graph(flights, results, args):
                      'magnitude': flight.condition.magnitude, 'core': results[i],
                      'graph': graph, 'wall_time': runs[n]['wall_time']})
     text = robustness.replay_markdown(rows)
-    with open(os.path.join(args.out, 'replay.md'), 'w') as f:
-        f.write(text)
+    atomic_write(os.path.join(args.out, 'replay.md'), text)
     print(text)
 
 

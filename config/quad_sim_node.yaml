@@ -3,9 +3,11 @@
     graph:
       time_mode: 'realtime'  # realtime: physics paced by the wall clock (nodes run by hand); lockstep: the sim steps once the command for the current state arrives (quad_bringup and the studies set it); sim and controller must agree; one of lockstep, realtime
       realtime_priority: 0  # SCHED_FIFO priority (1-98) of every thread of the node, as real-time control loops run; 0: the default scheduler. Needs CAP_SYS_NICE or root: refused, the node warns once and runs on; range [0, 98]
+      writer_history: 5.0  # realtime: how much of each stream its writer keeps for a reader that falls behind (the recorder): a publish never waits for a reader, and one further behind loses the oldest samples, which the bag counts (lockstep keeps all: the flight waits for its readers) [s]; range [0.01, 60.0]
     sim_node:
       lockstep_timeout: 1.0  # lockstep: warn (once per stall) when the command for the current state is this late [s (wall)]; range [0.01, 3600.0]; settable at runtime
       lockstep_on_timeout: 'wait'  # lockstep, after the timeout: keep waiting, or hold the last command and step on; one of wait, hold; settable at runtime
+      observer_gate: 10000  # lockstep: every this many samples, and before it exits, the sim waits until every reader acknowledged its streams (a lagging recorder holds the flight, never a writer in the middle of it) [samples]; range [1, 30000]
       command_timeout: 0.5  # no valid command for this long: motors to idle (0 rad/s) [s (sim)]; range [0.001, 3600.0]; settable at runtime
       wait_for_subscribers: 1  # start once /quad/odom has this many matched subscribers (2: a controller and a recorder); range [1, 100]
       wait_for_recorder: false  # also start only once mcap_recorder_node subscribes /quad/odom, /quad/control_inputs and /quad/disturbance

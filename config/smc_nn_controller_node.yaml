@@ -3,6 +3,7 @@
     graph:
       time_mode: 'realtime'  # realtime: physics paced by the wall clock (nodes run by hand); lockstep: the sim steps once the command for the current state arrives (quad_bringup and the studies set it); sim and controller must agree; one of lockstep, realtime
       realtime_priority: 0  # SCHED_FIFO priority (1-98) of every thread of the node, as real-time control loops run; 0: the default scheduler. Needs CAP_SYS_NICE or root: refused, the node warns once and runs on; range [0, 98]
+      writer_history: 5.0  # realtime: how much of each stream its writer keeps for a reader that falls behind (the recorder): a publish never waits for a reader, and one further behind loses the oldest samples, which the bag counts (lockstep keeps all: the flight waits for its readers) [s]; range [0.01, 60.0]
     controller_node:
       reference_timeout: 0.1  # realtime: a reference older than this than the state is stale (hold position) [s (sim)]; range [0.0, 3600.0]; settable at runtime
       reference_wait: 2.0  # lockstep: wait this long for the reference of the state, then hold position [s (wall)]; range [0.01, 3600.0]; settable at runtime

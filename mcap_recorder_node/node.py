@@ -8,7 +8,10 @@ and writes it (one wake-up per period, however many messages: an executor callba
 per message cost three times the CPU, docs/performance.md). The
 log time is the DDS reception time, the publish time the writer's source timestamp.
 SIGINT and SIGTERM finalize the bag; a kill -9 loses the open chunk and what was
-still in flight to the recorder.
+still in flight to the recorder. What the bag lacks (messages its writers published that
+it never got, or got but could not write: a full disk) is counted per writer by sample
+number (:class:`quad_smc_nn.protocols.recording.GapCounter`), written into the bag and
+said in one line at the end; the exit code is then 3 (docs/recording.md).
 
     mcap_recorder_node --ros-args -p output:=/tmp/run1 -p compression:=zstd
 """
@@ -22,16 +25,22 @@ from quad_smc_nn.bag.reader import message_class
 from quad_smc_nn.bag.schema import BagError, qos_profile_dict
 from quad_smc_nn.bag.writer import BagWriter
 from quad_smc_nn.core.params import ParameterError
+from quad_smc_nn.protocols.recording import GapCounter, summary_line
 from quad_smc_nn.ros.parameters import LiveParameters, NODE_PARAMETERS
 from quad_smc_nn.ros.runtime import (
-    batch_scheduling, can_leave_idle, idle_scheduling, lower_priority, run_node)
+    batch_scheduling, can_leave_idle, hurried, idle_scheduling, lower_priority, run_node)
+from quad_smc_nn.ros.take import SourceTaker
+from quad_smc_nn.ros.wire import message_stamp_ns
 import rclpy
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
 from rclpy.type_support import check_is_valid_msg_type
+import yaml
 
 NODE_NAME = 'mcap_recorder_node'
+INCOMPLETE = 3  # the exit code of a recording that lacks messages (docs/graph.md)
 PARAMETERS = NODE_PARAMETERS[NODE_NAME]
 # Keep-last depth of each subscription: at 1 kHz this covers a 1 s stall without loss.
 QUEUE_DEPTH = 1000
@@ -88,7 +97,15 @@ class McapRecorder(Node):
                                  chunk_size=options.chunk_size)
         except (BagError, OSError) as exc:
             raise ParameterError(f'output: {exc}') from None
+        if self.bag.reserve_error:
+            self.get_logger().warning(f'no room held for finalizing the bag on a full disk: '
+                                      f'{self.bag.reserve_error}')
         self.batch, self.idle_lag = options.batch, options.idle_lag
+        self.on_write_error = options.on_write_error
+        self.done, self.exit_code = Future(), 0  # done: run_node stops spinning
+        self.write_error = ''  # the write error, when and after what, once the writing ended
+        self._types = {}  # topic -> type name, for the stamps around a gap
+        self.gaps = GapCounter(lambda topic, data: message_stamp_ns(self._types[topic], data))
         self._watch = None  # the idle_watch process id while under SCHED_IDLE
         self._watch_out = None  # the read end of its stdout
         if options.idle:
@@ -138,7 +155,8 @@ class McapRecorder(Node):
                 reader = _rclpy.Subscription(self.handle, msg_type, topic,
                                              adapted_qos(offered).get_c_qos_profile())
             self._recorded[topic] = reader
-            self._readers.append((topic, reader, msg_type))
+            self._types[topic] = types[0]
+            self._readers.append([topic, reader, msg_type, None])  # a SourceTaker once needed
             self.get_logger().debug(f'recording {topic} ({types[0]})')
 
     def _enter_idle(self) -> None:
@@ -202,11 +220,21 @@ class McapRecorder(Node):
         self._watch = None
 
     def take_all(self) -> int:
-        """Take and write every queued message of every reader; return how many."""
-        write = self.bag.write
+        """
+        Take and write every queued message of every reader; return how many.
+
+        Each message is counted by its writer's sample number: with the writer's GID
+        (a ctypes take, 2 us more per message) once the topic had several writers.
+        """
+        write, taken_by = self.bag.write, self.gaps.taken
         clock = self.get_clock()
         taken = 0
-        for topic, reader, msg_type in self._readers:
+        for entry in self._readers:
+            topic, reader, msg_type, taker = entry
+            if taker is not None or reader.get_publisher_count() > 1:
+                taker = entry[3] = taker or SourceTaker(reader)
+                taken += self._take_sources(topic, taker)
+                continue
             take = reader.take_message
             while True:
                 got = take(msg_type, True)
@@ -215,10 +243,67 @@ class McapRecorder(Node):
                 data, info = got
                 stamp = clock.now().nanoseconds if self.sim_time else (
                     info['received_timestamp'] or time.time_ns())
-                write(topic, data, stamp, info['source_timestamp'],
-                      (info['publication_sequence_number'] or 0) & 0xFFFFFFFF)
+                sequence = info['publication_sequence_number'] or 0
+                if taken_by(topic, None, sequence, data, write(
+                        topic, data, stamp, info['source_timestamp'], sequence & 0xFFFFFFFF)):
+                    self._name(topic, None)
                 taken += 1
+        if self.bag.write_error and not self.bag.closed:
+            self._write_failed()
         return taken
+
+    def _take_sources(self, topic: str, taker: SourceTaker) -> int:
+        """Take a topic's messages with their writers' GIDs; return how many."""
+        clock, taken = self.get_clock(), 0
+        while True:
+            got = taker.take()
+            if got is None:
+                return taken
+            data, gid, sequence = got
+            stamp = clock.now().nanoseconds if self.sim_time else (
+                taker.received_timestamp or time.time_ns())
+            if self.gaps.taken(topic, gid, sequence, data, self.bag.write(
+                    topic, data, stamp, taker.source_timestamp, sequence & 0xFFFFFFFF)):
+                self._name(topic, gid)
+            taken += 1
+
+    def _name(self, topic: str, gid) -> None:
+        """Name a new writer of ``topic`` by its GID (None: the topic's one writer)."""
+        infos = self.get_publishers_info_by_topic(topic)
+        names = [i.node_name for i in infos if gid is None or bytes(i.endpoint_gid) == gid]
+        if names and (gid is not None or len(names) == 1):
+            self.gaps.names[(topic, gid)] = names[0]
+
+    def _write_failed(self) -> None:
+        """Finalize the bag now that it cannot be written any more; then go on or stop."""
+        until = self.gaps.last_recorded_ns()
+        error = self.write_error = (f'{self.bag.write_error} at '
+                                    f'{time.strftime("%H:%M:%S")}'
+                                    + ('' if until is None else
+                                       f', after the messages of t = {until * 1e-9:.3f} s'))
+        finalized = self._close_bag()
+        state = ('finalized: every reader reads it' if finalized else
+                 'not finalized: readers read it up to its last complete chunk')
+        going = ('the recorder stops' if self.on_write_error == 'stop' else
+                 'what comes from now on is counted, not written')
+        self.get_logger().error(f'the bag cannot be written any more ({error}): it holds '
+                                f'{sum(self.bag.counts.values())} messages and is {state}; '
+                                f'{going}')
+        self.exit_code = INCOMPLETE
+        if self.on_write_error == 'stop':
+            self.done.set_result(True)
+
+    def _record(self):
+        """Return the record of what the bag lacks (for the bag) and its one-line summary."""
+        gaps = self.gaps.gaps()
+        record = {'complete': 'false' if gaps or self.bag.write_error else 'true',
+                  'gaps': yaml.safe_dump([g.as_dict() for g in gaps], sort_keys=False),
+                  'write_error': self.write_error or self.bag.write_error}
+        return record, summary_line(gaps), gaps
+
+    def _close_bag(self) -> bool:
+        record, _, _ = self._record()
+        return self.bag.close(record)
 
     def spin_step(self, executor, timeout: float) -> None:
         """
@@ -236,28 +321,38 @@ class McapRecorder(Node):
         executor.spin_once(timeout_sec=max(0.0, rest))
 
     def finish(self, executor) -> None:
-        """Take what is already queued, then finalize the bag and log each topic's count."""
-        if self.bag.closed:
-            return
+        """Take what is already queued, finalize the bag, say its counts and what it lacks."""
         self._stop_watch()
-        if rclpy.ok():
+        stopped = self.bag.closed and self.on_write_error == 'stop'  # nothing more to write
+        if rclpy.ok() and not stopped:
             self._drain(executor)
         self.take_all()
         for reader in self._recorded.values():
             reader.destroy_when_not_in_use()
+        for entry in self._readers:
+            if entry[3] is not None:
+                entry[3].close()
         self._readers.clear()
         self._recorded.clear()
-        self.bag.close()
+        finalized = self._close_bag() if not self.bag.closed else self.bag.finalized
         counts = self.bag.counts
         lines = ', '.join(f'{topic}: {count}' for topic, count in sorted(counts.items()))
         self.get_logger().info(f'wrote {sum(counts.values())} messages to '
-                               f'{self.bag.mcap_path} ({lines or "no topics"})')
+                               f'{self.bag.mcap_path} ({lines or "no topics"})'
+                               f'{"" if finalized else "; the bag is not finalized"}')
+        _, line, gaps = self._record()
+        if gaps or self.bag.write_error:
+            self.exit_code = INCOMPLETE
+            self.get_logger().warning(line)
+            for gap in gaps[:20]:
+                self.get_logger().info(f'  {gap.describe()}')
 
     def _drain(self, executor, budget: float = DRAIN_BUDGET) -> None:
         """Take until a few idle polls took nothing (bounded in time)."""
         deadline = time.monotonic() + budget
         idle = 0
-        while idle < DRAIN_IDLE_SPINS and rclpy.ok() and time.monotonic() < deadline:
+        while (idle < DRAIN_IDLE_SPINS and rclpy.ok() and time.monotonic() < deadline
+               and not hurried()):
             if self.take_all():
                 idle = 0
                 continue

@@ -1,19 +1,12 @@
 """
 quad_sim_node: the plant (:class:`quad_smc_nn.core.plant.Quadrotor`) as a ROS 2 node.
 
-It owns sim time. Topics, QoS, time modes and the lockstep protocol are described
-in docs/graph.md; in short:
-
-- lockstep: publish /quad/odom then /clock for t_k, wait for the command stamped
-  t_k, apply it, step one control period, repeat. While it waits it republishes
-  /clock and the state every 0.1 s wall (so a late or lost message cannot hang the
-  graph) and warns once per stall after ``sim_node.lockstep_timeout``.
-- realtime: a dedicated thread steps the physics against absolute wall-clock
-  deadlines, publishes /clock at every physics step and the state at every control
-  instant; the command in force is the latest valid one.
-
-Both modes start once a controller is matched (/quad/odom has a subscriber and
-/quad/rotor_command a publisher) and, by default, /quad/reference has a publisher.
+It owns sim time. Topics, QoS, time modes and the lockstep protocol: docs/graph.md. In
+short, lockstep publishes /quad/odom then /clock for t_k, waits for the command stamped
+t_k (republishing both every 0.1 s wall meanwhile, so a lost message cannot hang the
+graph), applies it and steps one control period; realtime steps the physics on a thread
+of its own against absolute wall-clock deadlines, with the latest valid command. Both
+start once a controller is matched and, by default, /quad/reference has a publisher.
 """
 
 import collections
@@ -27,13 +20,15 @@ from nav_msgs.msg import Odometry, Path
 from quad_smc_nn.core.params import DisturbanceParams, FlightDiverged, SimParams, VehicleParams
 from quad_smc_nn.core.plant import Quadrotor
 from quad_smc_nn.core.trajectories import make_trajectory
+from quad_smc_nn.protocols.observers import ObserverGate, StallWatch
 from quad_smc_nn.ros import messages, topics, wire
 from quad_smc_nn.ros.arbitration import ArbitratedSubscription
 from quad_smc_nn.ros.latency import LatencyMeter
 from quad_smc_nn.ros.markers import vehicle_markers
 from quad_smc_nn.ros.parameters import LiveParameters, NODE_PARAMETERS
-from quad_smc_nn.ros.peers import named_peers, PeerParameter, SingleClock
+from quad_smc_nn.ros.peers import SingleClock, TimeModes
 from quad_smc_nn.ros.runtime import run_node
+from quad_smc_nn.ros.writers import GraphWriter, writer_depth
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.task import Future
@@ -48,6 +43,7 @@ HOLD_GRACE = 0.01  # s wall: lockstep 'hold', once timed out, waits this long pe
 MAX_LAG = 0.2  # s wall: realtime re-anchors its clock when this far behind
 COMMAND_DEPTH = 4  # commands queued at most
 FIRST_COMMAND_RESEND = 0.02  # s wall: realtime resends the first state this often until answered
+GATE_WAIT = 0.1  # s wall: how long the gate waits for them at once (then at each watchdog)
 
 
 class QuadSimNode(Node):
@@ -74,44 +70,45 @@ class QuadSimNode(Node):
         self.samples = int(round(self.sim.duration * self.sim.control_rate))  # 0: unbounded
         self.sample, self.exit_code, self.done = 0, 0, Future()
 
-        pub = lambda kind, topic: self.create_publisher(kind, topic, topics.qos(topic))  # noqa
-        self.clock_pub = pub(ClockMessage, topics.CLOCK)
+        # Realtime: /clock at every physics step; lockstep: keep all (writer_depth gives 0).
+        pub = lambda kind, topic, rate=self.sim.control_rate: GraphWriter(  # noqa: E731
+            self, kind, topic, writer_depth(self.params['graph'], rate))
+        self.clock_pub = pub(ClockMessage, topics.CLOCK, self.sim.physics_rate)
         self.odom_pub = pub(Odometry, topics.ODOM)
         self.inputs_pub = pub(WrenchStamped, topics.CONTROL_INPUTS)
         self.disturbance_pub = pub(WrenchStamped, topics.DISTURBANCE)
-        self.path_pub = pub(Path, topics.PATH)
-        self.markers_pub = pub(MarkerArray, topics.MARKERS)
-        self.diagnostics_pub = pub(DiagnosticArray, topics.DIAGNOSTICS)
-        # The per-sample messages travel as CDR bytes: quad_smc_nn/ros/wire.py.
-        # One command source at a time (quad_smc_nn/ros/arbitration.py); the newest command
-        # wins: a few queued at most (realtime applies the latest).
+        self.streams = (self.odom_pub, self.clock_pub, self.inputs_pub, self.disturbance_pub)
+        self.diagnostics_pub = pub(DiagnosticArray, topics.DIAGNOSTICS, 1.0)
+        self.path_pub, self.markers_pub = (self.create_publisher(kind, topic, topics.qos(topic))
+                                           for kind, topic in ((Path, topics.PATH),
+                                                               (MarkerArray, topics.MARKERS)))
+        # Lockstep: the readers of the sim's streams catch up every so many samples.
+        self.gate, self.gated = ObserverGate(self.params['sim_node'].observer_gate), None
+        self.gate_watch = StallWatch('lockstep: the flight waits for the readers of its '
+                                     'streams to take what they were sent', 1.0)
+        # CDR bytes (ros/wire.py); one command source at a time (ros/arbitration.py); the
+        # newest command wins: a few queued at most (realtime applies the latest).
         self.command_sub = ArbitratedSubscription(
             self, JointState, topics.COMMAND, COMMAND_DEPTH, self._on_command,
             preferred=self.params['sim_node'].command_source)
         self.single_clock = SingleClock(self)
 
-        self.counters = collections.Counter()
-        self.last_rejection = ''
-        self.held = (0.0, 0.0, 0.0, 0.0)
-        self.last_command_time = 0.0
-        self.idle = False
-        self.running = self.finished = False
+        self.counters, self.last_rejection = collections.Counter(), ''
+        self.held, self.last_command_time = (0.0, 0.0, 0.0, 0.0), 0.0
+        self.idle = self.running = self.finished = False
         self.path = wire.PathEncoder(self.params['sim_node'].path_length)
         self.next_path_time, self.path_sent = 0.0, -1e9
         self.latency = LatencyMeter()  # state publish to command arrival, wall
         self.wall_start = None
-        # lockstep wait state
-        self.awaiting = None  # stamp ns of the state whose command we wait for
+        self.awaiting = None  # lockstep: stamp ns of the state whose command we wait for
         self.wait_start = self.last_send = 0.0
         self.timed_out = self.stalled = False
         self.cached = None  # (clock, odom) serialized messages of the awaited state, resends
-        # realtime
-        self.lock, self.latest, self.thread = threading.Lock(), None, None
+        self.lock, self.latest, self.thread = threading.Lock(), None, None  # realtime
         self.stop = threading.Event()
-        self.peer_modes = {}  # command publisher -> PeerParameter of its graph.time_mode
-        self.unnamed_since = 0.0  # monotonic time a command publisher was first seen unnamed
-        self.next_markers = 0.0  # wall time of the next /quad/markers
-        self.marker_rate = self.params['viz'].marker_rate
+        self.time_modes = TimeModes(self, topics.COMMAND, self.params['graph'].time_mode,
+                                    'quad_sim_node')
+        self.next_markers, self.marker_rate = 0.0, self.params['viz'].marker_rate  # wall
         self.weight = self.vehicle.mass * self.vehicle.gravity
 
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -157,33 +154,13 @@ class QuadSimNode(Node):
             self.thread.start()
 
     def _time_modes_agree(self) -> bool:
-        """
-        Ask every command publisher its graph.time_mode; a different one ends the sim (2).
-
-        A publisher whose node the graph does not name yet is waited for
-        (:func:`quad_smc_nn.ros.peers.named_peers`).
-        """
-        mode = self.params['graph'].time_mode
-        peers, self.unnamed_since = named_peers(
-            self.get_publishers_info_by_topic(topics.COMMAND), time.monotonic(),
-            self.unnamed_since)
-        if peers is None:
-            return False
-        for peer in peers:
-            if peer not in self.peer_modes:
-                self.peer_modes[peer] = PeerParameter(self, peer, 'graph.time_mode')
-        if not all(q.poll() for q in self.peer_modes.values()):
-            return False
-        for peer, question in self.peer_modes.items():
-            if question.value and question.value != mode:
-                self.get_logger().error(
-                    f'time mode mismatch: quad_sim_node is {mode} but {peer} is '
-                    f'{question.value}; give both the same graph.time_mode')
-                self.exit_code = 2
-                self.finished = True
-                self.done.set_result(True)
-                return False
-        return True
+        """Return whether every command publisher has our graph.time_mode; else end (2)."""
+        verdict = self.time_modes.check()
+        if verdict:
+            self.get_logger().error(verdict)
+            self.exit_code, self.finished = 2, True
+            self.done.set_result(True)
+        return verdict == ''
 
     def _finish(self):
         self.finished = True
@@ -266,7 +243,29 @@ class QuadSimNode(Node):
         except FlightDiverged as error:
             return self._fail(str(error))
         self.sample += 1
+        if self.gate.due(self.sample):
+            self.gated = (inputs, t)
+            return self._open_gate(GATE_WAIT)
         self._publish_sample(inputs, t)
+
+    def _caught_up(self, wait=0.0) -> bool:
+        """Lockstep: return whether every reader acknowledged the streams; say a long wait."""
+        deadline = time.monotonic() + wait
+        if not all(w.acknowledged(max(0.0, deadline - time.monotonic())) for w in self.streams):
+            line = self.gate_watch.waiting(time.monotonic(), self.odom_pub.readers())
+            if line:
+                self.get_logger().warning(line)
+            return False
+        line = self.gate_watch.ended(time.monotonic())
+        if line:
+            self.get_logger().info(line)
+        return True
+
+    def _open_gate(self, wait=0.0):
+        """Lockstep: publish the gated sample once the readers caught up."""
+        if self._caught_up(wait):
+            (inputs, t), self.gated = self.gated, None
+            self._publish_sample(inputs, t)
 
     def _fail(self, message):
         """End the node on a failure of the flight itself: one FATAL line, exit 1."""
@@ -313,12 +312,15 @@ class QuadSimNode(Node):
                 self.path_pub.publish(self.path.encode(t))
 
     def _watchdog(self):
-        if self.finished:
-            if self.params['sim_node'].on_finish == 'exit' and not self.done.done():
+        if self.finished:  # lockstep exits once its readers have all (however long)
+            if (self.params['sim_node'].on_finish == 'exit' and not self.done.done()
+                    and (not self.lockstep or self.exit_code or self._caught_up())):
                 self.done.set_result(True)
             return
         if not (self.lockstep and self.running):
             return
+        if self.gated is not None:
+            return self._open_gate()
         now = time.monotonic()
         if now - self.last_send > RESEND_PERIOD / 2 and self.command_sub.take_pending():
             return  # a command that came without its doorbell
@@ -408,8 +410,7 @@ class QuadSimNode(Node):
         self.marker_rate = viz.marker_rate
 
     def _retune(self, disturbance: DisturbanceParams):
-        """Apply the runtime-settable disturbance parameters to the running plant."""
-        self.plant.retune(disturbance)
+        self.plant.retune(disturbance)  # the runtime-settable disturbance parameters
 
     def _publish_diagnostics(self):
         c = self.counters
@@ -424,8 +425,9 @@ class QuadSimNode(Node):
             'commands_received': str(c['received']), 'commands_rejected': str(c['rejected']),
             'commands_ignored': str(c['ignored']), 'last_rejection': self.last_rejection,
             'command_timeouts': str(c['command_timeouts']), 'motors_idle': str(self.idle),
-            'lockstep_waits': str(c['lockstep_waits']),
-            'lockstep_resends': str(c['lockstep_resends']), 'overruns': str(c['overruns']),
+            **{k: str(c[k]) for k in ('lockstep_waits', 'lockstep_resends', 'overruns')},
+            'observer_waits': str(self.gate_watch.stalls),  # lockstep: the gate held so long
+            'publishes_dropped': str(sum(w.refused for w in self.streams)),
             **self.latency.diagnostics(),
             'command_source': self.command_sub.arbiter.followed_name(),
             'commands_refused': str(self.command_sub.arbiter.refused_total),

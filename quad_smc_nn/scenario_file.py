@@ -11,6 +11,7 @@ from typing import Any, Dict
 
 from quad_smc_nn.core.params import ParameterError
 from quad_smc_nn.core.scenario import Scenario
+from quad_smc_nn.files import atomic_write
 import yaml
 
 CONVENTIONS_KEY = 'conventions'
@@ -59,7 +60,6 @@ def load(path: str) -> Scenario:
 
 
 def write(scenario: Scenario, path: str, conventions: int) -> None:
-    """Write a scenario as YAML (every field, so the file alone says what flew)."""
-    with open(path, 'w', encoding='utf-8') as stream:
-        yaml.safe_dump({CONVENTIONS_KEY: conventions, **scenario.as_dict()}, stream,
-                       sort_keys=False)
+    """Write a scenario as YAML (every field, so the file alone says what flew), whole or not."""
+    atomic_write(path, yaml.safe_dump({CONVENTIONS_KEY: conventions, **scenario.as_dict()},
+                                      sort_keys=False))

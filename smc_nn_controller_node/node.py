@@ -30,6 +30,7 @@ from quad_smc_nn.ros.clock_reader import ClockReader, NodeClockFeed, STALL
 from quad_smc_nn.ros.parameters import LiveParameters, NODE_PARAMETERS
 from quad_smc_nn.ros.peers import SingleClock
 from quad_smc_nn.ros.runtime import run_node
+from quad_smc_nn.ros.writers import GraphWriter, writer_depth
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -62,12 +63,11 @@ class ControllerNode(Node):
         self.controller = make_controller(self.vehicle, self.params['controller'], self.period)
         self.labels = telemetry_labels(self.controller.telemetry())
         self.encode_telemetry = wire.TelemetryEncoder(self.labels)
-        self.command_pub = self.create_publisher(JointState, topics.COMMAND,
-                                                 topics.qos(topics.COMMAND))
-        self.telemetry_pub = self.create_publisher(Float64MultiArray, topics.TELEMETRY,
-                                                   topics.qos(topics.TELEMETRY))
-        self.diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
-                                                     topics.qos(topics.DIAGNOSTICS))
+        depth = writer_depth(self.params['graph'], self.rate)
+        self.command_pub = GraphWriter(self, JointState, topics.COMMAND, depth)
+        self.telemetry_pub = GraphWriter(self, Float64MultiArray, topics.TELEMETRY, depth)
+        self.diagnostics_pub = GraphWriter(self, DiagnosticArray, topics.DIAGNOSTICS,
+                                           writer_depth(self.params['graph'], 1.0))
         # The per-sample messages travel as CDR bytes: quad_smc_nn/ros/wire.py. The newest
         # state wins (keep last 1): fallen behind, the controller answers the newest state
         # and skips the superseded ones; references are kept by sample (a few queued).

@@ -114,7 +114,7 @@ def test_a_signal_to_the_orchestrator_leaves_no_child_and_a_valid_bag(tmp_path, 
         stopped_in = time.monotonic() - started
     finally:
         stop_bringup(proc)
-    assert proc.returncode == 130, stderr
+    assert proc.returncode == 128 + sig, stderr  # 130 for SIGINT, 143 for SIGTERM
     assert signal.Signals(sig).name in stderr
     assert stopped_in < 20.0
     assert not children_of(out)

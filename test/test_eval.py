@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from quad_smc_nn import scenario_file
 from quad_smc_nn.analysis.study import evaluate_run
+from quad_smc_nn.bag import reader
 from quad_smc_nn.bag.flight_log import flight_log, SCENARIO_FILE
 from quad_smc_nn.core.offline import fly
 from quad_smc_nn.core.scenario import Scenario
@@ -72,7 +73,11 @@ def record_flight(bag_dir: Path, scenario: Scenario) -> Path:
         observer.close()
         output = bh.stop_recorder(recorder)  # after the graph: SIGINT finalizes the bag
     assert ready, 'the recorder did not subscribe to ' + ', '.join(EARLY_TOPICS)
-    assert recorder.returncode == 0, output
+    # 3: the bag lacks messages; here only a viewer stream's may be missing (a path whose
+    # writer keeps its newest only), never the flight's.
+    assert recorder.returncode in (0, 3), output
+    gaps = reader.record(str(bag_dir))['gaps']
+    assert all(g['topic'] in (topics.PATH, topics.MARKERS) for g in gaps), gaps
     scenario_file.write(scenario, str(bag_dir / SCENARIO_FILE), topics.CONVENTIONS)
     return bag_dir
 
@@ -111,10 +116,12 @@ def test_bag_metrics_equal_the_offline_flight(bags):
     log, info = flight_log(str(bags['smc_nn']))
     assert info['scenario_source'].endswith(SCENARIO_FILE)
     offline = fly(scenario)
-    # Samples 0..N-1; the final state (never stepped, no applied input) is dropped.
+    # Samples 0..N-1; the final state (never stepped, no applied input) is left out, and
+    # not counted as dropped: nothing is missing.
     assert info['samples'] == len(offline['t']) == int(DURATION * 250)
-    assert info['dropped'] == {'total': 1, 'lacking': {
-        topics.REFERENCE: 0, topics.CONTROL_INPUTS: 1, topics.COMMAND: 0, topics.TELEMETRY: 0}}
+    assert info['dropped'] == {'total': 0, 'lacking': {
+        topics.REFERENCE: 0, topics.CONTROL_INPUTS: 0, topics.COMMAND: 0, topics.TELEMETRY: 0}}
+    assert info['gaps'] == []
     assert np.allclose(log['t'], offline['t'], rtol=0, atol=1e-9)
     assert np.abs(log['position'] - offline['position']).max() < 1e-9
     ours, theirs = evaluate_run(scenario, log), evaluate_run(scenario, offline)

@@ -12,8 +12,8 @@ DRIVER = r"""
 import multiprocessing, os, sys, time
 from concurrent.futures import ProcessPoolExecutor
 from bringup_scripts.evaluate import _leave_signals_to_the_parent
-pool = ProcessPoolExecutor(max_workers=2, mp_context=multiprocessing.get_context('forkserver'),
-                           initializer=_leave_signals_to_the_parent, initargs=(os.getpid(),))
+pool = ProcessPoolExecutor(max_workers=2, mp_context=multiprocessing.get_context('spawn'),
+                           initializer=_leave_signals_to_the_parent)
 futures = [pool.submit(time.sleep, 120) for _ in range(2)]
 time.sleep(0.5)
 print(' '.join(str(p) for p in pool._processes), flush=True)
@@ -48,9 +48,8 @@ def test_workers_run_at_the_lowest_cpu_weight():
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
     from bringup_scripts.evaluate import _leave_signals_to_the_parent
-    with ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context('forkserver'),
-                             initializer=_leave_signals_to_the_parent,
-                             initargs=(os.getpid(),)) as pool:
+    with ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context('spawn'),
+                             initializer=_leave_signals_to_the_parent) as pool:
         niceness = pool.submit(os.getpriority, os.PRIO_PROCESS, 0).result(timeout=60)
     assert niceness == 19
     assert os.getpriority(os.PRIO_PROCESS, 0) < 19  # and not this process

@@ -67,8 +67,11 @@ def test_kill_9_mid_flight_names_the_culprit_and_keeps_the_bag(tmp_path, node):
     finally:
         gh.stop_bringup(proc)
         observer.close()
-    assert proc.returncode == 1, stderr
-    assert node in stderr and 'SIGKILL' in stderr, stderr
+    # A node of the flight killed: the flight failed (1); the recorder: the record is
+    # incomplete and lockstep, which waits for it, stopped the flight (3).
+    assert proc.returncode == (3 if node == 'mcap_recorder_node' else 1), stderr
+    assert (node if node != 'mcap_recorder_node' else 'the recorder') in stderr, stderr
+    assert 'SIGKILL' in stderr, stderr
     seen = sorted(_stamps_before(observer.records[topics.ODOM], killed_at))
     assert seen and seen[-1] > 6e9
     # What a killed writer had sent but the recorder had not yet received (or was waiting to

@@ -28,6 +28,7 @@ from quad_smc_nn.ros.markers import reference_markers
 from quad_smc_nn.ros.parameters import LiveParameters, NODE_PARAMETERS
 from quad_smc_nn.ros.peers import SingleClock
 from quad_smc_nn.ros.runtime import run_node
+from quad_smc_nn.ros.writers import GraphWriter, writer_depth
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from trajectory_msgs.msg import MultiDOFJointTrajectory
@@ -56,8 +57,8 @@ class TrajectoryNode(Node):
         # After a /clock gap: the samples missed in the last trajectory_node.backlog.
         self.backlog = int(round(self.params['trajectory_node'].backlog * self.rate))
         self.trajectory = make_trajectory(self.params['trajectory'])
-        self.publisher = self.create_publisher(MultiDOFJointTrajectory, topics.REFERENCE,
-                                               topics.qos(topics.REFERENCE))
+        self.publisher = GraphWriter(self, MultiDOFJointTrajectory, topics.REFERENCE,
+                                     writer_depth(self.params['graph'], self.rate))
         # CDR bytes in and out: quad_smc_nn/ros/wire.py. The newest /clock, read each poll.
         self.clock_reader = ClockReader(self.context, f'_{self.get_name()}_clock')
         self.markers_pub = self.create_publisher(MarkerArray, topics.MARKERS,

@@ -26,7 +26,6 @@ import json
 import math
 import multiprocessing
 import os
-import signal
 import socket
 import time
 from typing import Any, Callable, Dict, Iterator, List, Mapping, Optional, Sequence, Tuple
@@ -230,15 +229,6 @@ class Store:
             self._lock = None
 
 
-def _die_with_parent():
-    """Pool worker: Ctrl-C goes to the driver; the worker is killed when its parent dies."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
-    except (AttributeError, OSError):
-        pass
-
-
 Job = Tuple[int, List[Scenario], bool]  # (number, scenarios, as a batch)
 # glibc's mallopt parameters, and what a worker sets them to.
 _M_TRIM_THRESHOLD, _M_TOP_PAD, _M_MMAP_THRESHOLD = -1, -2, -3
@@ -271,20 +261,39 @@ def _call(job):
     return number, results, time.process_time() - cpu
 
 
-def _local(work: Work, jobs: List[Job], processes: int):
-    """Yield (job number, results, CPU s) as the pool finishes them (inline with one process)."""
-    if processes == 1 or len(jobs) == 1:
+def _local(work: Work, jobs: List[Job], processes: int, stops=None):
+    """
+    Yield (job number, results, CPU s) as the pool finishes them.
+
+    Inline with one process and no ``stops``; with a StopRule the pool is used even for
+    one process, so that a stop asked while a chunk flies (it may take a minute) is
+    honoured at once: the workers are killed, the chunk in hand lost, the finished ones
+    kept, and StopRequested raised. A ProcessPoolExecutor, not a multiprocessing Pool:
+    a Pool's idle worker holds its task queue's lock while it waits, and Pool.terminate()
+    after that worker was killed waited for the lock forever (the stop hunt's find).
+    """
+    if stops is None and (processes == 1 or len(jobs) == 1):
         for job in jobs:
             yield _call((work, *job))
         return
-    context = multiprocessing.get_context('forkserver')
-    pool = context.Pool(processes, initializer=_die_with_parent)
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from quad_smc_nn.workers import leave_signals_to_parent, starting_workers, stop_pool
+    context = multiprocessing.get_context('spawn')  # quad_smc_nn/workers.py says why
+    pool = ProcessPoolExecutor(min(processes, len(jobs)), mp_context=context,
+                               initializer=leave_signals_to_parent)
     try:
-        yield from pool.imap_unordered(_call, [(work, *job) for job in jobs])
-        pool.close()
-    finally:
-        pool.terminate()
-        pool.join()
+        with starting_workers():  # the workers start as the jobs are submitted
+            pending = {pool.submit(_call, (work, *job)) for job in jobs}
+        while pending:
+            done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+            for future in done:
+                yield future.result()
+            if stops is not None:
+                stops.check()
+    except BaseException:
+        stop_pool(pool, hurry=lambda: True)  # a chunk in hand is lost; the finished kept
+        raise
+    pool.shutdown()
 
 
 def connect_ray(address: Optional[str] = None, cpus: Optional[int] = None):
@@ -343,14 +352,18 @@ def _ray_call(work, number, scenarios, batched):
 
 
 def _ray(work: Work, jobs: List[Job], address: Optional[str],
-         cpus: Optional[int], nodes: Optional[set] = None):
+         cpus: Optional[int], nodes: Optional[set] = None, stops=None):
     """Yield (job number, results, CPU s) as Ray tasks finish; record the nodes that ran them."""
     ray = connect_ray(address, cpus)
     remote = ray.remote(num_cpus=1, max_retries=2)(_ray_call)
     pending = [remote.remote(work, *job) for job in jobs]
     try:
         while pending:
-            ready, pending = ray.wait(pending, num_returns=1)
+            ready, pending = ray.wait(pending, num_returns=1, timeout=0.2)
+            if stops is not None:
+                stops.check()
+            if not ready:
+                continue
             number, results, cpu, node = ray.get(ready[0])
             if nodes is not None:
                 nodes.add(node)
@@ -372,7 +385,7 @@ def run(scenarios: Sequence[Scenario], work: Work, jobs: int = 2,
         chunk: Optional[int] = None, engine: str = 'local', address: Optional[str] = None,
         store: Optional[Store] = None, progress: Optional[str] = 'campaign',
         nodes: Optional[set] = None, min_batch: int = 1,
-        stats: Optional[Dict[str, float]] = None) -> List[Dict[str, Any]]:
+        stats: Optional[Dict[str, float]] = None, stops=None) -> List[Dict[str, Any]]:
     """
     Fly every scenario with ``work``, chunk by chunk; return the results in order.
 
@@ -380,6 +393,8 @@ def run(scenarios: Sequence[Scenario], work: Work, jobs: int = 2,
     appended to it. ``progress`` is the bar's label (None: no bar). On Ray,
     ``nodes`` collects the IDs of the nodes that ran a chunk; ``stats`` gets the
     chunks flown and the CPU seconds their work took in the workers ('chunks', 'cpu_s').
+    ``stops`` (a StopRule): a stop asked meanwhile raises StopRequested once what has
+    finished is stored (the same call flies the rest).
     """
     stats = {} if stats is None else stats
     stats.update(chunks=0, cpu_s=0.0)
@@ -402,8 +417,8 @@ def run(scenarios: Sequence[Scenario], work: Work, jobs: int = 2,
             batched = batched_groups(scenarios, min_batch)
             jobs_list = [(n, [scenarios[i] for i in c], batch_key(scenarios[c[0]]) in batched)
                          for n, c in enumerate(chunks)]
-            finished = (_local(work, jobs_list, count) if engine == 'local'
-                        else _ray(work, jobs_list, address, jobs, nodes))
+            finished = (_local(work, jobs_list, count, stops) if engine == 'local'
+                        else _ray(work, jobs_list, address, jobs, nodes, stops))
             for number, results, cpu in finished:
                 stats['chunks'] += 1
                 stats['cpu_s'] += cpu

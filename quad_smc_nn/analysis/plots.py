@@ -11,6 +11,13 @@ from typing import Dict, Mapping, Sequence
 
 import numpy as np
 from quad_smc_nn.analysis.metrics import GAIN_NAMES, PAPER_TABLE4
+from quad_smc_nn.files import atomic_path
+
+
+def _save(fig, path: str) -> None:
+    """Save a figure whole or not at all (a full disk or a stop leaves no half PNG)."""
+    with atomic_path(path) as temporary:
+        fig.savefig(temporary, dpi=90)
 
 
 def _pyplot():
@@ -89,7 +96,7 @@ def flight_figure(log: Mapping[str, np.ndarray], title: str, path: str) -> str:
         ax.set_axis_off()
     ax.set_xlabel('t [s]')
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    _save(fig, path)
     plt.close(fig)
     return path
 
@@ -109,7 +116,7 @@ def altitude_comparison(logs: Dict[str, Mapping[str, np.ndarray]], title: str,
     axes[-1, 0].set_xlabel('t [s]')
     fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    _save(fig, path)
     plt.close(fig)
     return path
 
@@ -127,7 +134,7 @@ def thrust_comparison(logs: Dict[str, Mapping[str, np.ndarray]], title: str, pat
     ax.set_title(title)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    _save(fig, path)
     plt.close(fig)
     return path
 
@@ -159,7 +166,7 @@ def table4_figure(results: Sequence[Mapping], path: str) -> str:
     ax.set_title('Table 4: oscillation time on U1, A = B = C = D = 0.8')
     ax.legend(fontsize=8, ncol=2)
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    _save(fig, path)
     plt.close(fig)
     return path
 
@@ -190,7 +197,7 @@ def robustness_boxes(groups: Dict[str, Dict[str, Sequence[float]]], ylabel: str,
         ax.set_axis_off()
     fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    _save(fig, path)
     plt.close(fig)
     return path
 
@@ -224,7 +231,7 @@ def robustness_curves(rows: Sequence[Mapping], path: str, bound: float) -> str:
     fig.suptitle(f'RMSE against disturbance magnitude (solid: median, dotted: 90th percentile, '
                  f'dashed: success bound {bound:g} m)')
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    _save(fig, path)
     plt.close(fig)
     return path
 
@@ -256,6 +263,6 @@ def adaptation_figure(logs: Dict[str, Mapping[str, np.ndarray]], rotor_speed_max
         row[1].set_title('first 2 s')
         row[1].legend(fontsize=7, ncol=2)
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    _save(fig, path)
     plt.close(fig)
     return path

@@ -17,6 +17,7 @@ from quad_smc_nn.analysis.flight_metrics import BATCH_MIN, fly_metrics, SUCCESS_
 from quad_smc_nn.analysis.study import PAPER_TRAJECTORIES
 from quad_smc_nn.core.controllers import CONTROLLERS as REGISTRY
 from quad_smc_nn.core.scenario import Scenario
+from quad_smc_nn.files import atomic_write
 
 # label -> controller section: every registered controller, SMC-NN with both of its laws.
 CONTROLLERS: Dict[str, Dict[str, str]] = {}
@@ -128,8 +129,8 @@ def chunks(flights: Sequence[Flight], size: int) -> List[List[int]]:
 def run(flights: Sequence[Flight], jobs: int = 2, chunk: Optional[int] = None,
         progress: bool = True, engine: str = 'local', address: Optional[str] = None,
         store: Optional[str] = None, arguments: Optional[Dict[str, Any]] = None,
-        nodes: Optional[set] = None,
-        stats: Optional[Dict[str, float]] = None) -> List[Dict[str, Any]]:
+        nodes: Optional[set] = None, stats: Optional[Dict[str, float]] = None,
+        stops=None) -> List[Dict[str, Any]]:
     """
     Fly every flight in batched chunks; return their metrics in order.
 
@@ -138,13 +139,15 @@ def run(flights: Sequence[Flight], jobs: int = 2, chunk: Optional[int] = None,
     chunk's metrics are written as it completes and a run with the same flights flies
     only the missing ones; ``arguments`` name the flights in the one-line refusal of a
     store that holds other flights. On Ray, ``nodes`` collects the nodes that flew;
-    ``stats`` gets the chunk count and the workers' CPU seconds.
+    ``stats`` gets the chunk count and the workers' CPU seconds; ``stops``: the
+    command's StopRule (campaign.run).
     """
     scenarios = [f.scenario for f in flights]
     kept = campaign.Store(store, scenarios, arguments) if store else None
     return campaign.run(scenarios, fly_metrics, jobs=jobs, chunk=chunk, engine=engine,
                         address=address, store=kept, nodes=nodes, stats=stats,
-                        progress='robustness' if progress else None, min_batch=BATCH_MIN)
+                        progress='robustness' if progress else None, min_batch=BATCH_MIN,
+                        stops=stops)
 
 
 def _stats(values: Sequence[float]) -> Dict[str, float]:
@@ -302,21 +305,19 @@ def write_report(flights: Sequence[Flight], results: Sequence[Dict[str, Any]],
         path = plots.robustness_curves(rows, os.path.join(fig_dir, 'rmse_vs_magnitude.png'),
                                        SUCCESS_BOUND)
         figure_names.append(os.path.relpath(path, out_dir))
-    with open(paths['json'], 'w') as f:
-        json.dump({'flights': len(flights), 'seeds': seeds, 'duration': duration,
-                   'wall_time': wall, 'success_bound_m': SUCCESS_BOUND, 'summary': rows,
-                   'runs': [{'name': fl.scenario.name, 'controller': fl.controller,
-                             'trajectory': fl.trajectory, 'kind': fl.condition.kind,
-                             'magnitude': fl.condition.magnitude, 'seed': fl.seed, **r}
-                            for fl, r in zip(flights, results)]}, f, indent=1, default=str)
+    atomic_write(paths['json'], json.dumps(
+        {'flights': len(flights), 'seeds': seeds, 'duration': duration,
+         'wall_time': wall, 'success_bound_m': SUCCESS_BOUND, 'summary': rows,
+         'runs': [{'name': fl.scenario.name, 'controller': fl.controller,
+                   'trajectory': fl.trajectory, 'kind': fl.condition.kind,
+                   'magnitude': fl.condition.magnitude, 'seed': fl.seed, **r}
+                  for fl, r in zip(flights, results)]}, indent=1, default=str))
     verdicts = beyond.verdict(rows, BEYOND, list(KINDS))
     if verdicts:
         text += '\n' + beyond_section(verdicts, rows, seeds, duration, flights)
-    with open(paths['markdown'], 'w') as f:
-        f.write('# Robustness study: when does the adaptation matter?\n\n')
-        f.write(text + '\n')
-        f.write(''.join(f'![{n}]({n})\n' for n in figure_names) + '\n')
-        f.write(markdown_table(rows) + '\n')
+    atomic_write(paths['markdown'], '# Robustness study: when does the adaptation matter?\n\n'
+                 + text + '\n' + ''.join(f'![{n}]({n})\n' for n in figure_names) + '\n'
+                 + markdown_table(rows) + '\n')
     paths['conclusion'] = text
     return paths
 

@@ -15,6 +15,7 @@ from quad_smc_nn.analysis import beyond, metrics
 from quad_smc_nn.core.controllers import CONTROLLERS
 from quad_smc_nn.core.flight_check import verdict
 from quad_smc_nn.core.scenario import Scenario
+from quad_smc_nn.files import atomic_write
 
 PAPER_TRAJECTORIES = ('circle', 'spiral', 'lemniscate')
 # (controller, A = B = C = D): the paper's three cases plus SMC without disturbance.
@@ -227,14 +228,13 @@ def write_report(results: Sequence[Dict[str, Any]], out_dir: str, title: str,
     os.makedirs(out_dir, exist_ok=True)
     paths = {'json': os.path.join(out_dir, 'study.json'),
              'markdown': os.path.join(out_dir, 'study.md')}
-    with open(paths['json'], 'w') as f:
-        json.dump({'title': title, **extra, 'runs': list(results)}, f, indent=2)
+    atomic_write(paths['json'], json.dumps({'title': title, **extra, 'runs': list(results)},
+                                           indent=2))
     failed = [f'- {r["scenario"]["name"]}: {r["flight"]}' for r in results if r.get('flight')]
-    with open(paths['markdown'], 'w') as f:
-        f.write(f'# {title}\n\n{markdown_table(results)}\n\n{NOTES}\n')
-        if failed:
-            f.write('\nFailed flights:\n\n' + '\n'.join(failed) + '\n')
-        f.write('\n' + findings_markdown(results, extra))
-        for figure in extra.get('adaptation_figures', ()):
-            f.write(f'\n![{figure}]({figure})\n')
+    text = f'# {title}\n\n{markdown_table(results)}\n\n{NOTES}\n'
+    if failed:
+        text += '\nFailed flights:\n\n' + '\n'.join(failed) + '\n'
+    text += '\n' + findings_markdown(results, extra)
+    text += ''.join(f'\n![{figure}]({figure})\n' for figure in extra.get('adaptation_figures', ()))
+    atomic_write(paths['markdown'], text)
     return paths

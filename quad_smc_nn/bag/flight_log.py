@@ -22,11 +22,11 @@ docs/evaluation.md describes the contract.
 import math
 import os
 import struct
-from typing import Any, Dict, Optional, Tuple
+from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 from quad_smc_nn import scenario_file
-from quad_smc_nn.bag.reader import iter_raw, mcap_file, message_class
+from quad_smc_nn.bag.reader import iter_raw, mcap_file, message_class, record
 from quad_smc_nn.bag.schema import BagError
 from quad_smc_nn.core import controllers
 from quad_smc_nn.core.params import ParameterError
@@ -201,6 +201,38 @@ def _read(bag_path: str, conventions: int):
     return by_stamp, counts, labels or []
 
 
+def sample_gaps(t: np.ndarray, period: float) -> List[Dict]:
+    """Return the stretches where samples are missing: [{'after_s', 'before_s', 'missing'}]."""
+    if t.size < 2:
+        return []
+    steps = np.rint(np.diff(t) / period).astype(np.int64)
+    return [{'after_s': float(t[i]), 'before_s': float(t[i + 1]), 'missing': int(steps[i] - 1)}
+            for i in np.flatnonzero(steps > 1)]
+
+
+def bag_record(bag_path: str) -> Optional[Dict]:
+    """Return what the recorder wrote about the bag's completeness (None: none, unreadable)."""
+    try:
+        return record(bag_path)
+    except (BagError, OSError):
+        return None
+
+
+def gap_text(info: Dict) -> str:
+    """Return a few words on what the log lacks: '' when it lacks nothing."""
+    gaps, parts = info['gaps'], []
+    if gaps:
+        missing = sum(g['missing'] for g in gaps)
+        where = ', '.join(f't = {g["after_s"]:.2f}-{g["before_s"]:.2f} s' for g in gaps[:3])
+        more = f' and {len(gaps) - 3} more' if len(gaps) > 3 else ''
+        parts.append(f'{missing:,} samples missing in {len(gaps)} '
+                     f'{"gap" if len(gaps) == 1 else "gaps"} ({where}{more})')
+    end, duration = info['t_end'], info.get('duration') or 0.0
+    if duration and end < duration - 1.5 * info['sample_period']:
+        parts.append(f'the log ends at t = {end:.2f} s of a {duration:g} s flight')
+    return '; '.join(parts) + ': metrics over what is there' if parts else ''
+
+
 def flight_log(bag_path: str, scenario: Optional[Scenario] = None,
                scenario_file: Optional[str] = None) -> Tuple[Dict[str, np.ndarray], Dict]:
     """
@@ -211,9 +243,12 @@ def flight_log(bag_path: str, scenario: Optional[Scenario] = None,
     answering each state, clipped to [0, w_max], which is what the plant applies
     when it has no motor lag (``sim.motor_time_constant`` = 0; with a lag the
     applied speeds trail the command). Samples lacking a required stream are
-    dropped (the final state has no applied input: it is never stepped) and
-    counted in ``info['dropped']``. Raise :class:`EvaluationError` (one line) for a
-    missing or unreadable bag, or one without a required topic (named).
+    left out and counted in ``info['dropped']``, but for the final state, which has no
+    applied input (it is never stepped). ``info['gaps']`` lists the stretches of the
+    log with samples missing (start, end, how many), ``info['record']`` what the
+    recorder wrote about the bag's completeness (None if nothing). Raise
+    :class:`EvaluationError` (one line) for a missing or unreadable bag, or one without
+    a required topic (named).
     """
     source = 'argument'
     if scenario is None:
@@ -230,8 +265,11 @@ def flight_log(bag_path: str, scenario: Optional[Scenario] = None,
     odom = by_stamp[topics.ODOM]
     dropped = {topic: 0 for topic in need if topic != topics.ODOM}
     stamps = []
+    final = max(odom) if odom else None
     for ns in sorted(odom):
         missing = [topic for topic in need[1:] if ns not in by_stamp[topic]]
+        if ns == final and missing:
+            continue  # the final state: never stepped, so no input and no command answer it
         for topic in missing:
             dropped[topic] += 1
         if not missing:
@@ -273,12 +311,14 @@ def flight_log(bag_path: str, scenario: Optional[Scenario] = None,
         'bag': bag_path,
         'samples': len(stamps),
         'odom_stamps': len(odom),
-        'dropped': {'total': len(odom) - len(stamps), 'lacking': dropped},
+        'dropped': {'total': max(dropped.values(), default=0), 'lacking': dropped},
         'messages': counts,
         't_start': float(log['t'][0]),
         't_end': float(log['t'][-1]),
         'sample_period': float(np.median(dt)) if dt.size else None,
-        'gaps': int(np.count_nonzero(dt > 1.5 * np.median(dt))) if dt.size else 0,
+        'gaps': sample_gaps(log['t'], 1.0 / scenario.sim.control_rate),
+        'duration': scenario.sim.duration,  # the flight's; the log may end sooner
+        'record': bag_record(bag_path),
         'rotor_speed_max': w_max,
         'clipped_commands': int(clipped),
         'telemetry_sections': [name for name, _ in sections],

@@ -228,6 +228,46 @@ def read_messages(path: str, topics: Optional[Iterable[str]] = None) -> Iterator
                deserialize_message(raw.data, cls))
 
 
+RECORD = 'quad_smc_nn_record'  # the recorder's record of what a bag lacks (bag/writer.py)
+
+
+def record(path: str) -> Optional[Dict]:
+    """
+    Return what the recorder wrote about the bag's completeness, or None (none written).
+
+    {'complete': bool, 'gaps': [{'topic', 'missing', 'after_s', 'before_s', 'cause',
+    'to_end'}, ...], 'write_error': str}: from the MCAP metadata record of a finalized
+    file, else from metadata.yaml's custom_data.
+    """
+    values = None
+    file_path = mcap_file(path)
+    with open(file_path, 'rb') as stream:
+        try:
+            for entry in make_reader(stream).iter_metadata():
+                if entry.name == RECORD:
+                    values = dict(entry.metadata)
+        except (McapError, EOFError, ValueError, OSError, KeyError, IndexError):
+            values = None
+    meta = os.path.join(os.path.dirname(file_path), METADATA_FILE)
+    if values is None and os.path.isfile(meta):
+        try:
+            with open(meta, encoding='utf-8') as stream:
+                custom = yaml.safe_load(stream)['rosbag2_bagfile_information'].get(
+                    'custom_data')
+            if isinstance(custom, dict) and 'complete' in custom:
+                values = custom
+        except (OSError, yaml.YAMLError, KeyError, TypeError, AttributeError):
+            values = None
+    if values is None:
+        return None
+    try:
+        gaps = yaml.safe_load(values.get('gaps') or '[]') or []
+    except yaml.YAMLError:
+        gaps = []
+    return {'complete': values.get('complete') == 'true', 'gaps': gaps,
+            'write_error': values.get('write_error', '')}
+
+
 def summary(path: str) -> Dict:
     """
     Describe a bag: per topic its type, count, first/last log time and rate.
@@ -247,15 +287,21 @@ def summary(path: str) -> Dict:
             library = header.library
         except (McapError, EOFError, ValueError):
             pass
+    from quad_smc_nn.ros.wire import message_stamp_ns
+    stamps: Dict[str, set] = {}  # topic -> the distinct sim-time stamps of its messages
     for message in iter_raw(file_path, ordered=False):
         entry = topics.get(message.topic)
         if entry is None:
             entry = topics[message.topic] = {
                 'type': message.type_name, 'count': 0,
                 'first_ns': message.log_time, 'last_ns': message.log_time}
+            stamps[message.topic] = set()
         entry['count'] += 1
         entry['first_ns'] = min(entry['first_ns'], message.log_time)
         entry['last_ns'] = max(entry['last_ns'], message.log_time)
+        stamp = message_stamp_ns(message.type_name, message.data)
+        if stamp is not None:
+            stamps[message.topic].add(stamp)
     if stats is not None:
         compressions = {index.compression or 'none' for index in stats.chunk_indexes}
         for channel in stats.channels.values():
@@ -263,9 +309,15 @@ def summary(path: str) -> Dict:
                 schema = stats.schemas.get(channel.schema_id)
                 topics[channel.topic] = {'type': schema.name if schema else '', 'count': 0,
                                          'first_ns': None, 'last_ns': None}
-    for entry in topics.values():
+    for topic, entry in topics.items():
         span = (entry['last_ns'] - entry['first_ns']) if entry['count'] > 1 else 0
         entry['rate_hz'] = (entry['count'] - 1) / (span * 1e-9) if span > 0 else 0.0
+        # In sim time: distinct stamps over their span (a 250 Hz stream recorded in
+        # lockstep is 250 Hz, whatever its wall rate; resends count once).
+        seen = stamps.get(topic) or ()
+        sim_span = (max(seen) - min(seen)) * 1e-9 if len(seen) > 1 else 0.0
+        entry['sim_rate_hz'] = (len(seen) - 1) / sim_span if sim_span > 0 else None
+        entry['stamps'] = len(seen)
     firsts = [e['first_ns'] for e in topics.values() if e['first_ns'] is not None]
     lasts = [e['last_ns'] for e in topics.values() if e['last_ns'] is not None]
     start, end = (min(firsts), max(lasts)) if firsts else (None, None)
@@ -283,4 +335,5 @@ def summary(path: str) -> Dict:
     }
     if stats is not None and stats.statistics is not None:
         result['statistics_message_count'] = stats.statistics.message_count
+    result['record'] = record(path)
     return result

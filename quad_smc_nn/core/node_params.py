@@ -25,6 +25,11 @@ class GraphParams(ParamGroup):
                                   'node, as real-time control loops run; 0: the default '
                                   'scheduler. Needs CAP_SYS_NICE or root: refused, the node '
                                   'warns once and runs on', 0, 98)
+    writer_history: float = spec(5.0, 's', 'realtime: how much of each stream its writer '
+                                 'keeps for a reader that falls behind (the recorder): a '
+                                 'publish never waits for a reader, and one further behind '
+                                 'loses the oldest samples, which the bag counts (lockstep '
+                                 'keeps all: the flight waits for its readers)', 0.01, 60.0)
 
 
 @dataclass(frozen=True)
@@ -36,6 +41,10 @@ class SimNodeParams(ParamGroup):
                                    'command for the current state is this late', 0.01, 3600.0)
     lockstep_on_timeout: str = spec('wait', '', 'lockstep, after the timeout: keep waiting, or '
                                     'hold the last command and step on', choices=('wait', 'hold'))
+    observer_gate: int = spec(10000, 'samples', 'lockstep: every this many samples, and '
+                              'before it exits, the sim waits until every reader acknowledged '
+                              'its streams (a lagging recorder holds the flight, never a '
+                              'writer in the middle of it)', 1, 30000)
     command_timeout: float = spec(0.5, 's (sim)', 'no valid command for this long: motors to '
                                   'idle (0 rad/s)', 0.001, 3600.0)
     wait_for_subscribers: int = spec(1, '', 'start once /quad/odom has this many matched '
@@ -131,10 +140,15 @@ class RecorderParams(ParamGroup):
                       'it at once; once it falls behind (idle_lag) it returns to the batch '
                       'policy for the rest of the recording. Without the right to return '
                       '(CAP_SYS_NICE, as root, or RLIMIT_NICE) it stays in the batch policy')
+    on_write_error: str = spec('continue', '', 'when the bag cannot be written any more (a '
+                               'full disk): finalize it and go on counting what it lacks '
+                               '(continue: realtime, the flight flies on) or finalize it and '
+                               'exit (stop: lockstep, whose flight then stops); exit code 3 '
+                               'either way', choices=('continue', 'stop'))
     idle_lag: float = spec(0.5, 's (wall)', 'under SCHED_IDLE, how long one of its threads '
                            'may wait for a CPU on end before the recorder returns to the batch '
-                           "policy (its queues and its writers' keep-all histories hold what "
-                           'arrives meanwhile)', 0.05, 10.0)
+                           "policy (its queues and its writers' histories hold what arrives "
+                           'meanwhile)', 0.05, 10.0)
 
 
 NODE_GROUPS = (GraphParams, SimNodeParams, ControllerNodeParams, TrajectoryNodeParams, VizParams,

@@ -62,7 +62,7 @@ NODE_PARAMETERS: Dict[str, Tuple[GroupSpec, ...]] = {
         GroupSpec(TrajectoryParams, runtime=('kind', 'hover_x', 'hover_y', 'hover_z',
                                              'hover_yaw', 'time_offset')),
         GroupSpec(SimParams, names=('physics_rate', 'control_rate')),
-        GroupSpec(GraphParams, names=('realtime_priority',)),
+        GroupSpec(GraphParams),
         GroupSpec(TrajectoryNodeParams),
         GroupSpec(VizParams, runtime=('marker_rate',)),
     ),

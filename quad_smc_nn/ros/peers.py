@@ -101,3 +101,36 @@ class SingleClock:
                 'ROS_DOMAIN_ID')
         elif len(names) <= 1:
             self.reported = False
+
+
+class TimeModes:
+    """
+    Ask every publisher of a topic (the sim's commanders) its ``graph.time_mode``.
+
+    :meth:`check` returns None while a question is open (or a publisher is still
+    unnamed: :func:`named_peers`), else the line of a mismatch, '' when all agree.
+    A publisher without the parameter (a plain ROS node) agrees.
+    """
+
+    def __init__(self, node, topic: str, mode: str, who: str):
+        self.node, self.topic, self.mode, self.who = node, topic, mode, who
+        self.questions = {}  # peer -> PeerParameter of its graph.time_mode
+        self.unnamed_since = 0.0  # monotonic time a publisher was first seen unnamed
+
+    def check(self) -> Optional[str]:
+        """Advance the questions; return None (not yet), '' (agreed) or the mismatch."""
+        peers, self.unnamed_since = named_peers(
+            self.node.get_publishers_info_by_topic(self.topic), time.monotonic(),
+            self.unnamed_since)
+        if peers is None:
+            return None
+        for peer in peers:
+            if peer not in self.questions:
+                self.questions[peer] = PeerParameter(self.node, peer, 'graph.time_mode')
+        if not all(q.poll() for q in self.questions.values()):
+            return None
+        for peer, question in self.questions.items():
+            if question.value and question.value != self.mode:
+                return (f'time mode mismatch: {self.who} is {self.mode} but {peer} is '
+                        f'{question.value}; give both the same graph.time_mode')
+        return ''

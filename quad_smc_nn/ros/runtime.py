@@ -10,6 +10,17 @@ from quad_smc_nn.ros.parameters import default_args
 
 SPIN_TIMEOUT = 0.05  # s: how often the spin loop looks at the stop flag of the signal handlers
 ACK_TIMEOUT = 5.0  # s: at exit, how long a publisher waits for its readers to acknowledge
+_STOP = []  # the signals run_node's handlers received (a handler only records them)
+
+
+def stopping() -> bool:
+    """Return whether SIGINT or SIGTERM asked the node of this process to stop."""
+    return bool(_STOP)
+
+
+def hurried() -> bool:
+    """Return whether a second signal asked to stop at once (no waiting for readers)."""
+    return len(_STOP) > 1
 
 
 def make_executor(context=None, kind: str = 'events'):
@@ -135,10 +146,12 @@ def run_node(factory: Callable[[], Any], name: str, args=None, **defaults) -> in
     from rclpy.duration import Duration
     from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
+    from quad_smc_nn.ros import dds
+    dds.use_profile(os.environ)  # by hand too: no shared memory (dds.py), faster discovery
     rclpy.init(args=default_args(args, **defaults) if defaults else args,
                signal_handler_options=SignalHandlerOptions.NO)
-    stop = []
-    previous = {s: signal.signal(s, lambda signum, frame: stop.append(signum))
+    _STOP.clear()
+    previous = {s: signal.signal(s, lambda signum, frame: _STOP.append(signum))
                 for s in (signal.SIGINT, signal.SIGTERM)}
     node = None
     try:
@@ -160,7 +173,7 @@ def run_node(factory: Callable[[], Any], name: str, args=None, **defaults) -> in
         step = getattr(node, 'spin_step', None) or (
             lambda executor, timeout: executor.spin_once(timeout_sec=timeout))
         # spin_once in a loop: EventsExecutor.spin() of rclpy 7.1.6 stalls timers here.
-        while rclpy.ok() and not stop and not (done is not None and done.done()):
+        while rclpy.ok() and not _STOP and not (done is not None and done.done()):
             step(executor, SPIN_TIMEOUT)
     except ParameterError as error:
         rclpy.logging.get_logger(name).error(str(error))
@@ -173,6 +186,8 @@ def run_node(factory: Callable[[], Any], name: str, args=None, **defaults) -> in
             if finish is not None:
                 finish(executor)
             for publisher in node.publishers:
+                if hurried():
+                    break  # a second signal: no waiting for the readers
                 try:
                     publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT))
                 except Exception:  # noqa: B902 (a context already shut down: nothing to wait for)

@@ -86,10 +86,15 @@ def available() -> bool:
 
 
 class SourceTaker:
-    """Take from one rclpy subscription: (CDR bytes, publisher GID, sample number) or None."""
+    """
+    Take from one subscription: (CDR bytes, publisher GID, sample number) or None.
+
+    ``subscription``: an rclpy Subscription or its rcl handle. After a take,
+    ``source_timestamp`` and ``received_timestamp`` (ns) are those of the message taken.
+    """
 
     def __init__(self, subscription, capacity: int = 4096):
-        self._subscription = subscription
+        self._handle = getattr(subscription, 'handle', subscription)
         rcl, rcutils = _api()
         self._rcl, self._rcutils = rcl, rcutils
         self._bytes = _Bytes()
@@ -101,7 +106,7 @@ class SourceTaker:
 
     def take(self) -> Optional[Tuple[bytes, bytes, int]]:
         """Return the next queued message with its source, or None when there is none."""
-        handle = self._subscription.handle
+        handle = self._handle
         with handle:  # alive while rcl takes
             ret = self._rcl.rcl_take_serialized_message(
                 ctypes.c_void_p(handle.pointer), ctypes.byref(self._bytes),
@@ -113,6 +118,16 @@ class SourceTaker:
         data = ctypes.string_at(self._bytes.buffer, self._bytes.buffer_length)
         return (data, bytes(self._info.publisher_gid.data),
                 int(self._info.publication_sequence_number))
+
+    @property
+    def source_timestamp(self) -> int:
+        """Return the writer's send time (ns) of the message taken last."""
+        return int(self._info.source_timestamp)
+
+    @property
+    def received_timestamp(self) -> int:
+        """Return the reception time (ns) of the message taken last."""
+        return int(self._info.received_timestamp)
 
     def close(self) -> None:
         """Free the buffer."""

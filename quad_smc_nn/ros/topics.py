@@ -22,16 +22,28 @@ ROTOR_NAMES = ('rotor_1', 'rotor_2', 'rotor_3', 'rotor_4')
 SAMPLED = (ODOM, REFERENCE, COMMAND, CONTROL_INPUTS, DISTURBANCE, TELEMETRY)
 
 
-def qos(topic: str):
-    """
-    Return the QoS profile of a topic.
+# Realtime writers keep at most this many samples of history (the Fast DDS profile's
+# resource limit, fastdds_profile.xml, is above it).
+MAX_HISTORY = 20000
 
-    Every topic's publishers: /quad/path: reliable, keep last 1, transient local (a late
-    viewer gets the latest path); /quad/markers: reliable, keep last 10 (a viewer's
-    default QoS matches it); everything else, /clock included: reliable, volatile,
-    KEEP_ALL: lockstep runs the 250 Hz streams at kHz wall rates, and a keep-last writer
-    drops what a slower reader (a recorder on a busy machine) has not acknowledged once
-    its history is full; with KEEP_ALL it waits instead. /clock's readers follow ROS's
+
+def history_depth(seconds: float, rate: float) -> int:
+    """Return the keep-last depth that holds ``seconds`` of a stream at ``rate`` Hz."""
+    return max(1, min(MAX_HISTORY, int(math.ceil(seconds * rate))))
+
+
+def qos(topic: str, depth: int = 0):
+    """
+    Return the QoS profile of a topic's publishers.
+
+    /quad/path: reliable, keep last 1, transient local (a late viewer gets the latest
+    path); /quad/markers: reliable, keep last 10 (a viewer's default QoS matches it);
+    everything else, /clock included, reliable and volatile with the history the time
+    mode needs (docs/graph.md, "Observers"): ``depth`` 0 (lockstep) keeps all, so a
+    reader that falls behind (the recorder) holds the flight and loses nothing: lockstep
+    is virtual time; ``depth`` > 0 (realtime) keeps the last ``depth`` samples
+    (:func:`history_depth`), so no reader can make a publish wait: one that falls further
+    behind loses the oldest, which the recorder counts. /clock's readers follow ROS's
     clock QoS (:func:`clock_subscription_qos`), which a reliable writer serves.
     """
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -40,7 +52,8 @@ def qos(topic: str):
                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
     if topic == MARKERS:
         return QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-    return QoSProfile(depth=100, history=HistoryPolicy.KEEP_ALL,
+    history = HistoryPolicy.KEEP_LAST if depth > 0 else HistoryPolicy.KEEP_ALL
+    return QoSProfile(depth=depth if depth > 0 else 100, history=history,
                       reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 
 
@@ -49,7 +62,7 @@ def latest_qos(depth: int = 1):
     Return the QoS of a control-path reader: reliable, keep last ``depth`` (newest wins).
 
     A controller that falls behind takes the newest state and skips the superseded ones
-    (SPEC 9); the writers stay keep-all, so the recorder still gets every sample.
+    (SPEC 9); the writers keep more (:func:`qos`), for the recorder.
     """
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
     return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE,

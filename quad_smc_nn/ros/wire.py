@@ -374,3 +374,30 @@ class TelemetryEncoder:
         for section, _ in TELEMETRY_SECTIONS:
             data.extend(float(v) for v in telemetry.get(section, ()))
         return self._head + self._data.pack(*data)
+
+
+# Types whose serialized form starts with a stamp: a std_msgs/Header or a builtin Time.
+STAMPED_FIRST = {'rosgraph_msgs/msg/Clock', 'nav_msgs/msg/Odometry', 'nav_msgs/msg/Path',
+                 'geometry_msgs/msg/WrenchStamped', 'sensor_msgs/msg/JointState',
+                 'trajectory_msgs/msg/MultiDOFJointTrajectory',
+                 'diagnostic_msgs/msg/DiagnosticArray'}
+
+
+def message_stamp_ns(type_name: str, data: bytes) -> Optional[int]:
+    """
+    Return the sim time (ns) a serialized message stands for, or None if it has none.
+
+    Its header stamp (or /clock's time); the telemetry's first value when its layout's
+    first label begins with 'stamp'. None for other types, and for bytes that are not
+    such a message.
+    """
+    try:
+        if type_name in STAMPED_FIRST:
+            return header_stamp_ns(data)
+        if type_name == 'std_msgs/msg/Float64MultiArray':
+            label, values = float64_array_cdr(data)
+            if label.startswith('stamp') and values:
+                return int(round(values[0] * 1e9))
+    except (ValueError, struct.error, UnicodeDecodeError, IndexError):
+        pass
+    return None

@@ -1,0 +1,108 @@
+"""
+How a command stops on SIGINT and SIGTERM (SPEC 9, "Stops"): one rule for every tool.
+
+A signal handler only records the signal (:meth:`StopRule.received`: a list append, no
+lock, no I/O); the command looks at the rule where it can stop cleanly
+(:meth:`StopRule.check` raises :class:`StopRequested` there), and the rule says how:
+
+- the first signal: stop in order: the flight in hand ends with its bag finalized,
+  what finished is kept, nothing is half written (files go whole: quad_smc_nn/files.py);
+- a second one (the user insists, or a supervisor's escalation): hurry, children are
+  killed rather than waited for (``hurried``), and a half-finished bag is left as it is,
+  readable up to its last complete chunk;
+- the exit code is 128 + the first signal: 130 for SIGINT, 143 for SIGTERM;
+- one line says what was kept and how to go on (:meth:`StopRule.line`).
+
+SIGINT and SIGTERM are alike: to the command or to its whole process group (a
+terminal's Ctrl-C, a CI timeout, ``systemctl stop``, a container stop), once or
+repeatedly, at any moment of its life.
+"""
+
+import signal
+from typing import Callable, Dict, List, Optional
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+class StopRequested(Exception):
+    """A stop was asked: raised by :meth:`StopRule.check` where the command can stop."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+    def __str__(self) -> str:
+        return f'stopped by {signal.Signals(self.signum).name}'
+
+
+class StopRule:
+    """The signals a command received, and what they ask of it."""
+
+    def __init__(self):
+        self.signals: List[int] = []
+
+    def received(self, signum: int, frame=None) -> None:
+        """Record a signal: the whole of a handler's work."""
+        self.signals.append(signum)
+
+    @property
+    def requested(self) -> bool:
+        """Whether a stop was asked."""
+        return bool(self.signals)
+
+    @property
+    def hurried(self) -> bool:
+        """Whether a second signal asked for a short clean-up: kill, do not wait."""
+        return len(self.signals) > 1
+
+    @property
+    def signum(self) -> Optional[int]:
+        """Return the first signal received, None before any."""
+        return self.signals[0] if self.signals else None
+
+    def code(self) -> int:
+        """Return the exit code of the stop: 128 + the first signal (130, 143)."""
+        if not self.signals:
+            raise ValueError('no stop was asked')
+        return 128 + int(self.signals[0])
+
+    def check(self) -> None:
+        """Raise StopRequested if a stop was asked (called where stopping is clean)."""
+        if self.signals:
+            raise StopRequested(self.signals[0])
+
+    def grace(self, seconds: float) -> float:
+        """Return how long to wait for a child to stop by itself: none once hurried."""
+        return 0.0 if self.hurried else seconds
+
+    def line(self, tool: str, kept: str, resume: str = '') -> str:
+        """Return the one line of the stop: '<tool>: stopped by SIGTERM; <kept>; <resume>'."""
+        name = signal.Signals(self.signals[0]).name if self.signals else 'a signal'
+        return f'{tool}: stopped by {name}; {kept}' + (f'; {resume}' if resume else '')
+
+
+def install(rule: StopRule, handler: Optional[Callable] = None) -> Dict[int, object]:
+    """
+    Route SIGINT and SIGTERM to ``rule`` (or ``handler``); return the previous handlers.
+
+    From the main thread only (Python's rule for signal handlers).
+    """
+    return {s: signal.signal(s, handler or rule.received) for s in STOP_SIGNALS}
+
+
+def restore(previous: Dict[int, object]) -> None:
+    """Put back the handlers :func:`install` returned."""
+    for signum, handler in previous.items():
+        signal.signal(signum, handler)
+
+
+def for_process() -> StopRule:
+    """
+    Return the stop rule of this process, SIGINT and SIGTERM routed to it for good.
+
+    A command's ``main`` calls this first: its handlers then stay until the process
+    ends (restored, a signal in the last moments would raise KeyboardInterrupt).
+    """
+    rule = StopRule()
+    install(rule)
+    return rule
