@@ -88,6 +88,8 @@ def test_a_pools_workers_are_found_and_stopped():
     start = time.monotonic()
     stop_pool(pool, hurry=lambda: True)  # a hurried stop kills them
     assert not any(w.is_alive() for w in workers) and time.monotonic() - start < 10
+    from concurrent.futures import wait
+    wait(futures, timeout=30)  # the pool's manager thread marks them once it sees the deaths
     assert all(f.cancelled() or f.done() for f in futures)
 
 
