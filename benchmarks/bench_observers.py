@@ -8,6 +8,10 @@ Side by side in one run, each a ``quad_bringup run`` of the default scenario:
   state-to-command latency p50/p99/max, real-time factor and overruns, the vehicle's
   RMSE 3D after 10 s (the evaluation of what is there), the states in the bag and the
   recorder's gap line;
+- ``foreign`` (in ``realtime``): the same flight beside a foreign subscriber that asks
+  for reliable keep-all on /quad/odom and /clock and is never spun (it never reads),
+  with the graph's CPU seconds (its four node processes, from ``/proc``) beside those of
+  the unfrozen flight;
 - ``lockstep``: the same for a lockstep flight of ``--lockstep`` s: exit code, wall time,
   the distinct odometry stamps in the bag;
 - ``full_disk`` (unless ``--no-disk``): realtime and lockstep flights recording onto a
@@ -106,21 +110,72 @@ def _lines(stderr):
             or 'writing stopped' in x]
 
 
-def flight(args, mode, duration, freeze):
-    """Fly one run (recorder frozen or not); return its figures."""
+NEVER_READS = """import time, rclpy
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from nav_msgs.msg import Odometry
+from rosgraph_msgs.msg import Clock
+rclpy.init(); node = rclpy.create_node('never_reads')
+qos = QoSProfile(depth=10, history=HistoryPolicy.KEEP_ALL,
+                 reliability=ReliabilityPolicy.RELIABLE)
+node.create_subscription(Odometry, '/quad/odom', lambda m: None, qos)
+node.create_subscription(Clock, '/clock', lambda m: None, qos)
+print('subscribed', flush=True); time.sleep(3600)
+"""
+NODES = ('quad_sim_node', 'smc_nn_controller_node', 'trajectory_node', 'mcap_recorder_node')
+
+
+def _cpu_s(pid):
+    """User + system CPU seconds of process ``pid`` and its reaped children (or None)."""
+    try:
+        fields = open(f'/proc/{pid}/stat').read().rsplit(')', 1)[1].split()
+    except OSError:
+        return None
+    return sum(int(x) for x in fields[11:15]) / os.sysconf('SC_CLK_TCK')
+
+
+def _graph_cpu(out, proc):
+    """Sample the graph's node processes until ``proc`` ends; return CPU seconds by node."""
+    last = {}
+    while proc.poll() is None:
+        for p in procs.processes():
+            line = ' '.join(p.argv)
+            names = [n for n in NODES if n in line]
+            if out in line and names:
+                cpu = _cpu_s(p.pid)
+                if cpu is not None:
+                    last[p.pid] = (names[0], cpu)
+        time.sleep(0.2)
+    by_node = {n: round(sum(c for m, c in last.values() if m == n), 1) for n in NODES}
+    return {'total': round(sum(by_node.values()), 1), **by_node}
+
+
+def flight(args, mode, duration, freeze, foreign=False):
+    """Fly one run (recorder frozen, or a reader that never reads, or neither)."""
     out = tempfile.mkdtemp(prefix=f'bench_observers_{mode}_')
     run = os.path.join(out, 'run')
     extra = ['--time-mode', 'realtime'] if mode == 'realtime' else []
+    reader_proc = None
+    if foreign:
+        reader_proc = subprocess.Popen([sys.executable, '-c', NEVER_READS],
+                                       env=env(args.domain), stdout=subprocess.PIPE, text=True)
+        assert reader_proc.stdout.readline().strip() == 'subscribed'
     start = time.monotonic()
     proc = subprocess.Popen(_argv(run, args.domain, *extra, '--duration', str(duration)),
                             env=env(args.domain), stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
-    if freeze:
-        _freeze(run, proc, args.at, args.freeze)
-    _, stderr = proc.communicate(timeout=10 * duration + 120)
-    result = {'recorder_frozen_s': args.freeze if freeze else 0, 'exit_code': proc.returncode,
-              'wall_s': round(time.monotonic() - start, 2), **_sim_figures(run),
-              **_bag_figures(run), 'lines': _lines(stderr)}
+    try:
+        if freeze:
+            _freeze(run, proc, args.at, args.freeze)
+        cpu = _graph_cpu(run, proc)
+        _, stderr = proc.communicate(timeout=10 * duration + 120)
+    finally:
+        if reader_proc is not None:
+            reader_proc.kill()
+            reader_proc.wait()
+    result = {'recorder_frozen_s': args.freeze if freeze else 0,
+              'reader_that_never_reads': foreign, 'exit_code': proc.returncode,
+              'wall_s': round(time.monotonic() - start, 2), 'graph_cpu_s': cpu,
+              **_sim_figures(run), **_bag_figures(run), 'lines': _lines(stderr)}
     shutil.rmtree(out, ignore_errors=True)
     return result
 
@@ -170,7 +225,8 @@ def main():
     parser.add_argument('--domain', type=int, default=95)
     args = parser.parse_args()
     report = {'realtime': {'unfrozen': flight(args, 'realtime', args.realtime, False),
-                           'frozen': flight(args, 'realtime', args.realtime, True)}}
+                           'frozen': flight(args, 'realtime', args.realtime, True),
+                           'foreign': flight(args, 'realtime', args.realtime, False, True)}}
     at, args.at = args.at, args.at / 10.0
     report['lockstep'] = {'unfrozen': flight(args, 'lockstep', args.lockstep, False),
                           'frozen': flight(args, 'lockstep', args.lockstep, True)}
