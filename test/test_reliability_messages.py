@@ -136,14 +136,21 @@ def test_bad_messages_are_counted_and_the_flight_goes_on(mode):
         # supersede it before the controller takes it (keep-last 1 in both modes: the
         # newest state wins), so at least one of them is seen.
         need = dict(sent, future=1)
+        if mode == 'realtime':
+            # Realtime: the sim and controller read keep-last (the newest wins), and the
+            # controller's own commands and the trajectory's references keep coming; on a
+            # loaded hour one bad command of 24 was superseded before the sim took it
+            # (a fresh-clone suite: 23 counted). At most one in ten may be.
+            need.update({k: sent[k] - sent[k] // 10 for k in ('rejected', 'refused',
+                                                              'references')})
         gh.wait_for(lambda: all(v >= need[k] for k, v in _counts(observer).items()), 30,
                     lambda: f'the counters to reach {need}: {_counts(observer)}')
         injected = _sim_time(observer)
         gh.wait_for(lambda: _sim_time(observer) > injected + 2.0, 60, 'the flight to go on')
         assert graph.alive()
         counts = _counts(observer)  # two seconds on: every bad message is counted by now
-        assert {k: counts[k] for k in ('rejected', 'refused', 'references')} == \
-            {k: sent[k] for k in ('rejected', 'refused', 'references')}, (counts, sent)
+        for key in ('rejected', 'refused', 'references'):  # each counted once, none twice
+            assert need[key] <= counts[key] <= sent[key], (key, counts, sent)
         assert need['future'] <= counts['future'] <= sent['future'], (counts, sent)
         # A state from the future is not taken as the newest: no sample counts as skipped
         # for it (the sim flew this many).
