@@ -317,13 +317,16 @@ def connect_ray(address: Optional[str] = None, cpus: Optional[int] = None):
         host = _reachable(address)
         if host in ('127.0.0.1', 'localhost'):
             options['_node_ip_address'] = '127.0.0.1'  # a cluster on this machine: loopback
+    from quad_smc_nn.protocols.stops import handlers_kept
     try:
-        if address:
-            ray.init(address=address, log_to_driver=False, logging_level='WARNING', **options)
-        else:
-            ray.init(address='local', num_cpus=cpus, include_dashboard=False,
-                     _node_ip_address='127.0.0.1', log_to_driver=False,
-                     logging_level='WARNING')
+        with handlers_kept():  # ray.init sets its own SIGTERM handlers (stops.py says)
+            if address:
+                ray.init(address=address, log_to_driver=False, logging_level='WARNING',
+                         **options)
+            else:
+                ray.init(address='local', num_cpus=cpus, include_dashboard=False,
+                         _node_ip_address='127.0.0.1', log_to_driver=False,
+                         logging_level='WARNING')
     except (ConnectionError, RuntimeError, ValueError) as err:
         where = address or 'a local instance'
         raise CampaignError(f'Ray: cannot connect to {where}: {str(err).splitlines()[0]}'
@@ -370,7 +373,10 @@ def _ray(work: Work, jobs: List[Job], address: Optional[str],
             yield number, results, cpu
     finally:
         for ref in pending:
-            ray.cancel(ref, force=True)
+            try:
+                ray.cancel(ref, force=True)
+            except Exception:  # noqa: B902 (a group's signal may have ended Ray's processes)
+                pass
 
 
 def workers(engine: str, jobs: int, address: Optional[str] = None) -> int:

@@ -18,6 +18,7 @@ terminal's Ctrl-C, a CI timeout, ``systemctl stop``, a container stop), once or
 repeatedly, at any moment of its life.
 """
 
+import contextlib
 import signal
 from typing import Callable, Dict, List, Optional
 
@@ -106,3 +107,31 @@ def for_process() -> StopRule:
     rule = StopRule()
     install(rule)
     return rule
+
+
+@contextlib.contextmanager
+def handlers_kept():
+    """
+    Keep this command's SIGINT and SIGTERM handlers through a call that sets its own.
+
+    ``ray.init`` sets a Python SIGTERM handler that calls ``sys.exit(15)`` while it
+    starts, and Ray's core worker then a C++ one that logged "SIGTERM received" and
+    aborted the command (exit -6, no line, no stop in order). Afterwards the handlers
+    are set again (taking the signals back); a SIGTERM that came meanwhile (the
+    SystemExit(15)) is given to this command's handler and raised as StopRequested.
+    """
+    handlers = {signum: signal.getsignal(signum) for signum in STOP_SIGNALS}
+    try:
+        yield
+    except SystemExit as ended:
+        if ended.code != signal.SIGTERM or not callable(handlers[signal.SIGTERM]):
+            raise
+        handlers[signal.SIGTERM](signal.SIGTERM, None)
+        raise StopRequested(signal.SIGTERM) from None
+    finally:
+        for signum, handler in handlers.items():
+            if handler is not None:
+                try:
+                    signal.signal(signum, handler)
+                except ValueError:  # not the main thread: its handlers are not ours to set
+                    break
