@@ -98,6 +98,18 @@ def _fault(out, proc, action, at=2.0, hold=3.0):
         os.kill(pid, signal.SIGKILL)
 
 
+def _fly_with_fault(out, argv, action, at, hold=3.0, timeout=120):
+    """Fly ``quad_bringup run`` with ``argv``, do ``action`` to its recorder; return it, stderr."""
+    proc = _bringup(out, *argv)
+    try:
+        _fault(out, proc, action, at=at, hold=hold)
+        _, stderr = proc.communicate(timeout=timeout)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    return proc, stderr
+
+
 def _latency_max_us(line):
     return int(re.search(r'max (\d+) us', line).group(1))
 
@@ -109,13 +121,8 @@ def _real_time_factor(line):
 def test_a_frozen_recorder_neither_stops_nor_slows_a_realtime_flight(tmp_path):
     out = tmp_path / 'run'
     # 7 s: through shared memory a freeze of 3 s was survived, one of 10 s held the sim.
-    proc = _bringup(out, '--time-mode', 'realtime', '--duration', '14', '--writer-history', '1')
-    try:
-        _fault(out, proc, 'freeze', at=2.0, hold=7.0)
-        stdout, stderr = proc.communicate(timeout=120)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    proc, stderr = _fly_with_fault(out, ('--time-mode', 'realtime', '--duration', '14',
+                                         '--writer-history', '1'), 'freeze', at=2.0, hold=7.0)
     assert proc.returncode == 3, stderr  # flight complete, record incomplete
     line = _sim_line(out)
     # At its pace, answered through the freeze (shared memory held it 2 s at a time).
@@ -137,13 +144,8 @@ def test_a_frozen_recorder_neither_stops_nor_slows_a_realtime_flight(tmp_path):
 def test_a_frozen_recorder_holds_a_lockstep_flight_which_misses_nothing(tmp_path):
     out = tmp_path / 'run'
     start = time.monotonic()
-    proc = _bringup(out, '--duration', '45', '--no-eval')
-    try:
-        _fault(out, proc, 'freeze', at=1.0, hold=5.0)
-        _, stderr = proc.communicate(timeout=240)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    proc, stderr = _fly_with_fault(out, ('--duration', '45', '--no-eval'), 'freeze', at=1.0,
+                                   hold=5.0, timeout=240)
     assert proc.returncode == 0, stderr
     assert time.monotonic() - start > 5.0
     assert _odom_stamps(out / 'bag') == set(range(45 * 250 + 1))  # every state: 11,251
@@ -156,13 +158,8 @@ def test_a_frozen_recorder_holds_a_lockstep_flight_which_misses_nothing(tmp_path
 
 def test_a_killed_recorder_does_not_stop_a_realtime_flight(tmp_path):
     out = tmp_path / 'run'
-    proc = _bringup(out, '--time-mode', 'realtime', '--duration', '8', '--no-eval')
-    try:
-        _fault(out, proc, 'kill', at=2.0)
-        _, stderr = proc.communicate(timeout=120)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    proc, stderr = _fly_with_fault(out, ('--time-mode', 'realtime', '--duration', '8',
+                                         '--no-eval'), 'kill', at=2.0)
     assert proc.returncode == 3, stderr
     assert 'flight finished at t = 8.000 s' in _sim_line(out)
     assert 'killed by SIGKILL' in stderr and 'not finalized' in stderr, stderr
