@@ -14,10 +14,9 @@ scenario of a bag comes from ``--scenario``, else its ``scenario.yaml``, else th
 defaults. Exit 0 when every bag was evaluated, 2 otherwise (one line per problem).
 """
 
-from concurrent.futures import CancelledError, FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import CancelledError, FIRST_COMPLETED, wait
 from concurrent.futures.process import BrokenProcessPool
 import json
-import multiprocessing
 import os
 import sys
 import time
@@ -30,7 +29,7 @@ from quad_smc_nn.bag.flight_log import bag_scenario, EvaluationError, flight_log
 from quad_smc_nn.core.params import ParameterError
 from quad_smc_nn.files import atomic_write
 from quad_smc_nn.protocols.stops import for_process, StopRequested
-from quad_smc_nn.workers import leave_signals_to_parent, starting_workers, stop_pool
+from quad_smc_nn.workers import leave_signals_to_parent, pool, stop_pool
 
 ERROR_EXIT = 2
 
@@ -282,15 +281,12 @@ class Evaluation:
 
     def __init__(self, args, jobs=None):
         self.args = args
-        self.pool = ProcessPoolExecutor(max_workers=jobs or os.cpu_count() or 1,
-                                        mp_context=multiprocessing.get_context('spawn'),
-                                        initializer=_leave_signals_to_the_parent)
+        self.pool = pool(jobs or os.cpu_count() or 1, _leave_signals_to_the_parent)
         self.futures, self.names, self.outcomes, self.reported = [], [], [], set()
 
     def add(self, bag: str, name: str) -> None:
         """Start evaluating ``bag`` into ``args.out/name``."""
-        with starting_workers():  # a submit may start a worker
-            self.futures.append(self.pool.submit(_timed_evaluation, bag, name, self.args))
+        self.futures.append(self.pool.submit(_timed_evaluation, bag, name, self.args))
         self.names.append(name)
         self.outcomes.append(None)
 

@@ -13,16 +13,16 @@ each run on CPUs of their own (:func:`cpu_shares`).
 
 SIGINT or SIGTERM, to the orchestrator or its process group, stops every flight in
 order: the orchestrator's stop rule (quad_smc_nn/protocols/stops.py) is looked at by
-its waiting loop, which tells the workers; each worker's own rule records the signals
-that reach it (a group's), and its Run stops its graph and finalizes its bag. Then
-:class:`~bringup_scripts.orchestrator.Stopped` is raised; a second signal kills what is
-left (each node still stops by itself: its parent-death signal). A failed flight stops
+its waiting loop, which tells the workers (out of its group: quad_smc_nn/workers.py)
+by an event; each worker's watch feeds it to the worker's own rule, and its Run stops
+its graph and finalizes its bag. Then :class:`~bringup_scripts.orchestrator.Stopped`
+is raised; a second signal, told by a second event, kills what is left (each node
+still stops by itself: its parent-death signal). A failed flight stops
 the others and its error is raised; the flights that ended meanwhile are yielded.
 """
 
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, wait
 from concurrent.futures.process import BrokenProcessPool
-import multiprocessing
 import os
 import signal
 import threading
@@ -31,42 +31,46 @@ from typing import Dict, Iterator, List, Optional, Sequence, Tuple
 
 from bringup_scripts.orchestrator import Run, RunError, Stopped
 from bringup_scripts.remote import domain_range, DomainClaim
+from quad_smc_nn import workers
 from quad_smc_nn.core.scenario import Scenario
 from quad_smc_nn.protocols.stops import install, StopRequested, StopRule
 from quad_smc_nn.supervisor import LaunchError
-from quad_smc_nn.workers import (alive, pool_processes, starting_workers, stop_pool,
-                                 unblock_stop_signals)
 
-WATCH_PERIOD = 0.2  # s: how often a worker looks whether it must stop (event, parent gone)
+WATCH_PERIOD = 0.1  # s: how often a worker looks whether it must stop (event, parent gone)
 _WORKER_STOPS = StopRule()  # a worker's stop rule: SIGINT and SIGTERM that reach it
 
 
 _FLYING = threading.Event()  # a worker's flight is in hand
 
 
-def _watch(stop, parent: int):
+def _watch(stop, hurry, parent: int):
     """
-    Stop this worker's flight on ``stop``; end the worker once it is orphaned and idle.
+    Stop this worker's flight on ``stop``, kill it on ``hurry``; end the worker orphaned.
 
-    The pool's workers share its queues, so one left behind never sees them close: a
-    worker whose orchestrator is gone stops its flight in order (its rule), then exits.
+    The events stand for the signals the orchestrator received (its workers are out of
+    its process group: quad_smc_nn/workers.py), fed to this worker's rule as its own. The
+    pool's workers share its queues, so one left behind never sees them close: a worker
+    whose orchestrator is gone stops its flight in order (its rule), then exits.
     """
-    while not stop.wait(WATCH_PERIOD) and alive(parent):
+    while not stop.wait(WATCH_PERIOD) and workers.alive(parent):
         pass
-    if not _WORKER_STOPS.requested:  # (a group's signal may have reached us already)
+    if not _WORKER_STOPS.requested:  # (a signal sent to this worker may have come first)
         _WORKER_STOPS.received(signal.SIGINT)  # the flight in hand, if any, stops in order
-    while alive(parent):
-        time.sleep(WATCH_PERIOD)  # the orchestrator shuts the pool down (sentinels)
+    while not hurry.wait(WATCH_PERIOD) and workers.alive(parent):
+        pass  # the orchestrator shuts the pool down (sentinels), or hurries
+    if hurry.is_set() and not _WORKER_STOPS.hurried:
+        _WORKER_STOPS.received(signal.SIGTERM)  # a second signal: the flight is cut short
+    while workers.alive(parent):
+        time.sleep(WATCH_PERIOD)
     while _FLYING.is_set():
         time.sleep(WATCH_PERIOD)
     os._exit(0)
 
 
-def _worker_init(stop, parent: int):
+def _worker_init(stop, hurry, parent: int):
     """Record the signals that reach this worker; stop when told, or when the parent dies."""
     install(_WORKER_STOPS)
-    unblock_stop_signals()  # (blocked while it was started: quad_smc_nn/workers.py)
-    threading.Thread(target=_watch, args=(stop, parent), daemon=True).start()
+    threading.Thread(target=_watch, args=(stop, hurry, parent), daemon=True).start()
 
 
 def _fly(scenario: Scenario, out_dir: str, domain: int, time_mode: str,
@@ -135,32 +139,28 @@ def fly_parallel(flights: Sequence[Tuple[Scenario, str]], jobs: int, domain: int
     # Realtime graphs are left to the scheduler: each has three nodes at the control rate.
     shares = dict(zip(domains, cpu_shares(os.sched_getaffinity(0), jobs) if (
         time_mode == 'lockstep') else [None] * jobs))
-    context = multiprocessing.get_context('spawn')  # quad_smc_nn/workers.py says why
-    stop = context.Event()
-    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=context, initializer=_worker_init,
-                               initargs=(stop, os.getpid()))
+    stop, hurry = workers.CONTEXT.Event(), workers.CONTEXT.Event()
+    pool = workers.pool(jobs, _worker_init, (stop, hurry, os.getpid()))
     running: Dict = {}
     queue = list(range(len(flights)))
     free = list(domains)
-    failure, hurried = None, False
+    failure = None
     try:
         while queue or running:
             while queue and free and not stop.is_set():
                 i, where = queue.pop(0), free.pop(0)
                 scenario, out_dir = flights[i]
-                with starting_workers():  # a submit may start a worker
-                    running[pool.submit(_fly, scenario, out_dir, where, time_mode,
-                                        realtime_priority, shares[where])] = (i, where)
+                running[pool.submit(_fly, scenario, out_dir, where, time_mode,
+                                    realtime_priority, shares[where])] = (i, where)
                 if started is not None:
                     started(i, where)
             if not running:
                 break
             done, _ = wait(list(running), timeout=WATCH_PERIOD, return_when=FIRST_COMPLETED)
-            if stops.requested and not stop.is_set():
-                stop.set()  # the workers' watches stop their flights
-            if stops.hurried and not hurried:
-                hurried = True
-                _signal_workers(pool, signal.SIGTERM)  # their second signal: kill, not wait
+            if stops.requested:
+                stop.set()  # each worker's watch stops its flight in order
+            if stops.hurried:
+                hurry.set()  # and on a second signal cuts it short
             for future in done:
                 i, where = running.pop(future)
                 free.append(where)
@@ -180,19 +180,11 @@ def fly_parallel(flights: Sequence[Tuple[Scenario, str]], jobs: int, domain: int
                           stops.signum)
         if failure is not None and not isinstance(failure, (Stopped, StopRequested)):
             raise failure
-        if failure is not None:  # a worker was stopped by a signal of its own (its group's)
+        if failure is not None:  # a worker was stopped by a signal sent to it alone
             raise Stopped('each flight stopped in order and its bag was finalized',
                           getattr(failure, 'signum', signal.SIGINT))
     finally:
         stop.set()
-        stop_pool(pool, lambda: stops.hurried)
+        workers.stop_pool(pool, lambda: stops.hurried)
         for claim in claims:
             claim.release()
-
-
-def _signal_workers(pool, signum: int) -> None:
-    for worker in pool_processes(pool):
-        try:
-            os.kill(worker.pid, signum)
-        except ProcessLookupError:
-            pass

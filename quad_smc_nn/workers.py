@@ -1,31 +1,39 @@
 """
 Worker processes of a command: they leave SIGINT and SIGTERM to it, and it stops them.
 
-A command's pool workers share its process group, so a terminal's Ctrl-C or a group's
-SIGTERM reach them too. A ProcessPoolExecutor's workers ignore both
-(:func:`leave_signals_to_parent`, its initializer: a worker killed under it breaks the
-pool): the command's stop rule decides (quad_smc_nn/protocols/stops.py), and
-:func:`stop_pool` ends them: what has not started is cancelled, what runs is let finish
-(a task writes its files whole), unless the stop is hurried (a second signal): then
-they are killed. A worker dies with the command (the kernel's parent-death signal), so
-a killed command leaves none behind.
+The commands' pools (:func:`pool`) spawn each worker in a process group of its own, so a
+terminal's Ctrl-C or a group's SIGTERM reach the command alone: its stop rule decides
+(quad_smc_nn/protocols/stops.py), and :func:`stop_pool` ends the workers: what has not
+started is cancelled, what runs is let finish (a task writes its files whole), unless
+the stop is hurried (a second signal): then they are killed. A worker also ignores both
+signals (:func:`leave_signals_to_parent`, its initializer) and dies with the command (the
+kernel's parent-death signal), so a killed command leaves none behind.
 
-The pools start their workers with multiprocessing's ``spawn``: each a fresh
-interpreter, never forked from a process whose DDS threads run, and each a child of
-the command itself. Through a ``forkserver`` a group's SIGTERM killed the server (its
-default disposition), the pool saw its workers' sentinels close, called itself broken
-and sent every worker SIGTERM once more: a second signal, which hurried their flights
-to a kill and left their bags unfinalized.
+Out of the group, because in it a worker starting (its imports, before its initializer
+ran) raised KeyboardInterrupt on the group's SIGINT, and ignoring the signals in the
+command while a worker was created (so that the worker inherited them ignored) lost
+a signal that came meanwhile: another thread of the command took it, ignored (the stop
+hunt's find, test_stops.py). A launch in its own group (``setpgid`` between fork and
+exec, as ``subprocess``'s ``process_group``) has no such moment.
+
+The workers are spawned: each a fresh interpreter, never forked from a process whose
+DDS threads run, and each a child of the command itself. Through a ``forkserver`` a
+group's SIGTERM killed the server (its default disposition), the pool saw its workers'
+sentinels close, called itself broken and sent every worker SIGTERM once more.
 """
 
-import contextlib
+from concurrent.futures import ProcessPoolExecutor
 import ctypes
+import io
+from multiprocessing import popen_spawn_posix, reduction, spawn, util
+from multiprocessing.context import set_spawning_popen, SpawnContext, SpawnProcess
+import os
 import signal
+import subprocess
 import time
 from typing import Callable
 
 PR_SET_PDEATHSIG = 1
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 def die_with_parent(signum: int = signal.SIGKILL) -> bool:
@@ -36,39 +44,74 @@ def die_with_parent(signum: int = signal.SIGKILL) -> bool:
         return False
 
 
-@contextlib.contextmanager
-def starting_workers():
+class _Child(subprocess.Popen):
+    """A worker's process handle for its launch only: multiprocessing waits for it."""
+
+    def __del__(self):
+        pass  # (Popen's would reap it later, and could reap a reused pid)
+
+
+def _spawn_in_own_group(path: str, args, passfds) -> int:
+    """multiprocessing.util.spawnv_passfds, the child put in a process group of its own."""
+    return _Child(args, executable=path, pass_fds=tuple(sorted(map(int, passfds))),
+                  close_fds=True, restore_signals=False, process_group=0).pid
+
+
+class _OwnGroupPopen(popen_spawn_posix.Popen):
+    """multiprocessing's spawn launch (CPython 3.11 to 3.13, the same), in its own group."""
+
+    def _launch(self, process_obj):
+        from multiprocessing import resource_tracker
+        tracker_fd = resource_tracker.getfd()
+        self._fds.append(tracker_fd)
+        prep_data = spawn.get_preparation_data(process_obj._name)
+        fp = io.BytesIO()
+        set_spawning_popen(self)
+        try:
+            reduction.dump(prep_data, fp)
+            reduction.dump(process_obj, fp)
+        finally:
+            set_spawning_popen(None)
+        parent_r = child_w = child_r = parent_w = None
+        try:
+            parent_r, child_w = os.pipe()
+            child_r, parent_w = os.pipe()
+            cmd = spawn.get_command_line(tracker_fd=tracker_fd, pipe_handle=child_r)
+            self._fds.extend([child_r, child_w])
+            self.pid = _spawn_in_own_group(spawn.get_executable(), cmd, self._fds)
+            self.sentinel = parent_r
+            with open(parent_w, 'wb', closefd=False) as stream:
+                stream.write(fp.getbuffer())
+        finally:
+            self.finalizer = util.Finalize(self, util.close_fds,
+                                           [fd for fd in (parent_r, parent_w) if fd is not None])
+            for fd in (child_r, child_w):
+                if fd is not None:
+                    os.close(fd)
+
+
+class _OwnGroupProcess(SpawnProcess):
+    @staticmethod
+    def _Popen(process_obj):
+        return _OwnGroupPopen(process_obj)
+
+
+class _OwnGroupContext(SpawnContext):
+    Process = _OwnGroupProcess
+
+
+CONTEXT = _OwnGroupContext()
+
+
+def pool(workers: int, initializer: Callable = None, initargs=()) -> ProcessPoolExecutor:
     """
-    Start processes (a pool's submit or creation) with SIGINT and SIGTERM ignored in them.
+    Return a ProcessPoolExecutor of ``workers`` spawned processes, each in its own group.
 
-    A spawned worker imports its modules before its initializer runs; a group's SIGINT
-    meanwhile raised KeyboardInterrupt there (a traceback on the command's stderr, the
-    stop hunt's find). Ignored in the parent while the worker is created, both stay
-    ignored in it through exec, and Python leaves an ignored SIGINT ignored. Here they
-    are blocked first, so that one that reaches this process meanwhile is kept pending,
-    and delivered to its handler once that is back (one that came just before the
-    ignoring is raised again). The worker inherits the block too: its initializer
-    unblocks them (:func:`unblock_stop_signals`), else the nodes it starts would never
-    get the SIGINT that stops them.
+    The group's signals then reach the command alone, whatever thread of it is running
+    and whenever a worker starts (at a submit, or from the pool's own thread).
     """
-    mask = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
-    handlers = {s: signal.getsignal(s) for s in STOP_SIGNALS}
-    early = signal.sigpending() & set(STOP_SIGNALS)  # setting SIG_IGN would discard them
-    for signum in STOP_SIGNALS:
-        signal.signal(signum, signal.SIG_IGN)
-    try:
-        yield
-    finally:
-        for signum, handler in handlers.items():
-            signal.signal(signum, handler)
-        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
-        for signum in early:
-            signal.raise_signal(signum)
-
-
-def unblock_stop_signals() -> None:
-    """Let SIGINT and SIGTERM through (a worker started by :func:`starting_workers`)."""
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
+    return ProcessPoolExecutor(max_workers=workers, mp_context=CONTEXT,
+                               initializer=initializer, initargs=initargs)
 
 
 def alive(pid: int) -> bool:
@@ -84,7 +127,6 @@ def leave_signals_to_parent() -> None:
     """Ignore SIGINT and SIGTERM here (the parent stops us), and die with the parent."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    unblock_stop_signals()
     die_with_parent()
 
 

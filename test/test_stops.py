@@ -124,6 +124,41 @@ def test_a_pools_workers_are_found_and_stopped():
     assert all(f.cancelled() or f.done() for f in futures)
 
 
+class _SignalWhilePickled:
+    """An initializer argument that sends this process SIGINT as the pool launches a worker."""
+
+    def __reduce__(self):
+        os.kill(os.getpid(), signal.SIGINT)  # (pickled in the parent, mid-launch)
+        return (str, ())
+
+
+def _group():
+    return os.getpgid(0)
+
+
+def test_a_signal_while_a_worker_starts_is_kept_and_the_worker_is_out_of_the_group():
+    # The command's other threads must not take the signal and lose it (they did when the
+    # command ignored the signals while starting a worker, so that the worker inherited them
+    # ignored), and the worker must not get the group's signals before its initializer ran.
+    import threading
+    from quad_smc_nn.workers import pool, stop_pool
+    rule, idle = StopRule(), threading.Event()
+    other = threading.Thread(target=idle.wait, daemon=True)  # a thread that could take it
+    other.start()
+    previous = install(rule)
+    try:
+        workers = pool(1, str, (_SignalWhilePickled(),))
+        try:
+            group = workers.submit(_group).result(timeout=120)
+        finally:
+            stop_pool(workers, hurry=lambda: True)
+    finally:
+        restore(previous)
+        idle.set()
+    assert rule.signals == [signal.SIGINT]
+    assert group != os.getpgid(0)
+
+
 # The hunt ------------------------------------------------------------------------------
 
 def _env(domain):
@@ -144,22 +179,22 @@ def recorded_bag(tmp_path_factory):
 
 
 def _commands(out, domain, bag):
-    """Each command with an approximate life (s) unsignalled on this machine."""
+    """Each command with its life (s) unsignalled on this machine (measured 2026-12-21)."""
     d = ['--domain-id', str(domain)]
     return {
         'run': ([os.path.join(BIN, 'quad_bringup'), 'run', '--duration', '2', '--no-plots',
-                 '--quiet', '--out', out, *d], 8.0),
+                 '--quiet', '--out', out, *d], 3.5),
         'study': ([os.path.join(BIN, 'quad_bringup'), 'study', '--paper', '--cases', 'smc:0.8',
                    'smc_nn:0.8', '--trajectories', 'circle', '--duration', '2', '--jobs', '1',
-                   '--no-plots', '--quiet', '--out', out, *d], 14.0),
+                   '--no-plots', '--quiet', '--out', out, *d], 6.5),
         'study_parallel': ([os.path.join(BIN, 'quad_bringup'), 'study', '--paper', '--cases',
                             'smc:0.8', 'smc_nn:0.8', '--trajectories', 'circle', '--duration',
-                            '2', '--jobs', '2', '--no-plots', '--quiet', '--out', out, *d], 12.0),
+                            '2', '--jobs', '2', '--no-plots', '--quiet', '--out', out, *d], 6.0),
         'offline': ([os.path.join(BIN, 'quad_study'), '--offline', '--duration', '30',
                      '--cases', 'smc:0.8', 'smc_nn:0.8', '--no-plots', '--out', out], 3.3),
         'robustness': ([os.path.join(BIN, 'quad_study'), '--robustness', '--seeds', '1',
                         '--duration', '11', '--trajectories', 'spiral', '--no-plots',
-                        '--jobs', '2', '--out', out], 11.0),
+                        '--jobs', '2', '--out', out], 8.5),
         'eval': ([os.path.join(BIN, 'quad_eval'), bag, bag, '--out', out], 4.0),
     }
 
@@ -180,9 +215,26 @@ def _bags(out):
             yield folder
 
 
+def _catches_stop_signals(pid):
+    """Whether process ``pid`` has handlers for SIGINT and SIGTERM (its SigCgt mask)."""
+    try:
+        with open(f'/proc/{pid}/status') as stream:
+            caught = next(int(line.split()[1], 16) for line in stream
+                          if line.startswith('SigCgt:'))
+    except (OSError, StopIteration):
+        return False
+    return all(caught >> (s - 1) & 1 for s in (signal.SIGINT, signal.SIGTERM))
+
+
 def _trial(tool, argv, env, out, moment, signals):
     """Signal one run of ``argv``; return what happened (asserting the stop's rules)."""
     proc = _start(argv, env)
+    # The moments count from the command's first line (bringup_scripts/entry.py): before
+    # it, in the interpreter's own start (about 40 ms here), no program handles a signal.
+    deadline = time.monotonic() + 30
+    while not _catches_stop_signals(proc.pid) and proc.poll() is None:
+        assert time.monotonic() < deadline, f'{tool} never set its stop handlers'
+        time.sleep(0.001)
     time.sleep(moment)  # the moment of the first signal (drawn from the seed)
     if proc.poll() is not None:
         stdout, stderr = proc.communicate()

@@ -24,7 +24,6 @@ import fcntl
 import hashlib
 import json
 import math
-import multiprocessing
 import os
 import socket
 import time
@@ -276,14 +275,11 @@ def _local(work: Work, jobs: List[Job], processes: int, stops=None):
         for job in jobs:
             yield _call((work, *job))
         return
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-    from quad_smc_nn.workers import leave_signals_to_parent, starting_workers, stop_pool
-    context = multiprocessing.get_context('spawn')  # quad_smc_nn/workers.py says why
-    pool = ProcessPoolExecutor(min(processes, len(jobs)), mp_context=context,
-                               initializer=leave_signals_to_parent)
+    from concurrent.futures import FIRST_COMPLETED, wait
+    from quad_smc_nn import workers
+    pool = workers.pool(min(processes, len(jobs)), workers.leave_signals_to_parent)
     try:
-        with starting_workers():  # the workers start as the jobs are submitted
-            pending = {pool.submit(_call, (work, *job)) for job in jobs}
+        pending = {pool.submit(_call, (work, *job)) for job in jobs}
         while pending:
             done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
             for future in done:
@@ -291,7 +287,7 @@ def _local(work: Work, jobs: List[Job], processes: int, stops=None):
             if stops is not None:
                 stops.check()
     except BaseException:
-        stop_pool(pool, hurry=lambda: True)  # a chunk in hand is lost; the finished kept
+        workers.stop_pool(pool, hurry=lambda: True)  # a chunk in hand is lost; the finished kept
         raise
     pool.shutdown()
 
