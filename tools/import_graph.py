@@ -4,7 +4,7 @@ Print every import between the repository's packages, and check the house rules.
     .venv/bin/python tools/import_graph.py
 
 Packages: the node folders, ``bringup_scripts`` and the library's subpackages
-(``quad_smc_nn.core`` and so on). Rules (test/test_house.py runs :func:`violations`):
+(``quad_smc_nn.core`` and so on). Rules (test/unit/test_house.py runs :func:`violations`):
 the library never imports a node package or ``bringup_scripts``; node packages never
 import each other; ``quad_smc_nn.core`` imports only the standard library, numpy and
 itself (no rclpy, no files through yaml or mcap).

@@ -9,7 +9,7 @@ Run it ONLY when a change of these figures is intended: a deliberate change of
 the model, a controller, a trajectory, the metrics or a default parameter. It
 rewrites the JSON and prints every figure that changed (old -> new); commit
 the new file together with the change and say in the commit message why the
-figures moved. When test/test_golden.py fails and no such change was meant,
+figures moved. When test/unit/test_golden.py fails and no such change was meant,
 do not regenerate: the failure is a regression to find.
 
 The figures are those of the paper's study (quad_smc_nn.analysis.study.paper_matrix,
@@ -59,7 +59,7 @@ def compute():
         }
     sim = scenarios[0].sim
     return {
-        'description': 'Golden offline-study figures; compared by test/test_golden.py. '
+        'description': 'Golden offline-study figures; compared by test/unit/test_golden.py. '
                        'Regenerate only for an intended change of the figures, and say '
                        'why in the commit.',
         'regenerate': COMMAND,

@@ -21,7 +21,7 @@ import time
 import graph_harness as gh
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 BIN = Path(sys.executable).parent
 SHORT = {
     ('quad_bringup', 'run'): ['--duration', '2', '--quiet', '--no-plots'],

@@ -7,7 +7,7 @@ from quad_smc_nn import docs
 from quad_smc_nn.bag.writer import COMPRESSIONS
 from quad_smc_nn.core.node_params import COMPRESSIONS as RECORDER_COMPRESSIONS
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
 def test_parameter_tables_match_the_specs():

@@ -17,7 +17,7 @@ import os
 
 import pytest
 
-HERE = os.path.dirname(os.path.abspath(__file__))
+HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))  # test/
 SCRIPT = os.path.join(HERE, 'golden', 'regenerate.py')
 REL = 1e-9
 

@@ -30,7 +30,7 @@ def _alive(pid: int) -> bool:
 
 
 def test_workers_exit_when_the_orchestrator_is_killed():
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     driver = subprocess.Popen([sys.executable, '-c', DRIVER], stdout=subprocess.PIPE, text=True,
                               cwd=root, env={**os.environ, 'PYTHONPATH': root})
     workers = [int(p) for p in driver.stdout.readline().split()]

@@ -1,4 +1,4 @@
-# Copyright 2015 Open Source Robotics Foundation, Inc.
+# Copyright 2017 Open Source Robotics Foundation, Inc.
 #
 # Licensed under the Apache License, Version 2.0 (the "License");
 # you may not use this file except in compliance with the License.
@@ -14,17 +14,19 @@
 
 from pathlib import Path
 
-from ament_pep257.main import main
+from ament_flake8.main import main_with_errors
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-# Not sources: the venv and colcon's output folders (dot folders are skipped by ament_pep257).
+ROOT = Path(__file__).resolve().parents[2]
+# Not sources: the venv and colcon's output folders (dot folders are skipped by ament_flake8).
 EXCLUDES = [str(ROOT / name) for name in ('.venv', 'build', 'install', 'log', 'mutants')]
 
 
+@pytest.mark.flake8
 @pytest.mark.linter
-@pytest.mark.pep257
-def test_pep257(monkeypatch):
+def test_flake8(monkeypatch):
     monkeypatch.chdir(ROOT)
-    rc = main(argv=['--exclude', *EXCLUDES, '--', str(ROOT)])
-    assert rc == 0, 'Found code style errors / warnings'
+    rc, errors = main_with_errors(argv=['--exclude', *EXCLUDES, '--', str(ROOT)])
+    assert rc == 0, \
+        'Found %d code style errors / warnings:\n' % len(errors) + \
+        '\n'.join(errors)

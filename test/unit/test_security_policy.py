@@ -5,7 +5,7 @@ import xml.etree.ElementTree as ElementTree
 
 from quad_smc_nn.ros import topics
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 GRAPH_TOPICS = {topics.CLOCK, topics.ODOM, topics.REFERENCE, topics.COMMAND,
                 topics.CONTROL_INPUTS, topics.DISTURBANCE, topics.TELEMETRY, topics.PATH,
                 topics.MARKERS, topics.DIAGNOSTICS}

@@ -21,76 +21,13 @@ from domains import next_domain
 import pytest
 from quad_smc_nn import procs
 from quad_smc_nn.bag import reader
-from quad_smc_nn.protocols.stops import handlers_kept, install, restore, StopRequested, StopRule
+from quad_smc_nn.protocols.stops import install, restore, StopRule
 from quad_smc_nn.ros import topics
 
 BIN = os.path.dirname(sys.executable)
 STOP_BOUND = 15.0  # s: the longest stop allowed (measured here: docs/reliability.md)
 MOMENTS = int(os.environ.get('QUAD_SIGNAL_MOMENTS', '3'))
 SEED = int(os.environ.get('QUAD_SIGNAL_SEED', str(int(time.time()) % 100000)))
-
-
-def test_a_signal_is_recorded_and_asks_for_a_stop():
-    rule = StopRule()
-    assert not rule.requested and rule.signum is None
-    rule.check()  # nothing asked: no stop
-    rule.received(signal.SIGTERM)
-    assert rule.requested and not rule.hurried and rule.code() == 143
-    with pytest.raises(StopRequested) as stop:
-        rule.check()
-    assert stop.value.signum == signal.SIGTERM and str(stop.value) == 'stopped by SIGTERM'
-    assert rule.grace(5.0) == 5.0
-    rule.received(signal.SIGINT)  # a second one hurries; the first says how it ended
-    assert rule.hurried and rule.grace(5.0) == 0.0 and rule.code() == 143
-    assert rule.line('quad_study', 'the chunks are kept', 'the same command flies the rest') \
-        == ('quad_study: stopped by SIGTERM; the chunks are kept; the same command flies the '
-            'rest')
-    assert StopRule().line('x', 'kept').startswith('x: stopped by a signal')
-    with pytest.raises(ValueError):
-        StopRule().code()
-
-
-def test_the_handler_only_records_a_real_signal():
-    rule = StopRule()
-    previous = install(rule)
-    try:
-        os.kill(os.getpid(), signal.SIGINT)  # no KeyboardInterrupt: recorded
-        os.kill(os.getpid(), signal.SIGTERM)  # no death: recorded
-        deadline = time.monotonic() + 5.0
-        while len(rule.signals) < 2 and time.monotonic() < deadline:
-            time.sleep(0.01)  # the handlers run between bytecodes of this thread
-    finally:
-        restore(previous)
-    assert rule.signals == [signal.SIGINT, signal.SIGTERM]
-    assert signal.getsignal(signal.SIGINT) is previous[signal.SIGINT]
-
-
-def test_a_library_that_sets_its_own_handlers_gives_them_back():
-    # As ray.init does: its own SIGTERM handler (sys.exit(15)) while it starts.
-    rule = StopRule()
-    previous = install(rule)
-    try:
-        def init_like_ray():
-            signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(signum))
-            os.kill(os.getpid(), signal.SIGTERM)
-            time.sleep(1.0)  # the handler runs here, between bytecodes
-        with pytest.raises(StopRequested) as stop:
-            with handlers_kept():
-                init_like_ray()
-        assert stop.value.signum == signal.SIGTERM and rule.signals == [signal.SIGTERM]
-        with handlers_kept():  # no signal meanwhile: nothing raised
-            signal.signal(signal.SIGTERM, signal.SIG_DFL)
-        assert signal.getsignal(signal.SIGTERM) == rule.received  # set again
-        os.kill(os.getpid(), signal.SIGTERM)  # ours again: recorded, not the default death
-        deadline = time.monotonic() + 5.0
-        while len(rule.signals) < 2 and time.monotonic() < deadline:
-            time.sleep(0.01)
-        assert rule.signals == [signal.SIGTERM, signal.SIGTERM]
-        with pytest.raises(SystemExit):  # another exit is not taken for a signal
-            with handlers_kept():
-                sys.exit(3)
-    finally:
-        restore(previous)
 
 
 def _pid_after(seconds):

@@ -19,7 +19,7 @@ from quad_smc_nn.core.offline import fly
 from quad_smc_nn.core.scenario import Scenario
 from quad_smc_nn.ros import messages, topics
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 DURATION = 14.0
 GAINS = {f'gain_{k}': 0.8 for k in 'abcd'}
 # Topics the controller and the trajectory node publish: the recorder must have them

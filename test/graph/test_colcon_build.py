@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 PACKAGE = 'quad_smc_nn'
 EXECUTABLES = ('quad_sim_node', 'trajectory_node', 'smc_nn_controller_node', 'quad_study')
 # Local state that is no part of the package source.
