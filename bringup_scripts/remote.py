@@ -132,7 +132,7 @@ def fly_graph(flights: Sequence[Tuple[Scenario, str]], address: Optional[str] = 
     reaches a running one as SIGINT: its Run stops its graph in order) and raises
     StopRequested; the flights that ended before are yielded.
     """
-    ray = connect_ray(address, cpus)
+    ray = connect_ray(address, cpus, stops)
     task = ray.remote(num_cpus=1, max_retries=0)(graph_task)
     domains = domain_range()
     pending: Dict = {task.remote(s, time_mode, realtime_priority, domains): i

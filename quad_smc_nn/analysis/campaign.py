@@ -292,11 +292,12 @@ def _local(work: Work, jobs: List[Job], processes: int, stops=None):
     pool.shutdown()
 
 
-def connect_ray(address: Optional[str] = None, cpus: Optional[int] = None):
+def connect_ray(address: Optional[str] = None, cpus: Optional[int] = None, stops=None):
     """
     Return the ``ray`` module, connected: to ``address`` (or RAY_ADDRESS), else local.
 
-    A local instance gets ``cpus`` CPUs, no dashboard and loopback only.
+    A local instance (quad_smc_nn/analysis/ray_head.py) gets ``cpus`` CPUs, no dashboard
+    and loopback only. A stop asked of ``stops`` meanwhile raises StopRequested.
     """
     for key, value in RAY_ENV.items():
         os.environ.setdefault(key, value)
@@ -320,9 +321,16 @@ def connect_ray(address: Optional[str] = None, cpus: Optional[int] = None):
                 ray.init(address=address, log_to_driver=False, logging_level='WARNING',
                          **options)
             else:
-                ray.init(address='local', num_cpus=cpus, include_dashboard=False,
-                         _node_ip_address='127.0.0.1', log_to_driver=False,
-                         logging_level='WARNING')
+                from quad_smc_nn.analysis.ray_head import LocalHead
+                head = LocalHead(cpus, {k: v for k, v in os.environ.items()
+                                        if k != 'RAY_ADDRESS'}, stops)
+                try:
+                    ray.init(address=head.address, _node_ip_address='127.0.0.1',
+                             log_to_driver=False, logging_level='WARNING')
+                except BaseException:
+                    head.stop()
+                    raise
+                head.connected(ray)
     except (ConnectionError, RuntimeError, ValueError) as err:
         where = address or 'a local instance'
         raise CampaignError(f'Ray: cannot connect to {where}: {str(err).splitlines()[0]}'
@@ -353,7 +361,7 @@ def _ray_call(work, number, scenarios, batched):
 def _ray(work: Work, jobs: List[Job], address: Optional[str],
          cpus: Optional[int], nodes: Optional[set] = None, stops=None):
     """Yield (job number, results, CPU s) as Ray tasks finish; record the nodes that ran them."""
-    ray = connect_ray(address, cpus)
+    ray = connect_ray(address, cpus, stops)
     remote = ray.remote(num_cpus=1, max_retries=2)(_ray_call)
     pending = [remote.remote(work, *job) for job in jobs]
     try:
@@ -371,7 +379,7 @@ def _ray(work: Work, jobs: List[Job], address: Optional[str],
         for ref in pending:
             try:
                 ray.cancel(ref, force=True)
-            except Exception:  # noqa: B902 (a group's signal may have ended Ray's processes)
+            except Exception:  # noqa: B902 (a cluster's processes may have ended meanwhile)
                 pass
 
 

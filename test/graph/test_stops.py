@@ -127,11 +127,17 @@ def _commands(out, domain, bag):
         'study_parallel': ([os.path.join(BIN, 'quad_bringup'), 'study', '--paper', '--cases',
                             'smc:0.8', 'smc_nn:0.8', '--trajectories', 'circle', '--duration',
                             '2', '--jobs', '2', '--no-plots', '--quiet', '--out', out, *d], 6.0),
+        'study_ray': ([os.path.join(BIN, 'quad_bringup'), 'study', '--paper', '--cases', 'smc:0.8',
+                       'smc_nn:0.8', '--trajectories', 'circle', '--duration', '2', '--engine',
+                       'ray', '--no-plots', '--quiet', '--out', out, *d], 19.8),
         'offline': ([os.path.join(BIN, 'quad_study'), '--offline', '--duration', '30',
                      '--cases', 'smc:0.8', 'smc_nn:0.8', '--no-plots', '--out', out], 3.3),
         'robustness': ([os.path.join(BIN, 'quad_study'), '--robustness', '--seeds', '1',
                         '--duration', '11', '--trajectories', 'spiral', '--no-plots',
                         '--jobs', '2', '--out', out], 8.5),
+        'robustness_ray': ([os.path.join(BIN, 'quad_study'), '--robustness', '--engine', 'ray',
+                            '--seeds', '1', '--duration', '11', '--trajectories', 'spiral',
+                            '--no-plots', '--jobs', '2', '--out', out], 11.0),
         'eval': ([os.path.join(BIN, 'quad_eval'), bag, bag, '--out', out], 4.0),
     }
 
@@ -143,7 +149,9 @@ def _start(argv, env):
 
 
 def _left(out, session):
-    return [p for p in procs.processes() if out in ' '.join(p.argv) or p.pgid == session]
+    from quad_smc_nn.analysis.ray_head import OWNER  # (a local Ray head's own session)
+    return [p for p in procs.processes() if out in ' '.join(p.argv) or p.pgid == session
+            or f'{OWNER}={session}' in p.environ()]
 
 
 def _bags(out):
@@ -213,8 +221,8 @@ def _trial(tool, argv, env, out, moment, signals):
     return f'stopped in {took:.1f} s'
 
 
-@pytest.mark.parametrize('tool', ['run', 'study', 'study_parallel', 'offline', 'robustness',
-                                  'eval'])
+@pytest.mark.parametrize('tool', ['run', 'study', 'study_parallel', 'study_ray', 'offline',
+                                  'robustness', 'robustness_ray', 'eval'])
 def test_a_stop_at_any_moment_is_clean(tool, tmp_path, recorded_bag):
     rng = random.Random(f'{SEED}-{tool}')
     print(f'QUAD_SIGNAL_SEED={SEED} ({tool})')
@@ -285,3 +293,26 @@ def test_a_stopped_study_goes_on_where_it_stopped(tool, tmp_path):
     assert again.returncode == 0, again.stderr
     assert 'kept from before' in again.stdout, again.stdout
     assert os.path.getmtime(first) == kept  # not flown again
+
+
+def test_a_killed_command_leaves_no_ray_process_behind(tmp_path):
+    # The local Ray head runs in a session of its own (quad_smc_nn/analysis/ray_head.py):
+    # no group's signal reaches it, so it must die with the command, and Ray's processes
+    # with it, even when the command is killed and cannot stop it.
+    from quad_smc_nn.analysis.ray_head import OWNER
+    out, domain = str(tmp_path / 'out'), next_domain()
+    argv, _ = _commands(out, domain, '')['robustness_ray']
+    proc = _start(argv, _env(domain))
+    mark = f'{OWNER}={proc.pid}'
+    head = lambda: [p for p in procs.processes() if mark in p.environ()]  # noqa: E731
+    deadline = time.monotonic() + 120
+    while proc.poll() is None and not any(p.argv[0].startswith('ray::') for p in head()):
+        assert time.monotonic() < deadline, 'the local Ray head never came up'
+        time.sleep(0.05)  # till Ray's agents or workers run (they outlived a killed raylet)
+    assert proc.poll() is None, proc.communicate()[1]
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.communicate()
+    deadline = time.monotonic() + 20
+    while head() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not head(), [p.argv[:3] for p in head()]

@@ -1,0 +1,152 @@
+"""
+The local Ray instance of a command that was given no cluster: a head in a session of its own.
+
+``ray.init(address='local')`` starts Ray's processes (GCS, raylet, agents) in the
+command's process group, so a group's SIGTERM (a CI job's timeout, ``systemctl stop``)
+reached them too: they died under the command, which then waited for them, 9 s after a
+campaign's stop line and 30 s during ``ray.init``, and two of Ray's agents were left
+running. Here ``ray start --head --block`` runs in a session of its own under a small
+keeper (this module's ``main``), and the command connects to it as to any cluster. The
+keeper holds the reading end of a pipe whose writing end only the command holds: when the
+command closes it (its stop) or dies (killed, even by SIGKILL), the keeper kills every
+process of its session (Ray's agents outlived their raylet's SIGKILL by 30 s and more;
+its workers run in groups of their own), then exits. The results are the driver's, kept
+already.
+"""
+
+import atexit
+import os
+import select
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from typing import List, Optional
+
+START_TIMEOUT = 120.0  # s: the head's GCS answering (3.3 s here with the connection)
+OWNER = 'QUAD_RAY_HEAD_OF'  # in the environment of the head's processes: the command's pid
+
+
+def free_port() -> int:
+    """Return a TCP port free on 127.0.0.1 now."""
+    with socket.socket() as probe:
+        probe.bind(('127.0.0.1', 0))
+        return probe.getsockname()[1]
+
+
+class LocalHead:
+    """``ray start --head --block`` on 127.0.0.1 in its own session, stopped by :meth:`stop`."""
+
+    def __init__(self, cpus: Optional[int], env: dict, stops=None):
+        self.port = free_port()
+        self.address = f'127.0.0.1:{self.port}'
+        ray_start = ['start', '--head', '--port', str(self.port), '--node-ip-address',
+                     '127.0.0.1', '--include-dashboard=false', '--disable-usage-stats',
+                     '--block'] + (['--num-cpus', str(cpus)] if cpus else [])
+        descriptor, self.log = tempfile.mkstemp(prefix='quad_smc_nn_ray_head_', suffix='.log')
+        watched, self._lifeline = os.pipe()  # (both ends kept from every other child)
+        try:
+            with os.fdopen(descriptor, 'wb') as stream:
+                self.process = subprocess.Popen(
+                    [sys.executable, '-m', __name__, str(watched), *ray_start], stdout=stream,
+                    stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, pass_fds=(watched,),
+                    env={**env, OWNER: str(os.getpid())}, start_new_session=True)
+        finally:
+            os.close(watched)
+        try:
+            self._wait_for_gcs(stops)
+        except BaseException:
+            self.stop()
+            raise
+
+    def _wait_for_gcs(self, stops) -> None:
+        deadline = time.monotonic() + START_TIMEOUT
+        while True:
+            if stops is not None:
+                stops.check()
+            if self.process.poll() is not None:
+                raise RuntimeError(f'the local Ray head ended (exit {self.process.returncode}): '
+                                   f'{self._last_line()}')
+            try:
+                socket.create_connection(('127.0.0.1', self.port), timeout=1.0).close()
+                return
+            except OSError:
+                if time.monotonic() > deadline:
+                    raise RuntimeError(f'the local Ray head did not answer in {START_TIMEOUT:g} s'
+                                       f': {self._last_line()}') from None
+                time.sleep(0.05)
+
+    def _last_line(self) -> str:
+        try:
+            with open(self.log, errors='replace') as stream:
+                lines = [x.strip() for x in stream if x.strip()]
+        except OSError:
+            return self.log
+        return lines[-1] if lines else self.log
+
+    def connected(self, ray) -> None:
+        """Note that ``ray`` is connected to this head: at exit, shut it down, then stop us."""
+        atexit.register(self.stop, ray)  # before Ray's own handler (the later run first)
+
+    def stop(self, ray=None) -> None:
+        """
+        Disconnect ``ray``, kill the head and what it started (its group), drop its log.
+
+        Disconnected here, in the command's own time, ``ray.shutdown()`` took 0.28 s;
+        left to Ray's exit handler, the driver's shutdown took about 6 s against a head
+        of its own (a 125-flight campaign, 2026-12-21).
+        """
+        if ray is not None and ray.is_initialized():
+            ray.shutdown()
+        if self._lifeline is not None:
+            os.close(self._lifeline)  # the keeper kills its session and exits
+            self._lifeline = None
+        try:
+            self.process.wait(timeout=10.0)
+        except subprocess.TimeoutExpired:
+            os.killpg(self.process.pid, signal.SIGKILL)
+            self.process.wait()
+        try:
+            os.unlink(self.log)
+        except OSError:
+            pass
+
+
+def session_members(session: int) -> List[int]:
+    """Return the pids of the live processes of ``session`` (from /proc)."""
+    found = []
+    for name in os.listdir('/proc'):
+        if name.isdigit():
+            try:
+                with open(f'/proc/{name}/stat') as stream:
+                    fields = stream.read().rsplit(')', 1)[1].split()
+            except (OSError, IndexError):
+                continue
+            if int(fields[3]) == session and fields[0] not in ('Z', 'X'):
+                found.append(int(name))
+    return found
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    """Keep ``ray ARGS`` until the command's pipe closes; then kill this session; exit."""
+    argv = sys.argv[1:] if argv is None else argv
+    watched, ray_args = int(argv[0]), argv[1:]
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, signal.SIG_IGN)  # the command decides, by its pipe
+    head = subprocess.Popen([sys.executable, '-m', 'ray.scripts.scripts', *ray_args])
+    while head.poll() is None and not select.select([watched], [], [], 0.2)[0]:
+        pass
+    me = os.getpid()
+    for pid in session_members(os.getsid(0)):
+        if pid != me:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+    return head.wait() if head.returncode is not None else 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
