@@ -127,6 +127,7 @@ def leave_signals_to_parent() -> None:
     """Ignore SIGINT and SIGTERM here (the parent stops us), and die with the parent."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    signal.set_wakeup_fd(-1)  # (a forked worker's is its parent's stop rule's pipe)
     die_with_parent()
 
 
@@ -155,6 +156,7 @@ def kill_workers(pool) -> None:
 def stop_pool(pool, hurry: Callable[[], bool] = lambda: False, timeout: float = 60.0) -> None:
     """Cancel what has not started, let the running tasks end, kill them once ``hurry()``."""
     workers = pool_processes(pool)
+    manager = getattr(pool, '_executor_manager_thread', None)  # (shutdown forgets it)
     pool.shutdown(wait=False, cancel_futures=True)
     deadline = time.monotonic() + timeout
     while any(w.is_alive() for w in workers):
@@ -166,3 +168,25 @@ def stop_pool(pool, hurry: Callable[[], bool] = lambda: False, timeout: float = 
         time.sleep(0.05)
     for worker in workers:
         worker.join(timeout=5.0)
+    if manager is not None and not any(w.is_alive() for w in workers):
+        _unstick(manager)
+
+
+def _unstick(manager) -> None:
+    """
+    End a pool's manager thread that reads, forever, the rest of a killed worker's result.
+
+    A worker killed while it wrote its result to the pool's result pipe leaves the
+    manager thread in ``recv`` for the rest of that message: the command's own end of
+    the pipe keeps it open, so no end of file comes, and the interpreter's exit joins
+    that thread forever (the stop hunt's find: a stopped ``quad_study --offline`` that
+    never exited, 1 in 40 stops). Once every worker is dead, closing the command's own
+    writing end (the manager's ``result_queue._writer``, CPython 3.11 to 3.13: the pool
+    forgets both at its shutdown) ends the read.
+    """
+    manager.join(timeout=1.0)
+    if manager.is_alive():
+        writer = getattr(getattr(manager, 'result_queue', None), '_writer', None)
+        if writer is not None:
+            writer.close()
+        manager.join(timeout=5.0)

@@ -314,14 +314,15 @@ def connect_ray(address: Optional[str] = None, cpus: Optional[int] = None, stops
         host = _reachable(address)
         if host in ('127.0.0.1', 'localhost'):
             options['_node_ip_address'] = '127.0.0.1'  # a cluster on this machine: loopback
+    from quad_smc_nn.analysis.ray_head import disconnect_at_exit, LocalHead
     from quad_smc_nn.protocols.stops import handlers_kept
     try:
+        head = None
         with handlers_kept():  # ray.init sets its own SIGTERM handlers (stops.py says)
             if address:
                 ray.init(address=address, log_to_driver=False, logging_level='WARNING',
                          **options)
             else:
-                from quad_smc_nn.analysis.ray_head import LocalHead
                 head = LocalHead(cpus, {k: v for k, v in os.environ.items()
                                         if k != 'RAY_ADDRESS'}, stops)
                 try:
@@ -330,7 +331,7 @@ def connect_ray(address: Optional[str] = None, cpus: Optional[int] = None, stops
                 except BaseException:
                     head.stop()
                     raise
-                head.connected(ray)
+        disconnect_at_exit(ray, head)
     except (ConnectionError, RuntimeError, ValueError) as err:
         where = address or 'a local instance'
         raise CampaignError(f'Ray: cannot connect to {where}: {str(err).splitlines()[0]}'

@@ -86,20 +86,8 @@ class LocalHead:
             return self.log
         return lines[-1] if lines else self.log
 
-    def connected(self, ray) -> None:
-        """Note that ``ray`` is connected to this head: at exit, shut it down, then stop us."""
-        atexit.register(self.stop, ray)  # before Ray's own handler (the later run first)
-
-    def stop(self, ray=None) -> None:
-        """
-        Disconnect ``ray``, kill the head and what it started (its group), drop its log.
-
-        Disconnected here, in the command's own time, ``ray.shutdown()`` took 0.28 s;
-        left to Ray's exit handler, the driver's shutdown took about 6 s against a head
-        of its own (a 125-flight campaign, 2026-12-21).
-        """
-        if ray is not None and ray.is_initialized():
-            ray.shutdown()
+    def stop(self) -> None:
+        """Kill the head and what it started (the keeper kills its session), drop its log."""
         if self._lifeline is not None:
             os.close(self._lifeline)  # the keeper kills its session and exits
             self._lifeline = None
@@ -112,6 +100,32 @@ class LocalHead:
             os.unlink(self.log)
         except OSError:
             pass
+
+
+def disconnect_at_exit(ray, head: Optional[LocalHead] = None) -> None:
+    """
+    At exit, before Ray's own exit handler: disconnect ``ray``, then stop ``head``.
+
+    Disconnected so, in the command's own time, ``ray.shutdown()`` took 0.28 s; left to
+    Ray's exit handler, the driver's shutdown took about 6 s against a head of its own
+    (a 125-flight campaign, 2026-12-21). The command's SIGINT and SIGTERM dispositions
+    are put back afterwards: after the shutdown a third SIGTERM of the hunt ended a
+    stopped study by the signal's default (exit -15, after its stop line).
+    """
+    atexit.register(_disconnect, ray, head)  # (atexit runs the later ones first)
+
+
+def _disconnect(ray, head: Optional[LocalHead]) -> None:
+    kept = {signum: signal.getsignal(signum) for signum in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        if ray.is_initialized():
+            ray.shutdown()
+    finally:
+        for signum, handler in kept.items():
+            if handler is not None:
+                signal.signal(signum, handler)
+        if head is not None:
+            head.stop()
 
 
 def session_members(session: int) -> List[int]:

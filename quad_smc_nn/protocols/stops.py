@@ -2,7 +2,11 @@
 How a command stops on SIGINT and SIGTERM (SPEC 9, "Stops"): one rule for every tool.
 
 A signal handler only records the signal (:meth:`StopRule.received`: a list append, no
-lock, no I/O); the command looks at the rule where it can stop cleanly
+lock, no I/O); the order the signals came in is CPython's wake-up byte per signal
+(``signal.set_wakeup_fd``, written by its C-level handler as each arrives), read outside
+the handler: two signals that came while the main thread was in one long C call (a
+``ray.wait``) had their Python handlers run in the order of their numbers, SIGINT
+before an earlier SIGTERM. The command looks at the rule where it can stop cleanly
 (:meth:`StopRule.check` raises :class:`StopRequested` there), and the rule says how:
 
 - the first signal: stop in order: the flight in hand ends with its bag finalized,
@@ -19,10 +23,12 @@ repeatedly, at any moment of its life.
 """
 
 import contextlib
+import os
 import signal
 from typing import Callable, Dict, List, Optional
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+_WAKEUP = 'wakeup'  # the key of the previous wake-up fd in what install() returns
 
 
 class StopRequested(Exception):
@@ -41,10 +47,33 @@ class StopRule:
 
     def __init__(self):
         self.signals: List[int] = []
+        self.arrived: List[int] = []  # the stop signals in the order they came (wake-up)
+        self._wakeup: Optional[int] = None  # the reading end of the wake-up pipe, if set
 
     def received(self, signum: int, frame=None) -> None:
         """Record a signal: the whole of a handler's work."""
         self.signals.append(signum)
+
+    def listen(self) -> int:
+        """Open this rule's wake-up pipe; return its writing end (for set_wakeup_fd)."""
+        read, write = os.pipe()
+        os.set_blocking(read, False)
+        os.set_blocking(write, False)
+        self._wakeup = read
+        return write
+
+    def _first(self) -> int:
+        """Return the first signal: in arrival order where the wake-up pipe says it."""
+        if self._wakeup is not None:
+            while True:
+                try:
+                    data = os.read(self._wakeup, 256)
+                except OSError:  # (nothing more: the non-blocking read's EAGAIN)
+                    break
+                if not data:
+                    break
+                self.arrived += [b for b in data if b in STOP_SIGNALS]
+        return self.arrived[0] if self.arrived else self.signals[0]
 
     @property
     def requested(self) -> bool:
@@ -59,18 +88,18 @@ class StopRule:
     @property
     def signum(self) -> Optional[int]:
         """Return the first signal received, None before any."""
-        return self.signals[0] if self.signals else None
+        return self._first() if self.signals else None
 
     def code(self) -> int:
         """Return the exit code of the stop: 128 + the first signal (130, 143)."""
         if not self.signals:
             raise ValueError('no stop was asked')
-        return 128 + int(self.signals[0])
+        return 128 + int(self._first())
 
     def check(self) -> None:
         """Raise StopRequested if a stop was asked (called where stopping is clean)."""
         if self.signals:
-            raise StopRequested(self.signals[0])
+            raise StopRequested(self._first())
 
     def grace(self, seconds: float) -> float:
         """Return how long to wait for a child to stop by itself: none once hurried."""
@@ -78,23 +107,34 @@ class StopRule:
 
     def line(self, tool: str, kept: str, resume: str = '') -> str:
         """Return the one line of the stop: '<tool>: stopped by SIGTERM; <kept>; <resume>'."""
-        name = signal.Signals(self.signals[0]).name if self.signals else 'a signal'
+        name = signal.Signals(self._first()).name if self.signals else 'a signal'
         return f'{tool}: stopped by {name}; {kept}' + (f'; {resume}' if resume else '')
 
 
-def install(rule: StopRule, handler: Optional[Callable] = None) -> Dict[int, object]:
+def install(rule: StopRule, handler: Optional[Callable] = None) -> Dict[object, object]:
     """
-    Route SIGINT and SIGTERM to ``rule`` (or ``handler``); return the previous handlers.
+    Route SIGINT and SIGTERM to ``rule`` (or ``handler``); return what was there before.
 
-    From the main thread only (Python's rule for signal handlers).
+    ``rule`` also gets the process's wake-up pipe (the order of arrival). From the main
+    thread only (Python's rule for signal handlers and the wake-up fd).
     """
-    return {s: signal.signal(s, handler or rule.received) for s in STOP_SIGNALS}
+    previous: Dict[object, object] = {
+        s: signal.signal(s, handler or rule.received) for s in STOP_SIGNALS}
+    if handler is None:
+        write = rule.listen()
+        previous[_WAKEUP] = (signal.set_wakeup_fd(write, warn_on_full_buffer=False), write)
+    return previous
 
 
-def restore(previous: Dict[int, object]) -> None:
-    """Put back the handlers :func:`install` returned."""
-    for signum, handler in previous.items():
-        signal.signal(signum, handler)
+def restore(previous: Dict[object, object]) -> None:
+    """Put back the handlers and the wake-up fd :func:`install` returned."""
+    for key, handler in previous.items():
+        if key == _WAKEUP:
+            before, write = handler
+            signal.set_wakeup_fd(before)
+            os.close(write)
+        else:
+            signal.signal(key, handler)
 
 
 def for_process() -> StopRule:

@@ -96,6 +96,44 @@ def test_a_signal_while_a_worker_starts_is_kept_and_the_worker_is_out_of_the_gro
     assert group != os.getpgid(0)
 
 
+def _big_result(size):
+    return bytes(size)
+
+
+def _writing_to_a_pipe(pid):
+    try:
+        with open(f'/proc/{pid}/wchan') as stream:
+            return stream.read().endswith('pipe_write')  # (waiting for its reader to take more)
+    except OSError:
+        return False
+
+
+def test_a_worker_killed_while_it_sends_its_result_does_not_hang_the_command():
+    # The pool's manager thread then reads the rest of the message forever, and the
+    # interpreter's exit joins it: stop_pool must end that read (workers._unstick).
+    from concurrent.futures import wait
+    from quad_smc_nn.workers import leave_signals_to_parent, pool, pool_processes, stop_pool
+    size = 100_000_000
+    workers = pool(1, leave_signals_to_parent)
+    future = workers.submit(_big_result, size)
+    worker = pool_processes(workers)[0]
+    deadline = time.monotonic() + 60
+    while not _writing_to_a_pipe(worker.pid) and not future.done():
+        assert time.monotonic() < deadline, 'the worker never sent its result'
+        time.sleep(0.0005)
+    assert not future.done()  # mid-way through its result
+    os.kill(worker.pid, signal.SIGKILL)
+    thread = workers._executor_manager_thread
+    try:
+        stop_pool(workers, hurry=lambda: True)
+        assert not thread.is_alive(), 'the pool manager still reads the killed result'
+        wait([future], timeout=10)
+        assert future.done()
+    finally:
+        if thread.is_alive():  # (so that a failure here does not hang pytest's exit)
+            thread.result_queue._writer.close()
+
+
 # The hunt ------------------------------------------------------------------------------
 
 def _env(domain):

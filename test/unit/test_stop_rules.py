@@ -70,3 +70,39 @@ def test_a_library_that_sets_its_own_handlers_gives_them_back():
                 sys.exit(3)
     finally:
         restore(previous)
+
+
+def test_the_first_signal_is_the_first_that_came_even_when_both_wait_for_the_handlers():
+    # Two signals that arrive while the main thread is in one long C call (here a hash of
+    # 200 MB, which releases nothing to Python; in the field a ray.wait) have their Python
+    # handlers run afterwards in the order of their numbers: SIGINT before an earlier
+    # SIGTERM. The wake-up pipe keeps the order they came in.
+    import hashlib
+    import threading
+    rule = StopRule()
+    previous = install(rule)
+    data = bytes(200_000_000)
+    started = threading.Event()
+
+    def send():
+        started.wait()
+        time.sleep(0.03)  # into the hash
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(0.02)  # a moment apart, as a CI job's SIGTERM and a user's Ctrl-C
+        os.kill(os.getpid(), signal.SIGINT)
+
+    sender = threading.Thread(target=send)
+    sender.start()
+    try:
+        started.set()
+        hashlib.sha256(data).digest()
+        sender.join()
+    finally:
+        restore(previous)
+    assert sorted(rule.signals) == [signal.SIGINT, signal.SIGTERM]
+    assert rule.signum == signal.SIGTERM and rule.code() == 143 and rule.hurried
+    assert rule.line('x', 'kept').startswith('x: stopped by SIGTERM')
+    with pytest.raises(StopRequested) as stop:
+        rule.check()
+    assert stop.value.signum == signal.SIGTERM
+    assert signal.set_wakeup_fd(-1) == -1  # restored: no wake-up fd of ours left behind
