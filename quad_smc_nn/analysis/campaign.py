@@ -317,20 +317,18 @@ def connect_ray(address: Optional[str] = None, cpus: Optional[int] = None, stops
     from quad_smc_nn.analysis.ray_head import disconnect_at_exit, LocalHead
     from quad_smc_nn.protocols.stops import handlers_kept
     try:
-        head = None
-        with handlers_kept():  # ray.init sets its own SIGTERM handlers (stops.py says)
-            if address:
+        head = None if address else LocalHead(cpus, {
+            k: v for k, v in os.environ.items() if k != 'RAY_ADDRESS'}, stops)
+        if head is not None:
+            address, options['_node_ip_address'] = head.address, '127.0.0.1'
+        try:
+            with handlers_kept():  # ray.init sets its own SIGTERM handlers (stops.py says)
                 ray.init(address=address, log_to_driver=False, logging_level='WARNING',
                          **options)
-            else:
-                head = LocalHead(cpus, {k: v for k, v in os.environ.items()
-                                        if k != 'RAY_ADDRESS'}, stops)
-                try:
-                    ray.init(address=head.address, _node_ip_address='127.0.0.1',
-                             log_to_driver=False, logging_level='WARNING')
-                except BaseException:
-                    head.stop()
-                    raise
+        except BaseException:
+            if head is not None:
+                head.stop()
+            raise
         disconnect_at_exit(ray, head)
     except (ConnectionError, RuntimeError, ValueError) as err:
         where = address or 'a local instance'

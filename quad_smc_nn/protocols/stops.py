@@ -156,11 +156,15 @@ def handlers_kept():
 
     ``ray.init`` sets a Python SIGTERM handler that calls ``sys.exit(15)`` while it
     starts, and Ray's core worker then a C++ one that logged "SIGTERM received" and
-    aborted the command (exit -6, no line, no stop in order). Afterwards the handlers
-    are set again (taking the signals back); a SIGTERM that came meanwhile (the
+    aborted the command (exit -6, no line, no stop in order; the hunt found it during
+    ``ray.init``). So both signals are held (blocked) in this thread meanwhile, and in
+    the threads the call starts (they inherit the mask, and keep it: Ray's threads never
+    take them); afterwards the handlers are set again and a signal held meanwhile is
+    delivered to this command's. A SIGTERM that another thread took meanwhile (the
     SystemExit(15)) is given to this command's handler and raised as StopRequested.
     """
     handlers = {signum: signal.getsignal(signum) for signum in STOP_SIGNALS}
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
     try:
         yield
     except SystemExit as ended:
@@ -175,3 +179,4 @@ def handlers_kept():
                     signal.signal(signum, handler)
                 except ValueError:  # not the main thread: its handlers are not ours to set
                     break
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)

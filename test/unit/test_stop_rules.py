@@ -52,11 +52,16 @@ def test_a_library_that_sets_its_own_handlers_gives_them_back():
         def init_like_ray():
             signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(signum))
             os.kill(os.getpid(), signal.SIGTERM)
-            time.sleep(1.0)  # the handler runs here, between bytecodes
-        with pytest.raises(StopRequested) as stop:
+            time.sleep(0.2)  # its handler would run here, between bytecodes: held instead
+        with handlers_kept():
+            init_like_ray()
+        assert rule.signals == [signal.SIGTERM]  # held, then given to ours
+        assert signal.SIGTERM not in signal.pthread_sigmask(signal.SIG_BLOCK, [])
+        with pytest.raises(StopRequested) as stop:  # another thread took it: its exit
             with handlers_kept():
-                init_like_ray()
-        assert stop.value.signum == signal.SIGTERM and rule.signals == [signal.SIGTERM]
+                raise SystemExit(signal.SIGTERM)
+        assert stop.value.signum == signal.SIGTERM
+        del rule.signals[1:]  # (the exit given to ours as a second)
         with handlers_kept():  # no signal meanwhile: nothing raised
             signal.signal(signal.SIGTERM, signal.SIG_DFL)
         assert signal.getsignal(signal.SIGTERM) == rule.received  # set again
