@@ -3,6 +3,7 @@
 import os
 import signal
 import sys
+import threading
 import time
 
 import pytest
@@ -51,7 +52,8 @@ def test_a_library_that_sets_its_own_handlers_gives_them_back():
     try:
         def init_like_ray():
             signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(signum))
-            os.kill(os.getpid(), signal.SIGTERM)
+            # to this thread (the suite's other threads would take a process's signal)
+            signal.pthread_kill(threading.main_thread().ident, signal.SIGTERM)
             time.sleep(0.2)  # its handler would run here, between bytecodes: held instead
         with handlers_kept():
             init_like_ray()
@@ -83,7 +85,6 @@ def test_the_first_signal_is_the_first_that_came_even_when_both_wait_for_the_han
     # handlers run afterwards in the order of their numbers: SIGINT before an earlier
     # SIGTERM. The wake-up pipe keeps the order they came in.
     import hashlib
-    import threading
     rule = StopRule()
     previous = install(rule)
     data = bytes(200_000_000)
