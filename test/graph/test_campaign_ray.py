@@ -10,12 +10,12 @@ import json
 import os
 import re
 import signal
-import socket
 import subprocess
 import sys
 import time
 
 import pytest
+from quad_smc_nn.analysis.ray_head import free_port
 
 BIN = os.path.dirname(sys.executable)
 RAY_ENV = {'RAY_USAGE_STATS_ENABLED': '0'}
@@ -65,12 +65,6 @@ def test_an_unreachable_cluster_is_one_line(tmp_path):
                '--address', f'127.0.0.1:{free_port()}', timeout=200)
     assert proc.returncode == 2
     assert proc.stderr.strip().count('\n') == 0 and 'Ray' in proc.stderr
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(('127.0.0.1', 0))
-        return s.getsockname()[1]
 
 
 def _stop(process):
