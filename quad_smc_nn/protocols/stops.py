@@ -62,17 +62,25 @@ class StopRule:
         self._wakeup = read
         return write
 
+    def _read_wakeup(self, close: bool = False) -> None:
+        """Note what the wake-up pipe holds (the arrival order); close it if asked."""
+        if self._wakeup is None:
+            return
+        while True:
+            try:
+                data = os.read(self._wakeup, 256)
+            except OSError:  # (nothing more: the non-blocking read's EAGAIN)
+                break
+            if not data:
+                break
+            self.arrived += [b for b in data if b in STOP_SIGNALS]
+        if close:
+            os.close(self._wakeup)
+            self._wakeup = None
+
     def _first(self) -> int:
         """Return the first signal: in arrival order where the wake-up pipe says it."""
-        if self._wakeup is not None:
-            while True:
-                try:
-                    data = os.read(self._wakeup, 256)
-                except OSError:  # (nothing more: the non-blocking read's EAGAIN)
-                    break
-                if not data:
-                    break
-                self.arrived += [b for b in data if b in STOP_SIGNALS]
+        self._read_wakeup()
         return self.arrived[0] if self.arrived else self.signals[0]
 
     @property
@@ -122,7 +130,8 @@ def install(rule: StopRule, handler: Optional[Callable] = None) -> Dict[object, 
         s: signal.signal(s, handler or rule.received) for s in STOP_SIGNALS}
     if handler is None:
         write = rule.listen()
-        previous[_WAKEUP] = (signal.set_wakeup_fd(write, warn_on_full_buffer=False), write)
+        previous[_WAKEUP] = (signal.set_wakeup_fd(write, warn_on_full_buffer=False), write,
+                             rule)
     return previous
 
 
@@ -130,9 +139,10 @@ def restore(previous: Dict[object, object]) -> None:
     """Put back the handlers and the wake-up fd :func:`install` returned."""
     for key, handler in previous.items():
         if key == _WAKEUP:
-            before, write = handler
+            before, write, rule = handler
             signal.set_wakeup_fd(before)
             os.close(write)
+            rule._read_wakeup(close=True)  # (what came is kept in rule.arrived)
         else:
             signal.signal(key, handler)
 
