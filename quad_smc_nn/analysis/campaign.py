@@ -314,22 +314,21 @@ def connect_ray(address: Optional[str] = None, cpus: Optional[int] = None, stops
         host = _reachable(address)
         if host in ('127.0.0.1', 'localhost'):
             options['_node_ip_address'] = '127.0.0.1'  # a cluster on this machine: loopback
-    from quad_smc_nn.analysis.ray_head import disconnect_at_exit, LocalHead
-    from quad_smc_nn.protocols.stops import handlers_kept
+    from quad_smc_nn.analysis.ray_head import disconnect_at_exit, init_driver, LocalHead
     try:
         head = None if address else LocalHead(cpus, {
             k: v for k, v in os.environ.items() if k != 'RAY_ADDRESS'}, stops)
         if head is not None:
             address, options['_node_ip_address'] = head.address, '127.0.0.1'
         try:
-            with handlers_kept():  # ray.init sets its own SIGTERM handlers (stops.py says)
-                ray.init(address=address, log_to_driver=False, logging_level='WARNING',
-                         **options)
+            init_driver(ray, address, options)  # the command's signals kept (it says how)
         except BaseException:
             if head is not None:
                 head.stop()
             raise
         disconnect_at_exit(ray, head)
+        if stops is not None:
+            stops.check()  # (a signal during ray.init was recorded)
     except (ConnectionError, RuntimeError, ValueError) as err:
         where = address or 'a local instance'
         raise CampaignError(f'Ray: cannot connect to {where}: {str(err).splitlines()[0]}'

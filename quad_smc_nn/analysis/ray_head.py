@@ -15,6 +15,7 @@ already.
 """
 
 import atexit
+import logging
 import os
 import select
 import signal
@@ -100,6 +101,34 @@ class LocalHead:
             os.unlink(self.log)
         except OSError:
             pass
+
+
+def init_driver(ray, address: str, options: dict) -> None:
+    """
+    Connect this command to the Ray cluster at ``address`` as its driver, its signals kept.
+
+    Ray's core worker installs a C++ failure handler for SIGTERM among its crash signals:
+    a SIGTERM in its reach (during ``ray.init``, to a thread started before it) was logged
+    "SIGTERM received" and aborted the command after its stop line (exit -6). The driver
+    goes without it, by Ray's own switch (``RAY_DISABLE_FAILURE_SIGNAL_HANDLER``, made for
+    drivers whose runtime has signal handlers of its own, as the JVM), and ``ray.init``
+    runs aside (:func:`quad_smc_nn.protocols.stops.aside`): it leaves the command's
+    handlers and starts its threads with both signals blocked. Its warning that it set no
+    SIGTERM handler there is the point, so it is not shown.
+    """
+    from ray._private import ray_constants
+    from quad_smc_nn.protocols.stops import aside
+    ray_constants.RAY_DISABLE_FAILURE_SIGNAL_HANDLER = True  # (read at each core worker's start)
+    worker_log = logging.getLogger('ray._private.worker')
+    worker_log.addFilter(_no_handler_warning)
+    try:
+        aside(ray.init, address=address, log_to_driver=False, logging_level='WARNING', **options)
+    finally:
+        worker_log.removeFilter(_no_handler_warning)
+
+
+def _no_handler_warning(record: logging.LogRecord) -> bool:
+    return 'SIGTERM handler is not set' not in record.getMessage()
 
 
 def disconnect_at_exit(ray, head: Optional[LocalHead] = None) -> None:

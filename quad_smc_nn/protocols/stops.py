@@ -22,9 +22,9 @@ terminal's Ctrl-C, a CI timeout, ``systemctl stop``, a container stop), once or
 repeatedly, at any moment of its life.
 """
 
-import contextlib
 import os
 import signal
+import threading
 from typing import Callable, Dict, List, Optional
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
@@ -159,34 +159,33 @@ def for_process() -> StopRule:
     return rule
 
 
-@contextlib.contextmanager
-def handlers_kept():
+def aside(call: Callable, *args, **kwargs):
     """
-    Keep this command's SIGINT and SIGTERM handlers through a call that sets its own.
+    Return ``call(*args, **kwargs)``, run in a thread of its own that takes no stop signal.
 
-    ``ray.init`` sets a Python SIGTERM handler that calls ``sys.exit(15)`` while it
-    starts, and Ray's core worker then a C++ one that logged "SIGTERM received" and
-    aborted the command (exit -6, no line, no stop in order; the hunt found it during
-    ``ray.init``). So both signals are held (blocked) in this thread meanwhile, and in
-    the threads the call starts (they inherit the mask, and keep it: Ray's threads never
-    take them); afterwards the handlers are set again and a signal held meanwhile is
-    delivered to this command's. A SIGTERM that another thread took meanwhile (the
-    SystemExit(15)) is given to this command's handler and raised as StopRequested.
+    For a library call that would take this command's signals from it. ``ray.init`` set
+    its own Python SIGTERM handler (``sys.exit(15)``, raised in the middle of its start,
+    which then crashed the command at exit: exit -11) and does so only when called from
+    the main thread; the threads it starts inherit the calling thread's signal mask. Run
+    aside, it leaves this command's handlers as they are, and its threads never take
+    SIGINT or SIGTERM. The main thread waits, its handlers recording any signal meanwhile
+    (the rule is looked at after the call); the call's exception is raised here.
     """
-    handlers = {signum: signal.getsignal(signum) for signum in STOP_SIGNALS}
+    outcome: Dict[str, object] = {}
+
+    def run():
+        try:
+            outcome['value'] = call(*args, **kwargs)
+        except BaseException as err:  # given to the caller
+            outcome['error'] = err
+
+    worker = threading.Thread(target=run, name=f'aside-{getattr(call, "__name__", "call")}')
     mask = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
     try:
-        yield
-    except SystemExit as ended:
-        if ended.code != signal.SIGTERM or not callable(handlers[signal.SIGTERM]):
-            raise
-        handlers[signal.SIGTERM](signal.SIGTERM, None)
-        raise StopRequested(signal.SIGTERM) from None
+        worker.start()  # (its mask is this one, inherited)
     finally:
-        for signum, handler in handlers.items():
-            if handler is not None:
-                try:
-                    signal.signal(signum, handler)
-                except ValueError:  # not the main thread: its handlers are not ours to set
-                    break
         signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+    worker.join()  # (interrupted by each signal for its handler, then waiting on)
+    if 'error' in outcome:
+        raise outcome['error']
+    return outcome.get('value')

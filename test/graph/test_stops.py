@@ -259,13 +259,8 @@ def _trial(tool, argv, env, out, moment, signals):
     return f'stopped in {took:.1f} s'
 
 
-# The Ray commands only when asked (QUAD_SIGNAL_RAY=1): a SIGTERM can still reach Ray's own
-# C++ handler after ray.init (exit -6, docs/reliability.md).
-RAY_TOOLS = ['study_ray', 'robustness_ray'] if os.environ.get('QUAD_SIGNAL_RAY') else []
-
-
 @pytest.mark.parametrize('tool', ['run', 'study', 'study_parallel', 'offline', 'robustness',
-                                  'eval', *RAY_TOOLS])
+                                  'eval', 'study_ray', 'robustness_ray'])
 def test_a_stop_at_any_moment_is_clean(tool, tmp_path, recorded_bag):
     rng = random.Random(f'{SEED}-{tool}')
     print(f'QUAD_SIGNAL_SEED={SEED} ({tool})')

@@ -7,7 +7,8 @@ import threading
 import time
 
 import pytest
-from quad_smc_nn.protocols.stops import handlers_kept, install, restore, StopRequested, StopRule
+from quad_smc_nn.protocols.stops import (aside, install, restore, STOP_SIGNALS, StopRequested,
+                                         StopRule)
 
 
 def test_a_signal_is_recorded_and_asks_for_a_stop():
@@ -45,36 +46,36 @@ def test_the_handler_only_records_a_real_signal():
     assert signal.getsignal(signal.SIGINT) is previous[signal.SIGINT]
 
 
-def test_a_library_that_sets_its_own_handlers_gives_them_back():
-    # As ray.init does: its own SIGTERM handler (sys.exit(15)) while it starts.
+def test_a_call_aside_leaves_the_handlers_and_its_threads_take_no_stop_signal():
+    # As ray.init: its own SIGTERM handler when called from the main thread only, and
+    # threads of its own (which inherit the caller's mask) that would take the signals.
     rule = StopRule()
     previous = install(rule)
-    try:
-        def init_like_ray():
+    seen = {}
+
+    def init_like_ray(value):
+        if threading.current_thread() is threading.main_thread():
             signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(signum))
-            # to this thread (the suite's other threads would take a process's signal)
-            signal.pthread_kill(threading.main_thread().ident, signal.SIGTERM)
-            time.sleep(0.2)  # its handler would run here, between bytecodes: held instead
-        with handlers_kept():
-            init_like_ray()
-        assert rule.signals == [signal.SIGTERM]  # held, then given to ours
-        assert signal.SIGTERM not in signal.pthread_sigmask(signal.SIG_BLOCK, [])
-        with pytest.raises(StopRequested) as stop:  # another thread took it: its exit
-            with handlers_kept():
-                raise SystemExit(signal.SIGTERM)
-        assert stop.value.signum == signal.SIGTERM
-        del rule.signals[1:]  # (the exit given to ours as a second)
-        with handlers_kept():  # no signal meanwhile: nothing raised
-            signal.signal(signal.SIGTERM, signal.SIG_DFL)
-        assert signal.getsignal(signal.SIGTERM) == rule.received  # set again
-        os.kill(os.getpid(), signal.SIGTERM)  # ours again: recorded, not the default death
+        started = threading.Thread(target=lambda: seen.update(
+            child=signal.pthread_sigmask(signal.SIG_BLOCK, [])))
+        started.start()
+        started.join()
+        seen['call'] = signal.pthread_sigmask(signal.SIG_BLOCK, [])
+        os.kill(os.getpid(), signal.SIGTERM)  # to the process: the main thread alone takes it
         deadline = time.monotonic() + 5.0
-        while len(rule.signals) < 2 and time.monotonic() < deadline:
-            time.sleep(0.01)
-        assert rule.signals == [signal.SIGTERM, signal.SIGTERM]
-        with pytest.raises(SystemExit):  # another exit is not taken for a signal
-            with handlers_kept():
-                sys.exit(3)
+        while not rule.signals and time.monotonic() < deadline:
+            time.sleep(0.01)  # (the handler runs in the main thread, waiting in join)
+        return value * 2
+
+    try:
+        assert aside(init_like_ray, 21) == 42
+        assert rule.signals == [signal.SIGTERM]  # recorded by ours, during the call
+        assert signal.getsignal(signal.SIGTERM) == rule.received
+        for where in ('call', 'child'):
+            assert set(STOP_SIGNALS) <= seen[where], where
+        assert not set(STOP_SIGNALS) & signal.pthread_sigmask(signal.SIG_BLOCK, [])
+        with pytest.raises(ZeroDivisionError):  # the call's exception, here
+            aside(lambda: 1 / 0)
     finally:
         restore(previous)
 
