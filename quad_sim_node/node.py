@@ -20,6 +20,7 @@ from nav_msgs.msg import Odometry, Path
 from quad_smc_nn.core.params import DisturbanceParams, FlightDiverged, SimParams, VehicleParams
 from quad_smc_nn.core.plant import Quadrotor
 from quad_smc_nn.core.trajectories import make_trajectory
+from quad_smc_nn.protocols.lockstep import BACK, CommandWatch, Handshake, IGNORED, Pacer
 from quad_smc_nn.protocols.observers import ObserverGate, StallWatch
 from quad_smc_nn.ros import messages, topics, wire
 from quad_smc_nn.ros.arbitration import ArbitratedSubscription
@@ -38,9 +39,6 @@ from visualization_msgs.msg import MarkerArray
 
 PARAMETERS = NODE_PARAMETERS['quad_sim_node']
 RECORDER = 'mcap_recorder_node'  # sim_node.wait_for_recorder waits for this node by name
-RESEND_PERIOD = 0.1  # s wall: lockstep republishes the awaited state this often
-HOLD_GRACE = 0.01  # s wall: lockstep 'hold', once timed out, waits this long per sample
-MAX_LAG = 0.2  # s wall: realtime re-anchors its clock when this far behind
 COMMAND_DEPTH = 4  # commands queued at most
 FIRST_COMMAND_RESEND = 0.02  # s wall: realtime resends the first state this often until answered
 GATE_WAIT = 0.1  # s wall: how long the gate waits for them at once (then at each watchdog)
@@ -93,16 +91,15 @@ class QuadSimNode(Node):
             preferred=self.params['sim_node'].command_source)
         self.single_clock = SingleClock(self)
 
+        # The rules (quad_smc_nn/protocols/lockstep.py), one counter for the diagnostics.
         self.counters, self.last_rejection = collections.Counter(), ''
-        self.held, self.last_command_time = (0.0, 0.0, 0.0, 0.0), 0.0
-        self.idle = self.running = self.finished = False
+        self.handshake, self.command_watch = (Handshake(self.counters),
+                                              CommandWatch(self.counters))
+        self.running = self.finished = False
         self.path = wire.PathEncoder(self.params['sim_node'].path_length)
         self.next_path_time, self.path_sent = 0.0, -1e9
         self.latency = LatencyMeter()  # state publish to command arrival, wall
         self.wall_start = None
-        self.awaiting = None  # lockstep: stamp ns of the state whose command we wait for
-        self.wait_start = self.last_send = 0.0
-        self.timed_out = self.stalled = False
         self.cached = None  # (clock, odom) serialized messages of the awaited state, resends
         self.lock, self.latest, self.thread = threading.Lock(), None, None  # realtime
         self.stop = threading.Event()
@@ -204,12 +201,10 @@ class QuadSimNode(Node):
             with self.lock:
                 self.latest = speeds
             return
-        if not self.running or self.finished or ns != self.awaiting:
-            self.counters['ignored'] += 1  # an answer to a resent or earlier state
+        verdict = self.handshake.command(ns, self.running and not self.finished)
+        if verdict == IGNORED:  # an answer to a resent or earlier state
             return
-        self.counters['received'] += 1
-        if self.stalled:
-            self.stalled = False
+        if verdict == BACK:
             self.get_logger().info(f'lockstep: commands are back at t = {self.plant.time:.3f} s')
         self._apply(speeds)
         self._advance()
@@ -217,17 +212,12 @@ class QuadSimNode(Node):
     def _apply(self, speeds):
         """Apply a valid command (sim time of arrival restarts the command timeout)."""
         self.plant.command(speeds)
-        self.held = speeds
-        self.last_command_time = self.plant.time
-        if self.idle:
-            self.idle = False
+        if self.command_watch.applied(self.plant.time):
             self.get_logger().info(f'commands resumed at t = {self.plant.time:.3f} s')
 
     def _check_command_timeout(self):
         timeout = self.params['sim_node'].command_timeout
-        if not self.idle and self.plant.time - self.last_command_time > timeout:
-            self.idle = True
-            self.counters['command_timeouts'] += 1
+        if self.command_watch.look(self.plant.time, timeout):
             self.plant.command((0.0, 0.0, 0.0, 0.0))
             self.get_logger().warning(
                 f'no valid command for {timeout:g} s (sim) at t = {self.plant.time:.3f} s: '
@@ -288,9 +278,8 @@ class QuadSimNode(Node):
         if self.samples and self.sample >= self.samples:
             self._finish()
             return
-        self.awaiting, self.cached = ns, (clock, odom)
-        self.wait_start = self.last_send = now
-        self.timed_out = False
+        self.cached = (clock, odom)
+        self.handshake.sent(ns, now)
 
     def _publish_extras(self, t):
         self.disturbance_pub.publish(wire.disturbance_to_wrench_cdr(
@@ -322,27 +311,21 @@ class QuadSimNode(Node):
         if self.gated is not None:
             return self._open_gate()
         now = time.monotonic()
-        if now - self.last_send > RESEND_PERIOD / 2 and self.command_sub.take_pending():
+        if self.handshake.should_take(now) and self.command_sub.take_pending():
             return  # a command that came without its doorbell
-        waited = now - self.wait_start
         options = self.params['sim_node']
-        if now - self.last_send > RESEND_PERIOD:
-            self.last_send = now
-            self.counters['lockstep_resends'] += 1
+        look = self.handshake.look(now, options.lockstep_timeout)
+        if look.resend:
             for publisher, msg in zip((self.clock_pub, self.odom_pub), self.cached):
                 publisher.publish(msg)
-        limit = HOLD_GRACE if self.stalled else options.lockstep_timeout
-        if waited <= limit or self.timed_out:
+        if not look.timed_out:
             return
-        self.timed_out = True
-        if not self.stalled:
-            self.stalled = True
-            self.counters['lockstep_waits'] += 1
+        if look.stall_began:
             action = ('holding the last command and stepping on'
                       if options.lockstep_on_timeout == 'hold' else 'still waiting')
             self.get_logger().warning(
-                f'lockstep: no command for t = {self.plant.time:.3f} s after {waited:.2f} s '
-                f'wall ({action})')
+                f'lockstep: no command for t = {self.plant.time:.3f} s after {look.waited:.2f} '
+                f's wall ({action})')
         if options.lockstep_on_timeout == 'hold':
             self._check_command_timeout()
             self._advance()
@@ -369,16 +352,12 @@ class QuadSimNode(Node):
                 if self.latest is not None:
                     break
             self._publish_realtime(True)
-        self.wall_start = anchor = time.monotonic()
-        n = 0
+        self.wall_start = time.monotonic()
+        pacer = Pacer(dt, self.wall_start, self.counters)
         while not self.stop.is_set():
-            n += 1
-            delay = anchor + n * dt - time.monotonic()
+            delay = pacer.delay(time.monotonic())
             if delay > 0.0:
                 time.sleep(delay)
-            elif delay < -MAX_LAG:
-                self.counters['overruns'] += 1
-                anchor = time.monotonic() - n * dt
             with self.lock:
                 speeds, self.latest = self.latest, None
             if speeds is not None:
@@ -424,7 +403,8 @@ class QuadSimNode(Node):
             'samples': str(self.sample),
             'commands_received': str(c['received']), 'commands_rejected': str(c['rejected']),
             'commands_ignored': str(c['ignored']), 'last_rejection': self.last_rejection,
-            'command_timeouts': str(c['command_timeouts']), 'motors_idle': str(self.idle),
+            'command_timeouts': str(c['command_timeouts']),
+            'motors_idle': str(self.command_watch.idle),
             **{k: str(c[k]) for k in ('lockstep_waits', 'lockstep_resends', 'overruns')},
             'observer_waits': str(self.gate_watch.stalls),  # lockstep: the gate held so long
             'publishes_dropped': str(sum(w.refused for w in self.streams)),
@@ -433,10 +413,11 @@ class QuadSimNode(Node):
             'commands_refused': str(self.command_sub.arbiter.refused_total),
             'refused_sources': self.command_sub.arbiter.summary(),
         }
-        warn = (self.idle or c['rejected'] or (self.lockstep and self.timed_out)
+        idle = self.command_watch.idle
+        warn = (idle or c['rejected'] or (self.lockstep and self.handshake.timed_out)
                 or self.command_sub.arbiter.refused)
         self.diagnostics_pub.publish(messages.diagnostics(
-            'quad_sim_node: simulation', values['state'] + (', motors idle' if self.idle else ''),
+            'quad_sim_node: simulation', values['state'] + (', motors idle' if idle else ''),
             warn, values, messages.stamp(self.plant.time)))
 
 

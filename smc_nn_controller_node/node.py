@@ -24,9 +24,11 @@ from quad_smc_nn.core.controllers import make_controller, telemetry_labels
 from quad_smc_nn.core.params import ControllerParams, SimParams, VehicleParams
 from quad_smc_nn.core.state import PSI, X, Y, Z
 from quad_smc_nn.core.trajectories import extrapolate, Hover
+from quad_smc_nn.protocols.control import (ANSWER, FUTURE, ReferenceBook, REPEAT, StallClock,
+                                           StateAdmission, StateWatch)
 from quad_smc_nn.ros import messages, topics, wire
 from quad_smc_nn.ros.arbitration import ArbitratedSubscription
-from quad_smc_nn.ros.clock_reader import ClockReader, NodeClockFeed, STALL
+from quad_smc_nn.ros.clock_reader import ClockReader, NodeClockFeed
 from quad_smc_nn.ros.parameters import LiveParameters, NODE_PARAMETERS
 from quad_smc_nn.ros.peers import SingleClock
 from quad_smc_nn.ros.runtime import run_node
@@ -39,11 +41,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 PARAMETERS = NODE_PARAMETERS['smc_nn_controller_node']
 CARRIED = ('roll_filter', 'pitch_filter', 'omega_bar', 'integral')  # controller state kept
-KEPT_REFERENCES = 512  # references kept by sample (trajectory_node.lead: up to 0.25 s ahead)
 REFERENCE_DEPTH = 256  # queued references at most (a burst at the start: the lead's samples)
-# After a stall, states are also judged against the sim time the wall time allows for this
-# long (s): the middleware hands on the states and ticks queued meanwhile oldest first.
-RECOVERY = 0.1
 # Lockstep, a state whose reference has not come: look again for this long (s, wall), then
 # leave it pending (the watchdog looks every 0.05 s, until controller_node.reference_wait).
 REFERENCE_POLL = 0.005
@@ -84,18 +82,15 @@ class ControllerNode(Node):
         # tick: the node's own clock is fed from these reads, not by rclpy's TimeSource).
         self.clock_reader = ClockReader(self.context, f'_{self.get_name()}_clock')
         self.node_clock = NodeClockFeed(self)
-        self.last_state_wall = None  # realtime: monotonic time of the previous state (s)
-        self.last_state_clock_ns = 0  # realtime: the /clock the previous state was judged by
-        self.before_stall = (0, 0.0)  # realtime: (/clock ns, wall s) of the last state before
-        self.recovering_until = 0.0  # realtime: ... it, against which states are judged until
-        self.references = collections.OrderedDict()  # sample index -> Reference
-        self.pending = None  # lockstep: (index, (stamp ns, state), wall time) awaiting its ref.
-        self.answered, self.command = -1, None
-        self.newest = -1  # newest sample index taken (the superseded ones between are skipped)
-        self.hold = None  # the Reference held while no usable reference comes
-        self.last_state_time = None
-        self.state_missing = False
+        # The rules (quad_smc_nn/protocols/control.py), one counter for the diagnostics.
         self.counters = collections.Counter()
+        self.admission = StateAdmission(self.period, self.counters)
+        self.stall_clock = StallClock()
+        self.references = ReferenceBook(self.period)
+        self.state_watch = StateWatch(self.counters)
+        self.pending = None  # lockstep: (index, (stamp ns, state), wall time) awaiting its ref.
+        self.command = None
+        self.hold = None  # the Reference held while no usable reference comes
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.05, self._watchdog, clock=steady)
         self.create_timer(1.0, self._publish_diagnostics, clock=steady)
@@ -116,64 +111,47 @@ class ControllerNode(Node):
         if not self.reference_sub.admit(source):
             return  # another publisher than the followed one: refused and counted
         index = topics.sample_index(ns, self.rate)
-        self.references[index] = reference
-        while len(self.references) > KEPT_REFERENCES:
-            self.references.popitem(last=False)
+        self.references.add(index, reference)
         if self.pending is not None and self.pending[0] == index:
             _, odom, _ = self.pending
             self.pending = None
-            self._answer(index, odom, self.references[index])
+            self._answer(index, odom, reference)
 
     def _on_state(self, data: bytes):
         odom = wire.odometry_cdr_to_state(data)  # (stamp ns, state)
         index = topics.sample_index(odom[0], self.rate)
-        if index == self.answered and self.command is not None:
-            self.counters['repeated_states'] += 1
+        arrival = self.admission.arrived(index)
+        if arrival == REPEAT:
             self.command_pub.publish(self.command)
+        if arrival is not None:
             return
-        if index < self.answered:
-            self.counters['old_states'] += 1
-            return
-        stamp = odom[0] * 1e-9
-        now = self._sim_now()
+        stamp, now = odom[0] * 1e-9, self._sim_now()
         if not self.lockstep:
-            now = self._realtime_now(now)
-        age = now * 1e-9 - stamp
+            now = self.stall_clock.now(now, time.monotonic(), self._fresh_clock)
         limit = self.params['controller_node'].state_timeout
-        if age < -(limit + 2.0 * self.period):
-            # Ahead of /clock (normally by one period at most): answering it would make
-            # every later state look old, and the graph would stop.
-            self.counters['future_states'] += 1
-            self.get_logger().warning(f'state of t = {stamp:.3f} s is {-age:.3f} s ahead of '
-                                      '/clock: not answered', throttle_duration_sec=1.0)
+        verdict = self.admission.judge(index, stamp, now * 1e-9, limit)
+        if verdict != ANSWER:
+            age = now * 1e-9 - stamp
+            self.get_logger().warning(
+                f'state of t = {stamp:.3f} s is {-age:.3f} s ahead of /clock: not answered'
+                if verdict == FUTURE else f'state of t = {stamp:.3f} s is {age:.3f} s old: '
+                'not answered', throttle_duration_sec=1.0)
             return
-        if self.newest >= 0 and index > self.newest + 1:
-            self.counters['superseded_states'] += index - self.newest - 1
-        self.newest = max(self.newest, index)
-        self.counters['states'] += 1
-        self.last_state_time = stamp
-        if age > limit:
-            self.counters['stale_states'] += 1
-            self.get_logger().warning(f'state of t = {stamp:.3f} s is {age:.3f} s old: '
-                                      'not answered', throttle_duration_sec=1.0)
-            return
-        reference = self.references.get(index)  # taken after the last answer
+        reference = self.references.exact(index)  # taken after the last answer
         if reference is None:
             self.reference_sub.take_pending()  # every reference queued by now
-            reference = self.references.get(index)
+            reference = self.references.exact(index)
         if reference is None and self.lockstep:
             reference = self._await_reference(index)
         if reference is None and self.lockstep:
             self.pending = (index, odom, time.monotonic())  # the watchdog looks again
             self.counters['reference_waits'] += 1
             return
-        if reference is None:
-            older = [k for k in self.references if k <= index]
-            limit = self.params['controller_node'].reference_timeout
-            if older and (index - max(older)) * self.period <= limit:
-                self.counters['extrapolated_references'] += 1
-                reference = extrapolate(self.references[max(older)],
-                                        (index - max(older)) * self.period)
+        recent = None if reference is not None else self.references.recent(
+            index, self.params['controller_node'].reference_timeout)
+        if recent is not None:
+            self.counters['extrapolated_references'] += 1
+            reference = extrapolate(*recent)
         self._answer(index, odom, reference)
         self.reference_sub.take_pending()  # for the next states, after the command went out
 
@@ -183,8 +161,8 @@ class ControllerNode(Node):
         while time.monotonic() < deadline:
             time.sleep(REFERENCE_POLL / 50.0)
             self.reference_sub.take_pending()
-            if index in self.references:
-                return self.references[index]
+            if self.references.exact(index) is not None:
+                return self.references.exact(index)
         return None
 
     def _answer(self, index, odom, reference):
@@ -205,36 +183,13 @@ class ControllerNode(Node):
         speeds = self.controller.compute(state, reference)
         self.command = wire.rotor_speeds_to_joint_state_cdr(speeds, ns)
         self.command_pub.publish(self.command)  # the critical path; then the telemetry
-        self.answered = index
-        self.counters['commands'] += 1
+        self.admission.answered(index)
         self.telemetry_pub.publish(self.encode_telemetry(self.controller.telemetry(), t))
 
-    def _realtime_now(self, clock_ns: int) -> int:
-        """
-        Realtime: the newest /clock, read again for a moment after this node was stalled.
-
-        After a freeze (SIGSTOP, a starved process), the states and ticks queued in the
-        middleware meanwhile are handed on oldest first: judged against a /clock of the
-        same age, an old state would look fresh and be answered. So when the wall time
-        since the previous state exceeds STALL, the clock is read for FRESH_CLOCK
-        s more (ticks come at the physics rate), and the state is judged against that.
-        On a slow machine the middleware may still be handing on queued ticks after
-        FRESH_CLOCK, so for RECOVERY s the states are judged against at least the /clock of
-        the last state before the stall plus the wall time since: as far as a realtime sim's
-        time can have gone on meanwhile. (If the sim was stalled too, its states of those
-        RECOVERY s look old and go unanswered; it holds the last command meanwhile.)
-        """
-        wall = time.monotonic()
-        stalled = self.last_state_wall is not None and wall - self.last_state_wall > STALL
-        if stalled:
-            self.before_stall = (self.last_state_clock_ns, self.last_state_wall)
-            self.recovering_until = wall + RECOVERY
-            clock_ns = self.clock_reader.fresh(clock_ns)
-            self.node_clock.set_time(clock_ns)
-        self.last_state_wall, self.last_state_clock_ns = wall, clock_ns
-        if wall < self.recovering_until:
-            then_ns, then_wall = self.before_stall
-            return max(clock_ns, then_ns + int((wall - then_wall) * 1e9))
+    def _fresh_clock(self, clock_ns: int) -> int:
+        """After a stall (StallClock): the /clock read again, the node's clock set to it."""
+        clock_ns = self.clock_reader.fresh(clock_ns)
+        self.node_clock.set_time(clock_ns)
         return clock_ns
 
     def _sim_now(self) -> int:
@@ -253,16 +208,12 @@ class ControllerNode(Node):
             self.pending = None
             self.counters['reference_timeouts'] += 1
             self._answer(index, odom, None)
-        if self.last_state_time is None:
-            return
-        behind = self._sim_now() * 1e-9 - self.last_state_time
-        if behind > options.state_timeout and not self.state_missing:
-            self.state_missing = True
-            self.counters['state_timeouts'] += 1
-            self.get_logger().warning(f'no state since t = {self.last_state_time:.3f} s: '
-                                      'not commanding')
-        elif behind <= options.state_timeout and self.state_missing:
-            self.state_missing = False
+        newest = self.admission.last_state_time
+        change = None if newest is None else self.state_watch.look(
+            newest, self._sim_now() * 1e-9, options.state_timeout)
+        if change == 'missing':
+            self.get_logger().warning(f'no state since t = {newest:.3f} s: not commanding')
+        elif change == 'back':
             self.get_logger().info('states are back')
 
     def _retune(self, params: ControllerParams):
@@ -304,7 +255,7 @@ class ControllerNode(Node):
         c = self.counters
         values = {'time_mode': self.params['graph'].time_mode,
                   'holding_position': str(self.hold is not None),
-                  'state_missing': str(self.state_missing)}
+                  'state_missing': str(self.state_watch.missing)}
         values.update({k: str(c[k]) for k in (
             'states', 'commands', 'superseded_states', 'repeated_states', 'old_states',
             'stale_states', 'future_states', 'references_rejected',
@@ -315,10 +266,10 @@ class ControllerNode(Node):
         if self.controller.gains():
             values.update({n: f'{v:.6g}' for n, v in zip(
                 self.labels[1:], self.controller.gains())})
-        warn = self.hold is not None or self.state_missing
+        warn = self.hold is not None or self.state_watch.missing
         self.diagnostics_pub.publish(messages.diagnostics(
             'smc_nn_controller_node: controller', 'holding position' if self.hold is not None
-            else 'no state' if self.state_missing else 'tracking', warn, values,
+            else 'no state' if self.state_watch.missing else 'tracking', warn, values,
             self.get_clock().now().to_msg()))
 
 

@@ -22,8 +22,9 @@ import time
 
 from quad_smc_nn.core.params import SimParams, TrajectoryParams
 from quad_smc_nn.core.trajectories import make_trajectory
+from quad_smc_nn.protocols.control import STALL
 from quad_smc_nn.ros import topics, wire
-from quad_smc_nn.ros.clock_reader import ClockReader, NodeClockFeed, STALL
+from quad_smc_nn.ros.clock_reader import ClockReader, NodeClockFeed
 from quad_smc_nn.ros.markers import reference_markers
 from quad_smc_nn.ros.parameters import LiveParameters, NODE_PARAMETERS
 from quad_smc_nn.ros.peers import SingleClock

@@ -10,12 +10,8 @@ busy executor may not have run yet).
 
 import time
 
+from quad_smc_nn.protocols.control import FRESH_CLOCK
 from quad_smc_nn.ros import topics, wire
-
-# A node that did not look at /clock for STALL s (wall: it was frozen or starved) reads it
-# again for FRESH_CLOCK s (:meth:`ClockReader.fresh`): the ticks queued in the middleware
-# meanwhile are handed on oldest first, so the first read may give one of them.
-STALL, FRESH_CLOCK = 0.05, 0.005
 
 
 class ClockReader:
