@@ -3,8 +3,8 @@
   Fast DDS profile of the quad_smc_nn graph (loaded through FASTRTPS_DEFAULT_PROFILES_FILE;
   quad_smc_nn.ros.dds.graph_env sets it for every process the project starts).
 
-  Three timings and the writers' resource limit change; every ROS QoS (reliability, history,
-  depth) still comes from the nodes. The defaults make a fresh graph wait for the next 3 s announcement before a new
+  Three timings, the writers' resource limit and their heartbeats (periodic only) change;
+  every ROS QoS (reliability, history, depth) still comes from the nodes. The defaults make a fresh graph wait for the next 3 s announcement before a new
   participant is matched, and a reliable writer waits for its 3 s heartbeat before a reader
   acknowledges (or repairs a lost sample). Measured with quad_bringup run -duration 5:
   8.9 s wall with the defaults, 3.1-3.6 s with this profile (docs/graph.md).
@@ -52,6 +52,18 @@
          per 10 s. Realtime writers keep the last graph.writer_history seconds (at most 20,000
          samples), under this limit. Measured: 30,000 samples of 700 B through a keep-all
          writer grew its process by 12.6 MB, 6.7 MB with the default limit. -->
+    <qos>
+      <!-- No heartbeat piggybacked on the data or on its repairs: only the periodic one
+           (below). A foreign reader that asks for reliable keep-all and never reads (its
+           node never spun) NACKs every sample it could not take; each repair sent it came
+           with a heartbeat, which it answered with the same NACK 5 ms later, a repair loop
+           of its own (the sim's asynchronous sender thread at 42 % of a core, its publishes
+           waiting for the writer's lock). Measured, a realtime 20 s flight beside such a
+           reader (benchmarks/bench_observers.py's): the sim's CPU 15.3 s with piggybacking,
+           6.2 s without it (6.3 s unobserved), state-to-command latency p99 19.2 ms and
+           2.5 ms. A longer periodic heartbeat (0.25 s, 1 s) had changed nothing. -->
+      <disable_heartbeat_piggyback>true</disable_heartbeat_piggyback>
+    </qos>
     <topic>
       <resourceLimitsQos>
         <max_samples>40000</max_samples>

@@ -167,40 +167,72 @@ def test_a_killed_recorder_does_not_stop_a_realtime_flight(tmp_path):
     assert not info['finalized'] and info['message_count'] > 0
 
 
+NEVER_READS = (
+    'import sys, time, rclpy\n'
+    'from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy\n'
+    'from nav_msgs.msg import Odometry\n'
+    'from rosgraph_msgs.msg import Clock\n'
+    'rclpy.init(); node = rclpy.create_node("never_reads")\n'
+    'qos = QoSProfile(depth=10, history=HistoryPolicy.KEEP_ALL, '
+    'reliability=ReliabilityPolicy.RELIABLE)\n'
+    'node.create_subscription(Odometry, "/quad/odom", lambda m: None, qos)\n'
+    'node.create_subscription(Clock, "/clock", lambda m: None, qos)\n'
+    'print("subscribed", flush=True); time.sleep(600)\n')
+# The sim's CPU beside a reader that never reads, over the same flight unobserved: 3.1 with
+# Fast DDS's heartbeats piggybacked on the repairs (each answered by the same request, a
+# repair loop), 1.25 without them (30 s flights, 2026-12-21; docs/graph.md, "Observers").
+CPU_RATIO_MAX = 2.0
+
+
+def _sim_cpu_s(out, proc):
+    """Fly ``proc`` (a quad_bringup run into ``out``) to its end; return the sim's CPU s."""
+    cpu = 0.0
+    while proc.poll() is None:
+        for p in procs.processes():
+            if 'quad_sim_node' in ' '.join(p.argv) and str(out) in ' '.join(p.argv):
+                try:
+                    with open(f'/proc/{p.pid}/stat') as stream:
+                        fields = stream.read().rsplit(')', 1)[1].split()
+                except OSError:
+                    continue
+                cpu = max(cpu, (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK'))
+        time.sleep(0.2)
+    return cpu
+
+
+def _realtime_flight(out, domain, seconds):
+    argv = [os.path.join(BIN, 'quad_bringup'), 'run', '--out', str(out), '--quiet',
+            '--no-eval', '--domain-id', str(domain), '--time-mode', 'realtime',
+            '--duration', str(seconds)]
+    proc = subprocess.Popen(argv, env=_env(domain), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    cpu = _sim_cpu_s(out, proc)
+    _, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 0, stderr
+    line = _sim_line(out)
+    assert f'flight finished at t = {seconds:.3f} s' in line, line
+    return cpu, line
+
+
 def test_a_reader_that_never_reads_does_not_disturb_a_realtime_flight(tmp_path):
     # A foreign subscriber asking for reliable keep-all on every per-sample stream, whose
-    # node is never spun: its middleware queue fills and it stops acknowledging.
-    out = tmp_path / 'run'
+    # node is never spun: its middleware queue fills and it asks for what it lacks forever.
     domain = next_domain()
-    code = ('import sys, time, rclpy\n'
-            'from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy\n'
-            'from nav_msgs.msg import Odometry\n'
-            'from rosgraph_msgs.msg import Clock\n'
-            'rclpy.init(); node = rclpy.create_node("never_reads")\n'
-            'qos = QoSProfile(depth=10, history=HistoryPolicy.KEEP_ALL, '
-            'reliability=ReliabilityPolicy.RELIABLE)\n'
-            'node.create_subscription(Odometry, "/quad/odom", lambda m: None, qos)\n'
-            'node.create_subscription(Clock, "/clock", lambda m: None, qos)\n'
-            'print("subscribed", flush=True); time.sleep(600)\n')
-    foreign = subprocess.Popen([sys.executable, '-c', code], env=_env(domain),
+    alone, _ = _realtime_flight(tmp_path / 'alone', domain, 10)
+    foreign = subprocess.Popen([sys.executable, '-c', NEVER_READS], env=_env(domain),
                                stdout=subprocess.PIPE, text=True)
     try:
         assert foreign.stdout.readline().strip() == 'subscribed'
-        argv = [os.path.join(BIN, 'quad_bringup'), 'run', '--out', str(out), '--quiet',
-                '--no-eval', '--domain-id', str(domain), '--time-mode', 'realtime',
-                '--duration', '10']
-        done = subprocess.run(argv, env=_env(domain), capture_output=True, text=True,
-                              timeout=120)
+        beside, line = _realtime_flight(tmp_path / 'beside', domain, 10)
     finally:
         foreign.kill()
         foreign.wait()
     # With keep-all writers it filled their histories: each publish then waited 0.1 s and
-    # failed, and the sim died. Now the flight keeps its pace; what the reader's requests
-    # for what it cannot store cost is bounded by the profile's NACK suppression.
-    assert done.returncode == 0, done.stderr
-    line = _sim_line(out)
-    assert 'flight finished at t = 10.000 s' in line and _real_time_factor(line) > RTF_MIN, line
+    # failed, and the sim died. Then the sim resent it the same samples in a loop.
+    assert _real_time_factor(line) > RTF_MIN, line
     assert _latency_max_us(line) < LATENCY_MAX_US, line
+    assert beside < CPU_RATIO_MAX * alone, f'the sim: {beside:.1f} s of CPU beside the ' \
+        f'reader, {alone:.1f} s alone'
 
 
 def _small_disk_run(tmp_path, *args):
