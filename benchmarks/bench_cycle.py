@@ -48,7 +48,7 @@ import threading
 import time
 
 from common import env
-from quad_smc_nn.procs import thread_files
+from quad_smc_nn.procs import processes, stat_fields, thread_files
 
 VENV = Path(sys.prefix)
 TICK = os.sysconf('SC_CLK_TCK')
@@ -77,15 +77,7 @@ def log(text: str):
 
 def _children() -> dict:
     """Return {pid: ppid} of every process."""
-    found = {}
-    for entry in os.listdir('/proc'):
-        if entry.isdigit():
-            try:
-                with open(f'/proc/{entry}/stat') as f:
-                    found[int(entry)] = int(f.read().rsplit(')', 1)[1].split()[1])
-            except (OSError, IndexError, ValueError):
-                pass
-    return found
+    return {p.pid: p.ppid for p in processes()}
 
 
 def _descendants(root: int) -> list:
@@ -122,7 +114,7 @@ def _threads(pid: int) -> dict:
     for tid, raw in thread_files(pid, 'stat').items():
         text = raw.decode(errors='replace')
         name = text[text.index('(') + 1:text.rindex(')')]
-        fields = text.rsplit(')', 1)[1].split()
+        fields = stat_fields(text)
         found[tid] = (name, (int(fields[11]) + int(fields[12])) / TICK)
     return found
 

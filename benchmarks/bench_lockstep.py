@@ -13,7 +13,9 @@ Benchmark of the graph in lockstep (SPEC 11); prints one JSON document.
 - ``lockstep_rtf_recorded`` (unless ``--no-recorder``): the same flights with
   ``mcap_recorder_node`` recording every topic, flown right after each one without
   (side by side), every bag checked to hold every sample of every per-sample stream;
-  ``ratio_of_medians`` is the recorded factor over the unrecorded one;
+  ``ratio_of_medians`` is the recorded factor over the unrecorded one; with
+  ``--batch-recorder`` also ``<rate>_hz_batch_only``, the same with the recorder kept
+  under SCHED_BATCH (``idle:=false``), flown after each pair: what SCHED_IDLE buys;
 - ``budget``: per control cycle, the wall time a real-time factor of ``--target``
   allows, and what remains of it after the measured round trip (p50);
 - ``realtime`` (``--realtime S``, 0 to skip): the sim's state-to-command latency
@@ -37,7 +39,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from typing import Optional
+from typing import Optional, Sequence
 
 from common import env, PAPER, stop
 from quad_smc_nn.ros.parameters import ros_args
@@ -54,7 +56,8 @@ def spread(values) -> dict:
             'max': round(max(values), 3), 'runs': [round(v, 3) for v in values]}
 
 
-def flight(domain: int, params: dict, timeout: float, bag: Optional[str] = None) -> str:
+def flight(domain: int, params: dict, timeout: float, bag: Optional[str] = None,
+           recorder_params: Sequence[str] = ()) -> str:
     """
     Run the three nodes until the sim exits; return the sim's output.
 
@@ -68,7 +71,8 @@ def flight(domain: int, params: dict, timeout: float, bag: Optional[str] = None)
         merged['sim_node.wait_for_recorder'] = 'true'
         recorder = subprocess.Popen(
             [str(VENV / 'bin' / 'mcap_recorder_node'), '--ros-args', '-p', f'output:={bag}',
-             '-p', 'discovery_period:=0.05'], env=env(domain),
+             '-p', 'discovery_period:=0.05',
+             *[a for p in recorder_params for a in ('-p', p)]], env=env(domain),
             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     others = [subprocess.Popen([str(VENV / 'bin' / node), *ros_args(merged)], env=env(domain),
                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -100,7 +104,8 @@ def _await_recorder(domain: int, timeout: float = 60.0):
         observer.close()
 
 
-def lockstep_rtf(domain: int, rate: float, duration: float, recorded: bool = False) -> float:
+def lockstep_rtf(domain: int, rate: float, duration: float, recorded: bool = False,
+                 recorder_params: Sequence[str] = ()) -> float:
     """
     Return the real-time factor of one lockstep flight at a control rate.
 
@@ -112,7 +117,7 @@ def lockstep_rtf(domain: int, rate: float, duration: float, recorded: bool = Fal
               'sim.physics_rate': f'{max(1000.0, rate):.1f}'}
     with tempfile.TemporaryDirectory(prefix='bench_lockstep_') as folder:
         bag = os.path.join(folder, 'bag') if recorded else None
-        out = flight(domain, params, duration * 5 + 60, bag)
+        out = flight(domain, params, duration * 5 + 60, bag, recorder_params)
         if recorded:
             from bringup_scripts.bag_check import check_samples
             from quad_smc_nn.core.params import SimParams
@@ -287,6 +292,9 @@ def main():
     parser.add_argument('--realtime', type=float, default=10.0)
     parser.add_argument('--target', type=float, default=8.0)
     parser.add_argument('--domain', type=int, default=90)
+    parser.add_argument('--batch-recorder', action='store_true',
+                        help='also fly each run with the recorder under SCHED_BATCH only '
+                        '(idle:=false), beside the default (SCHED_IDLE while it keeps up)')
     parser.add_argument('--recorder', action=argparse.BooleanOptionalAction, default=True,
                         help='also fly each run with the recorder on (default)')
     parser.add_argument('--role', choices=('pong', 'ping', 'diagnostics'))
@@ -306,11 +314,14 @@ def main():
     raw_codec = True  # the graph's per-sample messages are CDR bytes (quad_smc_nn.ros.wire)
     lockstep, recorded = {}, {}
     for rate in args.rates:
-        runs, with_recorder = [], []
+        runs, with_recorder, with_batch = [], [], []
         for i in range(args.repeat):
             runs.append(lockstep_rtf(args.domain, rate, args.duration))
             if args.recorder:  # side by side: each flight without, then with the recorder
                 with_recorder.append(lockstep_rtf(args.domain, rate, args.duration, True))
+            if args.batch_recorder:
+                with_batch.append(lockstep_rtf(args.domain, rate, args.duration, True,
+                                               ['idle:=false']))
             if i % 2 == 0:  # round trips interleaved with the flights (the machine is shared)
                 rtts.append(ping_pong(args.domain + 1, args.pings // 2))
                 if raw_codec:
@@ -321,6 +332,11 @@ def main():
                 'ratio_of_medians': round(statistics.median(with_recorder)
                                           / statistics.median(runs), 3),
                 'ratio_per_pair': [round(r / n, 3) for r, n in zip(with_recorder, runs)]}
+        if with_batch:
+            recorded[f'{rate:g}_hz_batch_only'] = spread(with_batch) | {
+                'ratio_of_medians': round(statistics.median(with_batch)
+                                          / statistics.median(runs), 3),
+                'ratio_per_pair': [round(r / n, 3) for r, n in zip(with_batch, runs)]}
     result['lockstep_rtf'] = lockstep
     if recorded:
         result['lockstep_rtf_recorded'] = recorded

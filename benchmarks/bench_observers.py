@@ -125,12 +125,11 @@ NODES = ('quad_sim_node', 'smc_nn_controller_node', 'trajectory_node', 'mcap_rec
 
 
 def _cpu_s(pid):
-    """User + system CPU seconds of process ``pid`` and its reaped children (or None)."""
+    """User + system CPU seconds of process ``pid`` (or None once it has ended)."""
     try:
-        fields = open(f'/proc/{pid}/stat').read().rsplit(')', 1)[1].split()
-    except OSError:
+        return procs.cpu_seconds(pid)
+    except (OSError, IndexError):
         return None
-    return sum(int(x) for x in fields[11:15]) / os.sysconf('SC_CLK_TCK')
 
 
 def _graph_cpu(out, proc):

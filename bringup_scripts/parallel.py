@@ -31,7 +31,7 @@ from typing import Dict, Iterator, List, Optional, Sequence, Tuple
 
 from bringup_scripts.orchestrator import Run, RunError, Stopped
 from bringup_scripts.remote import domain_range, DomainClaim
-from quad_smc_nn import workers
+from quad_smc_nn import procs, workers
 from quad_smc_nn.core.scenario import Scenario
 from quad_smc_nn.protocols.stops import install, StopRequested, StopRule
 from quad_smc_nn.supervisor import LaunchError
@@ -52,15 +52,15 @@ def _watch(stop, hurry, parent: int):
     pool's workers share its queues, so one left behind never sees them close: a worker
     whose orchestrator is gone stops its flight in order (its rule), then exits.
     """
-    while not stop.wait(WATCH_PERIOD) and workers.alive(parent):
+    while not stop.wait(WATCH_PERIOD) and procs.alive(parent):
         pass
     if not _WORKER_STOPS.requested:  # (a signal sent to this worker may have come first)
         _WORKER_STOPS.received(signal.SIGINT)  # the flight in hand, if any, stops in order
-    while not hurry.wait(WATCH_PERIOD) and workers.alive(parent):
+    while not hurry.wait(WATCH_PERIOD) and procs.alive(parent):
         pass  # the orchestrator shuts the pool down (sentinels), or hurries
     if hurry.is_set() and not _WORKER_STOPS.hurried:
         _WORKER_STOPS.received(signal.SIGTERM)  # a second signal: the flight is cut short
-    while workers.alive(parent):
+    while procs.alive(parent):
         time.sleep(WATCH_PERIOD)
     while _FLYING.is_set():
         time.sleep(WATCH_PERIOD)

@@ -10,11 +10,13 @@ from typing import Dict, Iterator, List, NamedTuple
 
 
 class Process(NamedTuple):
-    """One live process: pid, command line, process group, and its environment on demand."""
+    """One live process: pid, command line, parent, group, session; its environment on demand."""
 
     pid: int
     argv: List[str]
     pgid: int
+    ppid: int = 0
+    sid: int = 0
 
     def environ(self) -> List[str]:
         """Return its environment as ``NAME=value`` strings ([] once it has exited)."""
@@ -29,10 +31,36 @@ class Process(NamedTuple):
         return any(os.path.basename(arg) == executable for arg in self.argv)
 
 
+def stat_fields(text) -> list:
+    """
+    Return the fields of a ``/proc/<pid>/stat`` line (str or bytes) after the command name.
+
+    Field 0 is the state (``R``, ``S``, ``Z``...), 1 the parent, 2 the group, 3 the
+    session, 11 and 12 the user and system CPU ticks, 37 and 38 the real-time priority
+    and the policy (proc(5), counted from the state). The command name is in parentheses
+    and may hold spaces and parentheses itself: the fields start after the last one.
+    """
+    return text.rsplit(b')' if isinstance(text, bytes) else ')', 1)[1].split()
+
+
+def stat(pid: int, thread: int = 0) -> list:
+    """Return :func:`stat_fields` of a process (or one of its threads); OSError if gone."""
+    path = f'/proc/{pid}/task/{thread}/stat' if thread else f'/proc/{pid}/stat'
+    with open(path) as stream:
+        return stat_fields(stream.read())
+
+
+def alive(pid: int) -> bool:
+    """Return whether process ``pid`` runs (neither gone nor a zombie)."""
+    try:
+        return stat(pid)[0] not in ('Z', 'X')
+    except (OSError, IndexError):
+        return False
+
+
 def cpu_seconds(pid: int) -> float:
     """Return a process's user + system CPU time (s) from /proc/<pid>/stat."""
-    with open(f'/proc/{pid}/stat') as stream:
-        fields = stream.read().rsplit(')', 1)[1].split()
+    fields = stat(pid)
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
@@ -64,9 +92,8 @@ def processes() -> Iterator[Process]:
         try:
             with open(f'/proc/{entry}/cmdline', 'rb') as f:
                 argv = f.read().decode(errors='replace').split('\0')
-            with open(f'/proc/{entry}/stat') as f:
-                fields = f.read().rsplit(')', 1)[1].split()
-        except OSError:
+            fields = stat(int(entry))
+        except (OSError, IndexError):
             continue
-        if fields[0] != 'Z':
-            yield Process(int(entry), argv, int(fields[2]))
+        if fields[0] not in ('Z', 'X'):
+            yield Process(int(entry), argv, int(fields[2]), int(fields[1]), int(fields[3]))

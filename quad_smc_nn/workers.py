@@ -114,15 +114,6 @@ def pool(workers: int, initializer: Callable = None, initargs=()) -> ProcessPool
                                initializer=initializer, initargs=initargs)
 
 
-def alive(pid: int) -> bool:
-    """Return whether process ``pid`` runs (a zombie, exited but not reaped, does not)."""
-    try:
-        with open(f'/proc/{pid}/stat') as stream:
-            return stream.read().rsplit(')', 1)[1].split()[0] not in ('Z', 'X')
-    except (OSError, IndexError):
-        return False
-
-
 def leave_signals_to_parent() -> None:
     """Ignore SIGINT and SIGTERM here (the parent stops us), and die with the parent."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)

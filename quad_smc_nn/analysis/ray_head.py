@@ -26,6 +26,8 @@ import tempfile
 import time
 from typing import List, Optional
 
+from quad_smc_nn import procs
+
 START_TIMEOUT = 120.0  # s: the head's GCS answering (3.3 s here with the connection)
 OWNER = 'QUAD_RAY_HEAD_OF'  # in the environment of the head's processes: the command's pid
 
@@ -159,17 +161,7 @@ def _disconnect(ray, head: Optional[LocalHead]) -> None:
 
 def session_members(session: int) -> List[int]:
     """Return the pids of the live processes of ``session`` (from /proc)."""
-    found = []
-    for name in os.listdir('/proc'):
-        if name.isdigit():
-            try:
-                with open(f'/proc/{name}/stat') as stream:
-                    fields = stream.read().rsplit(')', 1)[1].split()
-            except (OSError, IndexError):
-                continue
-            if int(fields[3]) == session and fields[0] not in ('Z', 'X'):
-                found.append(int(name))
-    return found
+    return [p.pid for p in procs.processes() if p.sid == session]
 
 
 def main(argv: Optional[List[str]] = None) -> int:

@@ -23,7 +23,7 @@ import sys
 import time
 from typing import Dict, Optional, Tuple
 
-from quad_smc_nn.procs import thread_files
+from quad_smc_nn.procs import alive, thread_files
 
 # A thread counts as waiting through a period when it waited this share of it.
 WAITING_SHARE = 0.8
@@ -89,16 +89,6 @@ def release(pid: int, policy: int) -> Optional[str]:
         except OSError as exc:
             error = str(exc)
     return error
-
-
-def alive(pid: int) -> bool:
-    """Return whether process ``pid`` runs (neither gone nor a zombie)."""
-    try:
-        with open(f'/proc/{pid}/stat', 'rb') as stream:
-            state = stream.read().rsplit(b')', 1)[1].split()[0]
-    except (OSError, IndexError):
-        return False
-    return state not in (b'Z', b'X')
 
 
 def watch(pid: int, lag: float, period: float, policy: int) -> Optional[str]:

@@ -4,21 +4,16 @@ import os
 
 import graph_harness as gh
 import pytest
+from quad_smc_nn import procs
 
 
 def _children(names) -> list:
     """Return the pids of this process's children running one of ``names``."""
     found = []
-    for pid in filter(str.isdigit, os.listdir('/proc')):
-        try:
-            with open(f'/proc/{pid}/stat') as stream:
-                parent = int(stream.read().rsplit(')', 1)[1].split()[1])
-            with open(f'/proc/{pid}/cmdline') as stream:
-                command = stream.read()
-        except (OSError, IndexError, ValueError):
-            continue
-        if parent == os.getpid() and any(name in command for name in names):
-            found.append(int(pid))
+    for process in procs.processes():
+        command = ' '.join(process.argv)
+        if process.ppid == os.getpid() and any(name in command for name in names):
+            found.append(process.pid)
     return found
 
 

@@ -191,11 +191,9 @@ def _sim_cpu_s(out, proc):
         for p in procs.processes():
             if 'quad_sim_node' in ' '.join(p.argv) and str(out) in ' '.join(p.argv):
                 try:
-                    with open(f'/proc/{p.pid}/stat') as stream:
-                        fields = stream.read().rsplit(')', 1)[1].split()
-                except OSError:
-                    continue
-                cpu = max(cpu, (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK'))
+                    cpu = max(cpu, procs.cpu_seconds(p.pid))
+                except (OSError, IndexError):
+                    continue  # it ended meanwhile
         time.sleep(0.2)
     return cpu
 

@@ -30,8 +30,7 @@ def thread_policies(pid: int) -> dict:
     out = {}
     for tid in os.listdir(f'/proc/{pid}/task'):
         try:
-            with open(f'/proc/{pid}/task/{tid}/stat') as f:
-                fields = f.read().rsplit(')', 1)[1].split()
+            fields = procs.stat(pid, int(tid))
         except OSError:
             continue  # the thread ended
         out[int(tid)] = (int(fields[38]), int(fields[37]))  # policy, rt_priority
