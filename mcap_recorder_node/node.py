@@ -16,9 +16,6 @@ said in one line at the end; the exit code is then 3 (docs/recording.md).
     mcap_recorder_node --ros-args -p output:=/tmp/run1 -p compression:=zstd
 """
 
-import os
-import signal
-import sys
 import time
 
 from quad_smc_nn.bag.reader import message_class
@@ -26,17 +23,15 @@ from quad_smc_nn.bag.schema import BagError, qos_profile_dict
 from quad_smc_nn.bag.writer import BagWriter
 from quad_smc_nn.core.params import ParameterError
 from quad_smc_nn.protocols.recording import GapCounter, summary_line
+from quad_smc_nn.ros.idle_watch import IdleWatch
 from quad_smc_nn.ros.parameters import LiveParameters, NODE_PARAMETERS
-from quad_smc_nn.ros.runtime import (
-    batch_scheduling, can_leave_idle, hurried, idle_scheduling, lower_priority, run_node)
-from quad_smc_nn.ros.take import SourceTaker
+from quad_smc_nn.ros.runtime import batch_scheduling, hurried, lower_priority, run_node
+from quad_smc_nn.ros.take import raw_reader, SourceTaker
 from quad_smc_nn.ros.wire import message_stamp_ns
 import rclpy
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
-from rclpy.type_support import check_is_valid_msg_type
 import yaml
 
 NODE_NAME = 'mcap_recorder_node'
@@ -100,16 +95,14 @@ class McapRecorder(Node):
         if self.bag.reserve_error:
             self.get_logger().warning(f'no room held for finalizing the bag on a full disk: '
                                       f'{self.bag.reserve_error}')
-        self.batch, self.idle_lag = options.batch, options.idle_lag
         self.on_write_error = options.on_write_error
         self.done, self.exit_code = Future(), 0  # done: run_node stops spinning
         self.write_error = ''  # the write error, when and after what, once the writing ended
         self._types = {}  # topic -> type name, for the stamps around a gap
         self.gaps = GapCounter(lambda topic, data: message_stamp_ns(self._types[topic], data))
-        self._watch = None  # the idle_watch process id while under SCHED_IDLE
-        self._watch_out = None  # the read end of its stdout
+        self.idle = IdleWatch(options.idle_lag, options.batch, self.get_logger())
         if options.idle:
-            self._enter_idle()
+            self.idle.enter()
         self.sim_time = self.get_parameter('use_sim_time').value
         self._recorded = {}  # topic -> its reader: an rcl subscription no executor spins
         self._readers = []  # (topic, subscription handle, message type)
@@ -150,74 +143,11 @@ class McapRecorder(Node):
                 self.get_logger().error(f'not recording {topic}: {exc}')
                 self._skipped.add(topic)
                 continue
-            check_is_valid_msg_type(msg_type)  # loads its type support, as create_subscription
-            with self.handle:
-                reader = _rclpy.Subscription(self.handle, msg_type, topic,
-                                             adapted_qos(offered).get_c_qos_profile())
+            reader = raw_reader(self, msg_type, topic, adapted_qos(offered))
             self._recorded[topic] = reader
             self._types[topic] = types[0]
             self._readers.append([topic, reader, msg_type, None])  # a SourceTaker once needed
             self.get_logger().debug(f'recording {topic} ({types[0]})')
-
-    def _enter_idle(self) -> None:
-        """
-        Put every thread under SCHED_IDLE, watched by an idle_watch process (docs/recording.md).
-
-        Only if the recorder may leave SCHED_IDLE again. The watch is spawned under the
-        default policy (posix_spawn's scheduler), so it does not inherit SCHED_IDLE.
-        """
-        if not can_leave_idle():
-            self.get_logger().info('idle: no right to leave SCHED_IDLE (CAP_SYS_NICE or '
-                                   'RLIMIT_NICE); the batch policy runs on')
-            return
-        error = idle_scheduling()
-        if not error:
-            read, write = os.pipe()
-            try:
-                self._watch = os.posix_spawn(
-                    sys.executable,
-                    [sys.executable, '-m', 'quad_smc_nn.ros.idle_watch', str(os.getpid()),
-                     str(self.idle_lag), *([] if self.batch else ['--default'])],
-                    os.environ, file_actions=[(os.POSIX_SPAWN_DUP2, write, 1)],
-                    scheduler=(os.SCHED_OTHER, os.sched_param(0)))
-                self._watch_out = read
-            except OSError as exc:
-                os.close(read)
-                error = f'the watch did not start: {exc}'
-            finally:
-                os.close(write)
-        if error:
-            batch_scheduling(self.batch)
-            self.get_logger().warning(f'idle: {error}; the batch policy runs on')
-
-    def _watch_ended(self) -> bool:
-        """Return whether the watch has ended (it is reaped then)."""
-        pid, _ = os.waitpid(self._watch, os.WNOHANG)
-        return pid != 0
-
-    def _released(self) -> None:
-        """Log why the watch, now ended, returned the recorder to the batch policy."""
-        with os.fdopen(self._watch_out) as stream:
-            why = stream.read().strip()
-        self._watch = None
-        error = batch_scheduling(self.batch)  # done already, unless the watch failed
-        policy = 'SCHED_BATCH' if self.batch else 'the default policy'
-        self.get_logger().info(f'fell behind under SCHED_IDLE ({why or "the watch ended"}): '
-                               f'{policy} for the rest of the recording'
-                               f'{f" ({error})" if error else ""}')
-
-    def _stop_watch(self) -> None:
-        """End the watch and leave SCHED_IDLE (the last messages are taken whatever runs)."""
-        if self._watch is None:
-            return
-        batch_scheduling(self.batch)  # the watch then ends by itself; it is told to, too
-        try:
-            os.kill(self._watch, signal.SIGTERM)
-        except ProcessLookupError:
-            pass
-        os.waitpid(self._watch, 0)
-        os.close(self._watch_out)
-        self._watch = None
 
     def take_all(self) -> int:
         """
@@ -314,15 +244,14 @@ class McapRecorder(Node):
         meanwhile: one wake-up per period, however many messages arrived.
         """
         start = time.monotonic()
-        if self._watch is not None and self._watch_ended():
-            self._released()
+        self.idle.look()
         self.take_all()
         rest = min(timeout, self.poll_period) - (time.monotonic() - start)
         executor.spin_once(timeout_sec=max(0.0, rest))
 
     def finish(self, executor) -> None:
         """Take what is already queued, finalize the bag, say its counts and what it lacks."""
-        self._stop_watch()
+        self.idle.stop()
         stopped = self.bag.closed and self.on_write_error == 'stop'  # nothing more to write
         if rclpy.ok() and not stopped:
             self._drain(executor)

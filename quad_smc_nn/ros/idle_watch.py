@@ -14,6 +14,11 @@ It exits too when the process ends or leaves SCHED_IDLE by itself. Start it unde
 policy, not SCHED_IDLE (the recorder spawns it with ``posix_spawn``'s ``scheduler``).
 
     python -m quad_smc_nn.ros.idle_watch PID LAG [--period S] [--default]
+
+:class:`IdleWatch` is the watched process's side (the recorder's): it enters SCHED_IDLE,
+spawns the watch, says when the watch released it, and ends it. What SCHED_IDLE buys the
+flights: docs/performance.md, "The recorder under SCHED_IDLE" (`bench_lockstep.py
+--batch-recorder`).
 """
 
 import argparse
@@ -107,6 +112,80 @@ def watch(pid: int, lag: float, period: float, policy: int) -> Optional[str]:
             error = release(pid, policy)
             return (f'thread {starved[0]} waited {starved[1]:.2f} s for a CPU'
                     + (f'; {error}' if error else ''))
+
+
+class IdleWatch:
+    """
+    This process under SCHED_IDLE while it keeps up, watched by a process of this module.
+
+    :meth:`enter` (once), :meth:`look` at each poll (logs why the watch released it, once
+    it did), :meth:`stop` (leave SCHED_IDLE and end the watch). ``log`` is the node's
+    logger; ``batch``: released to SCHED_BATCH, else to the default policy.
+    """
+
+    def __init__(self, lag: float, batch: bool, log):
+        self.lag, self.batch, self.log = lag, batch, log
+        self.pid: Optional[int] = None  # the watch process while under SCHED_IDLE
+        self._out: Optional[int] = None  # the read end of its stdout
+
+    def enter(self) -> None:
+        """
+        Put every thread under SCHED_IDLE, watched; only if this process may leave it again.
+
+        The watch is spawned under the default policy (posix_spawn's scheduler), so it does
+        not inherit SCHED_IDLE.
+        """
+        from quad_smc_nn.ros.runtime import batch_scheduling, can_leave_idle, idle_scheduling
+        if not can_leave_idle():
+            self.log.info('idle: no right to leave SCHED_IDLE (CAP_SYS_NICE or RLIMIT_NICE); '
+                          'the batch policy runs on')
+            return
+        error = idle_scheduling()
+        if not error:
+            read, write = os.pipe()
+            try:
+                self.pid = os.posix_spawn(
+                    sys.executable,
+                    [sys.executable, '-m', 'quad_smc_nn.ros.idle_watch', str(os.getpid()),
+                     str(self.lag), *([] if self.batch else ['--default'])],
+                    os.environ, file_actions=[(os.POSIX_SPAWN_DUP2, write, 1)],
+                    scheduler=(os.SCHED_OTHER, os.sched_param(0)))
+                self._out = read
+            except OSError as exc:
+                os.close(read)
+                error = f'the watch did not start: {exc}'
+            finally:
+                os.close(write)
+        if error:
+            batch_scheduling(self.batch)
+            self.log.warning(f'idle: {error}; the batch policy runs on')
+
+    def look(self) -> None:
+        """Say why the watch returned this process to a fair policy, once it has."""
+        if self.pid is None or os.waitpid(self.pid, os.WNOHANG)[0] == 0:
+            return
+        from quad_smc_nn.ros.runtime import batch_scheduling
+        with os.fdopen(self._out) as stream:
+            why = stream.read().strip()
+        self.pid = None
+        error = batch_scheduling(self.batch)  # done already, unless the watch failed
+        policy = 'SCHED_BATCH' if self.batch else 'the default policy'
+        self.log.info(f'fell behind under SCHED_IDLE ({why or "the watch ended"}): {policy} '
+                      f'for the rest of the recording{f" ({error})" if error else ""}')
+
+    def stop(self) -> None:
+        """End the watch and leave SCHED_IDLE (the last messages are taken whatever runs)."""
+        if self.pid is None:
+            return
+        from quad_smc_nn.ros.runtime import batch_scheduling
+        batch_scheduling(self.batch)  # the watch then ends by itself; it is told to, too
+        try:
+            os.kill(self.pid, signal.SIGTERM)
+        except ProcessLookupError:
+            pass
+        os.waitpid(self.pid, 0)
+        os.close(self._out)
+        self.pid = None
 
 
 def main(argv=None) -> int:

@@ -1,5 +1,5 @@
 """
-Take a serialized message with its publisher's GID (rcl, through ctypes).
+Readers no executor spins, and a take with the publisher's GID (rcl, through ctypes).
 
 rclpy 7.1.6 hands a message's info without ``publisher_gid``, which the rmw layer
 does fill in (``rmw_message_info_t``). This calls ``rcl_take_serialized_message`` of
@@ -74,6 +74,24 @@ def _api():
         rcutils.rcutils_uint8_array_fini.argtypes = [ctypes.POINTER(_Bytes)]
         _API = rcl, rcutils
     return _API
+
+
+def raw_reader(node, msg_type, topic: str, qos):
+    """
+    Return an rcl subscription of ``node`` on ``topic`` that no executor waits on.
+
+    rclpy's private API (``_rclpy.Subscription``, as ``Node.create_subscription`` builds
+    it, without the callback the executor would wake for). The recorder takes from its
+    readers itself every ``poll_period``: one wake-up per period however many messages
+    came, where an executor callback per message cost three times the CPU
+    (docs/performance.md). Take with ``take_message(msg_type, True)`` (CDR bytes and the
+    message info) or :class:`SourceTaker`; destroy with ``destroy_when_not_in_use()``.
+    """
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+    from rclpy.type_support import check_is_valid_msg_type
+    check_is_valid_msg_type(msg_type)  # loads its type support, as create_subscription
+    with node.handle:
+        return _rclpy.Subscription(node.handle, msg_type, topic, qos.get_c_qos_profile())
 
 
 def available() -> bool:
