@@ -168,8 +168,9 @@ def aside(call: Callable, *args, **kwargs):
     which then crashed the command at exit: exit -11) and does so only when called from
     the main thread; the threads it starts inherit the calling thread's signal mask. Run
     aside, it leaves this command's handlers as they are, and its threads never take
-    SIGINT or SIGTERM. The main thread waits, its handlers recording any signal meanwhile
-    (the rule is looked at after the call); the call's exception is raised here.
+    SIGINT or SIGTERM. The main thread waits; a signal meanwhile is recorded by this
+    command's handler, at once if the main thread took it, else when the call returns
+    (the rule is looked at after the call). The call's exception is raised here.
     """
     outcome: Dict[str, object] = {}
 
@@ -185,7 +186,7 @@ def aside(call: Callable, *args, **kwargs):
         worker.start()  # (its mask is this one, inherited)
     finally:
         signal.pthread_sigmask(signal.SIG_SETMASK, mask)
-    worker.join()  # (interrupted by each signal for its handler, then waiting on)
+    worker.join()  # (interrupted by a signal to this thread for its handler, then on)
     if 'error' in outcome:
         raise outcome['error']
     return outcome.get('value')

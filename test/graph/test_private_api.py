@@ -15,7 +15,7 @@ import sys
 from domains import next_domain
 from quad_smc_nn.ros import dds
 
-SCRIPT = r'''
+SCRIPT = r"""
 import json, sys, time
 import rclpy
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -58,7 +58,7 @@ try:
     taker.close()
 except Exception as error:
     print(json.dumps({'broken': f'{step}: {type(error).__name__}: {error}'}))
-'''
+"""
 
 
 def test_the_private_rclpy_calls_and_the_ctypes_take_work_with_this_rclpy():

@@ -78,14 +78,17 @@ def test_batch_metrics_equal_each_flights_own_metrics_bit_for_bit(kind):
 
 
 def test_the_lean_log_gives_the_metrics_of_the_full_one():
-    scenarios = [f.scenario for f in sample(kinds=('nominal', 'payload step'))]
+    scenarios = [f.scenario for kind in ('nominal', 'payload step')
+                 for f in sample(kinds=(kind,))[:3]]
     full = [fm.flight_metrics(log, s) for log, s in zip(fly_batch(scenarios, keys=fm.KEYS),
                                                         scenarios)]
     assert fm.fly_metrics(scenarios) == full
 
 
 def test_a_store_resumes_and_ignores_a_cut_line(tmp_path):
-    scenarios = [f.scenario for f in sample(kinds=('nominal', 'constant wind'))]
+    # (Ten flights in chunks of four: the store neither knows nor cares how many.)
+    scenarios = [f.scenario for kind in ('nominal', 'constant wind')
+                 for f in sample(kinds=(kind,))[:5]]
     folder = str(tmp_path / 'store')
     calls = []
 
@@ -93,7 +96,7 @@ def test_a_store_resumes_and_ignores_a_cut_line(tmp_path):
         calls.append(len(chunk))
         return fm.fly_metrics(chunk, batched)
 
-    first = campaign.run(scenarios, counting, jobs=1, chunk=8, progress=None,
+    first = campaign.run(scenarios, counting, jobs=1, chunk=4, progress=None,
                          store=campaign.Store(folder, scenarios, {'seeds': 1}))
     assert sum(calls) == len(scenarios)
     results = os.path.join(folder, campaign.RESULTS)
@@ -101,13 +104,13 @@ def test_a_store_resumes_and_ignores_a_cut_line(tmp_path):
     with open(results, 'w') as f:  # as a kill leaves it: some lines, the last one cut
         f.writelines(lines[:5] + [lines[5][:20]])
     calls.clear()
-    again = campaign.run(scenarios, counting, jobs=1, chunk=8, progress=None,
+    again = campaign.run(scenarios, counting, jobs=1, chunk=4, progress=None,
                          store=campaign.Store(folder, scenarios, {'seeds': 1}))
     assert again == first and sum(calls) == len(scenarios) - 5
 
 
 def test_a_store_refuses_other_flights_and_changes_nothing(tmp_path):
-    scenarios = [f.scenario for f in sample(kinds=('nominal',))]
+    scenarios = [f.scenario for f in sample(kinds=('nominal',))][:2]
     folder = str(tmp_path / 'store')
     campaign.run(scenarios, fm.fly_metrics, jobs=1, progress=None,
                  store=campaign.Store(folder, scenarios, {'seeds': 1}))

@@ -61,15 +61,18 @@ def test_a_call_aside_leaves_the_handlers_and_its_threads_take_no_stop_signal():
         started.start()
         started.join()
         seen['call'] = signal.pthread_sigmask(signal.SIG_BLOCK, [])
-        os.kill(os.getpid(), signal.SIGTERM)  # to the process: the main thread alone takes it
+        # To the main thread (a process's signal may go to another thread of the suite,
+        # and is then recorded once the call returns): its wait is interrupted for it.
+        signal.pthread_kill(threading.main_thread().ident, signal.SIGTERM)
         deadline = time.monotonic() + 5.0
         while not rule.signals and time.monotonic() < deadline:
-            time.sleep(0.01)  # (the handler runs in the main thread, waiting in join)
+            time.sleep(0.01)
+        seen['during'] = list(rule.signals)
         return value * 2
 
     try:
         assert aside(init_like_ray, 21) == 42
-        assert rule.signals == [signal.SIGTERM]  # recorded by ours, during the call
+        assert seen['during'] == rule.signals == [signal.SIGTERM]  # by ours, during the call
         assert signal.getsignal(signal.SIGTERM) == rule.received
         for where in ('call', 'child'):
             assert set(STOP_SIGNALS) <= seen[where], where
