@@ -54,7 +54,7 @@ def test_a_pools_workers_are_found_and_stopped():
     stop_pool(pool, hurry=lambda: True)  # a hurried stop kills them
     # (by /proc: Process.is_alive() says True for a moment when the pool's own manager
     # thread reaps the killed worker first: its waitpid then fails with ECHILD)
-    from quad_smc_nn.workers import alive
+    from quad_smc_nn.procs import alive
     assert not any(alive(w.pid) for w in workers) and time.monotonic() - start < 10
     from concurrent.futures import wait
     wait(futures, timeout=30)  # the pool's manager thread marks them once it sees the deaths
