@@ -24,7 +24,7 @@ from quad_smc_nn.core.controllers import make_controller, telemetry_labels
 from quad_smc_nn.core.params import ControllerParams, SimParams, VehicleParams
 from quad_smc_nn.core.state import PSI, X, Y, Z
 from quad_smc_nn.core.trajectories import extrapolate, Hover
-from quad_smc_nn.protocols.control import (ANSWER, FUTURE, ReferenceBook, REPEAT, StallClock,
+from quad_smc_nn.protocols.control import (FUTURE, ReferenceBook, REPEAT, STALE, StallClock,
                                            StateAdmission, StateWatch)
 from quad_smc_nn.ros import messages, topics, wire
 from quad_smc_nn.ros.arbitration import ArbitratedSubscription
@@ -129,13 +129,14 @@ class ControllerNode(Node):
         if not self.lockstep:
             now = self.stall_clock.now(now, time.monotonic(), self._fresh_clock)
         limit = self.params['controller_node'].state_timeout
-        verdict = self.admission.judge(index, stamp, now * 1e-9, limit)
-        if verdict != ANSWER:
-            age = now * 1e-9 - stamp
-            self.get_logger().warning(
-                f'state of t = {stamp:.3f} s is {-age:.3f} s ahead of /clock: not answered'
-                if verdict == FUTURE else f'state of t = {stamp:.3f} s is {age:.3f} s old: '
-                'not answered', throttle_duration_sec=1.0)
+        verdict, age = self.admission.judge(index, stamp, now * 1e-9, limit), now * 1e-9 - stamp
+        if verdict == FUTURE:  # (a throttle of its own per warning: one hides no other)
+            self.get_logger().warning(f'state of t = {stamp:.3f} s is {-age:.3f} s ahead of '
+                                      '/clock: not answered', throttle_duration_sec=1.0)
+            return
+        if verdict == STALE:
+            self.get_logger().warning(f'state of t = {stamp:.3f} s is {age:.3f} s old: not '
+                                      'answered', throttle_duration_sec=1.0)
             return
         reference = self.references.exact(index)  # taken after the last answer
         if reference is None:
