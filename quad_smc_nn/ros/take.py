@@ -83,7 +83,7 @@ def raw_reader(node, msg_type, topic: str, qos):
     rclpy's private API (``_rclpy.Subscription``, as ``Node.create_subscription`` builds
     it, without the callback the executor would wake for). The recorder takes from its
     readers itself every ``poll_period``: one wake-up per period however many messages
-    came, where an executor callback per message cost three times the CPU
+    came, where an executor callback per message cost three times the CPU per cycle
     (docs/performance.md). Take with ``take_message(msg_type, True)`` (CDR bytes and the
     message info) or :class:`SourceTaker`; destroy with ``destroy_when_not_in_use()``.
     """
