@@ -31,7 +31,7 @@ def naive_flight(scenario):
     v, sim, d = scenario.vehicle, scenario.sim, scenario.disturbance
     c = Coefficients.of(v)
     gains = np.array([d.gain_a, d.gain_b, d.gain_c, d.gain_d])
-    controller = make_controller(v, scenario.controller, sim.control_period)
+    controller = make_controller(v, scenario.controller, scenario.tuning, sim.control_period)
     trajectory = make_trajectory(scenario.trajectory)
 
     def f(x, t, u1, u2, u3, u4, ob):

@@ -108,6 +108,7 @@ def node_parameters(scenario: Scenario, time_mode: str, realtime_priority: int =
         CONTROLLER: {'use_sim_time': True, 'graph': graph, 'sim': sim,
                      'vehicle': scenario.vehicle.as_dict(),
                      'controller': scenario.controller.as_dict(),
+                     scenario.tuning.GROUP: scenario.tuning.as_dict(),
                      'controller_node': {'reference_source': TRAJECTORY}},
     }
 

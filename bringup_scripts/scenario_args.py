@@ -63,7 +63,7 @@ def add_scenario_options(parser: argparse.ArgumentParser, duration_default: str)
                         help='YAML scenario (sections vehicle, sim, disturbance, controller, '
                         'trajectory); flags given on the command line override it')
     parser.add_argument('--set', action='append', metavar='SECTION.FIELD=VALUE',
-                        help='set any scenario parameter, e.g. controller.eps_z=2 (repeatable)')
+                        help='set any scenario parameter, e.g. smc.eps_z=2 (repeatable)')
     parser.add_argument('--with', dest='with_', action='append', metavar='KIND=VALUE',
                         help=f'add a stronger disturbance: {", ".join(WITH_KINDS)} '
                         '(repeatable)')

@@ -31,6 +31,12 @@
       thrust_to_weight: 2.0  # maximum thrust over weight; sets w_max; range [1.05, 10.0]
     controller:
       kind: 'smc_nn'  # controller: smc (sign, frozen gains), smc_nn (tanh, adaptive gains), pid (cascaded PID baseline), ismc_adaptive (beyond the paper: integral SMC, boundary layer, adaptive disturbance estimates and gains that do not wind up); one of smc, smc_nn, pid, ismc_adaptive
+      tilt_limit: 35.0  # limit of the desired roll and pitch [deg]; range [1.0, 89.0]; settable at runtime
+      thrust_floor: 0.1  # U1 floor before it divides Ux, Uy, in m g; range [0.01, 1.0]; settable at runtime
+      filter_omega: 20.0  # desired-angle filter natural frequency [rad/s]; range [0.1, 1000.0]
+      filter_zeta: 1.0  # desired-angle filter damping; range [0.1, 10.0]
+      mixer: 'clip'  # mixer: clip (each rotor to [0, w_max], the paper) or attitude_priority (keep the moments, give up collective thrust first); one of clip, attitude_priority; settable at runtime
+    smc:
       adaptation: 'per_sample'  # SMC-NN law: per control sample or continuous; one of per_sample, continuous
       eps_z: 1.0  # initial switching gain eps1 (altitude); range [0.0, 1000.0]; settable at runtime
       eps_phi: 2.0  # initial switching gain eps2 (roll); range [0.0, 1000.0]; settable at runtime
@@ -57,40 +63,37 @@
       alpha_x: 1.0  # x surface slope alpha7 [1/s]; range [0.0, 1000.0]; settable at runtime
       alpha_y: 1.0  # y surface slope alpha9 [1/s]; range [0.0, 1000.0]; settable at runtime
       eps_position: 1.0  # x and y switching gain [m/s^2]; range [0.0, 1000.0]; settable at runtime
-      tilt_limit: 35.0  # limit of the desired roll and pitch [deg]; range [1.0, 89.0]; settable at runtime
-      thrust_floor: 0.1  # U1 floor before it divides Ux, Uy, in m g; range [0.01, 1.0]; settable at runtime
-      filter_omega: 20.0  # desired-angle filter natural frequency [rad/s]; range [0.1, 1000.0]
-      filter_zeta: 1.0  # desired-angle filter damping; range [0.1, 10.0]
-      pid_position_kp: 10.0  # PID position proportional gain [1/s^2]; range [0.0, 1000.0]; settable at runtime
-      pid_position_ki: 2.0  # PID position integral gain [1/s^3]; range [0.0, 1000.0]; settable at runtime
-      pid_position_kd: 6.0  # PID position derivative gain [1/s]; range [0.0, 1000.0]; settable at runtime
-      pid_attitude_kp: 400.0  # PID attitude proportional gain [1/s^2]; range [0.0, 100000.0]; settable at runtime
-      pid_attitude_kd: 40.0  # PID attitude derivative gain [1/s]; range [0.0, 10000.0]; settable at runtime
-      pid_integral_limit: 2.0  # PID position integrator clamp [m s]; range [0.0, 1000.0]; settable at runtime
-      mixer: 'clip'  # mixer: clip (each rotor to [0, w_max], the paper) or attitude_priority (keep the moments, give up collective thrust first); one of clip, attitude_priority; settable at runtime
-      ismc_lambda_z: 3.0  # ISMC-A altitude surface slope [1/s]; range [0.0, 1000.0]; settable at runtime
-      ismc_lambda_xy: 3.0  # ISMC-A x, y surface slope [1/s]; range [0.0, 1000.0]; settable at runtime
-      ismc_lambda_attitude: 3.0  # ISMC-A roll, pitch surface slope [1/s]; range [0.0, 10000.0]; settable at runtime
-      ismc_lambda_yaw: 8.0  # ISMC-A yaw surface slope [1/s]; range [0.0, 10000.0]; settable at runtime
-      ismc_k_z: 4.0  # ISMC-A altitude surface gain [1/s]; range [0.0, 10000.0]; settable at runtime
-      ismc_k_xy: 4.0  # ISMC-A x, y surface gain [1/s]; range [0.0, 10000.0]; settable at runtime
-      ismc_k_attitude: 70.0  # ISMC-A roll, pitch surface gain [1/s]; range [0.0, 10000.0]; settable at runtime
-      ismc_k_yaw: 8.0  # ISMC-A yaw surface gain [1/s]; range [0.0, 10000.0]; settable at runtime
-      ismc_eps_z: 0.5  # ISMC-A initial altitude switching gain [m/s^2]; range [0.0, 1000.0]; settable at runtime
-      ismc_eps_xy: 0.5  # ISMC-A initial x, y switching gain [m/s^2]; range [0.0, 1000.0]; settable at runtime
-      ismc_eps_attitude: 2.0  # ISMC-A initial roll, pitch switching gain [1/s^2]; range [0.0, 10000.0]; settable at runtime
-      ismc_eps_yaw: 1.0  # ISMC-A initial yaw switching gain [1/s^2]; range [0.0, 10000.0]; settable at runtime
-      ismc_boundary_z: 0.2  # ISMC-A altitude boundary layer Phi [m/s]; range [1e-06, 1000.0]; settable at runtime
-      ismc_boundary_xy: 0.2  # ISMC-A x, y boundary layer Phi [m/s]; range [1e-06, 1000.0]; settable at runtime
-      ismc_boundary_attitude: 0.5  # ISMC-A roll, pitch boundary layer Phi [rad/s]; range [1e-06, 1000.0]; settable at runtime
-      ismc_boundary_yaw: 0.5  # ISMC-A yaw boundary layer Phi [rad/s]; range [1e-06, 1000.0]; settable at runtime
-      ismc_gamma_eps: 0.5  # ISMC-A switching-gain rate, per eps0 and per boundary layer of |s| outside it [1/s]; range [0.0, 1000.0]; settable at runtime
-      ismc_leakage_eps: 0.1  # ISMC-A switching-gain leakage to eps0 (sigma-modification) [1/s]; range [0.0, 1000.0]; settable at runtime
-      ismc_eps_ratio_max: 4.0  # ISMC-A switching gains stay in [eps0, this eps0]; range [1.0, 1000.0]; settable at runtime
-      ismc_gamma_z: 30.0  # ISMC-A altitude disturbance-estimate rate [1/s^2]; range [0.0, 10000.0]; settable at runtime
-      ismc_gamma_xy: 30.0  # ISMC-A x, y disturbance-estimate rate [1/s^2]; range [0.0, 10000.0]; settable at runtime
-      ismc_leakage_estimate: 0.0  # ISMC-A disturbance-estimate leakage [1/s]; range [0.0, 1000.0]; settable at runtime
-      ismc_estimate_max: 5.0  # ISMC-A disturbance-estimate bound (projection) [m/s^2]; range [0.0, 1000.0]; settable at runtime
-      ismc_error_limit_z: 1.0  # ISMC-A altitude error limit of the surface (climb rate lambda_z times this) [m]; range [0.001, 10000.0]; settable at runtime
-      ismc_thrust_filter: 0.03  # ISMC-A time constant of the low-pass on the altitude feedback; 0 = none [s]; range [0.0, 10.0]; settable at runtime
-      ismc_error_limit_xy: 1.0  # ISMC-A x, y error limit of the surface [m]; range [0.001, 10000.0]; settable at runtime
+    pid:
+      position_kp: 10.0  # position proportional gain [1/s^2]; range [0.0, 1000.0]; settable at runtime
+      position_ki: 2.0  # position integral gain [1/s^3]; range [0.0, 1000.0]; settable at runtime
+      position_kd: 6.0  # position derivative gain [1/s]; range [0.0, 1000.0]; settable at runtime
+      attitude_kp: 400.0  # attitude and yaw proportional gain [1/s^2]; range [0.0, 100000.0]; settable at runtime
+      attitude_kd: 40.0  # attitude and yaw derivative gain [1/s]; range [0.0, 10000.0]; settable at runtime
+      integral_limit: 2.0  # position integrator clamp [m s]; range [0.0, 1000.0]; settable at runtime
+    ismc:
+      lambda_z: 3.0  # altitude surface slope [1/s]; range [0.0, 1000.0]; settable at runtime
+      lambda_xy: 3.0  # x, y surface slope [1/s]; range [0.0, 1000.0]; settable at runtime
+      lambda_attitude: 3.0  # roll, pitch surface slope [1/s]; range [0.0, 10000.0]; settable at runtime
+      lambda_yaw: 8.0  # yaw surface slope [1/s]; range [0.0, 10000.0]; settable at runtime
+      k_z: 4.0  # altitude surface gain [1/s]; range [0.0, 10000.0]; settable at runtime
+      k_xy: 4.0  # x, y surface gain [1/s]; range [0.0, 10000.0]; settable at runtime
+      k_attitude: 70.0  # roll, pitch surface gain [1/s]; range [0.0, 10000.0]; settable at runtime
+      k_yaw: 8.0  # yaw surface gain [1/s]; range [0.0, 10000.0]; settable at runtime
+      eps_z: 0.5  # initial altitude switching gain [m/s^2]; range [0.0, 1000.0]; settable at runtime
+      eps_xy: 0.5  # initial x, y switching gain [m/s^2]; range [0.0, 1000.0]; settable at runtime
+      eps_attitude: 2.0  # initial roll, pitch switching gain [1/s^2]; range [0.0, 10000.0]; settable at runtime
+      eps_yaw: 1.0  # initial yaw switching gain [1/s^2]; range [0.0, 10000.0]; settable at runtime
+      boundary_z: 0.2  # altitude boundary layer Phi [m/s]; range [1e-06, 1000.0]; settable at runtime
+      boundary_xy: 0.2  # x, y boundary layer Phi [m/s]; range [1e-06, 1000.0]; settable at runtime
+      boundary_attitude: 0.5  # roll, pitch boundary layer Phi [rad/s]; range [1e-06, 1000.0]; settable at runtime
+      boundary_yaw: 0.5  # yaw boundary layer Phi [rad/s]; range [1e-06, 1000.0]; settable at runtime
+      gamma_eps: 0.5  # switching-gain rate, per eps0 and per boundary layer of |s| outside it [1/s]; range [0.0, 1000.0]; settable at runtime
+      leakage_eps: 0.1  # switching-gain leakage to eps0 (sigma-modification) [1/s]; range [0.0, 1000.0]; settable at runtime
+      eps_ratio_max: 4.0  # switching gains stay in [eps0, this eps0]; range [1.0, 1000.0]; settable at runtime
+      gamma_z: 30.0  # altitude disturbance-estimate rate [1/s^2]; range [0.0, 10000.0]; settable at runtime
+      gamma_xy: 30.0  # x, y disturbance-estimate rate [1/s^2]; range [0.0, 10000.0]; settable at runtime
+      leakage_estimate: 0.0  # disturbance-estimate leakage [1/s]; range [0.0, 1000.0]; settable at runtime
+      estimate_max: 5.0  # disturbance-estimate bound (projection) [m/s^2]; range [0.0, 1000.0]; settable at runtime
+      error_limit_z: 1.0  # altitude error limit of the surface (climb rate lambda_z times this) [m]; range [0.001, 10000.0]; settable at runtime
+      thrust_filter: 0.03  # time constant of the low-pass on the altitude feedback; 0 = none [s]; range [0.0, 10.0]; settable at runtime
+      error_limit_xy: 1.0  # x, y error limit of the surface [m]; range [0.001, 10000.0]; settable at runtime

@@ -20,6 +20,7 @@ from nav_msgs.msg import Odometry, Path
 from quad_smc_nn.core.params import DisturbanceParams, FlightDiverged, SimParams, VehicleParams
 from quad_smc_nn.core.plant import Quadrotor
 from quad_smc_nn.core.trajectories import make_trajectory
+from quad_smc_nn.protocols.flight import Flight, ready_to_start, ViewerPacer
 from quad_smc_nn.protocols.lockstep import BACK, CommandWatch, Handshake, IGNORED, Pacer
 from quad_smc_nn.protocols.observers import ObserverGate, StallWatch
 from quad_smc_nn.ros import messages, topics, wire
@@ -65,8 +66,7 @@ class QuadSimNode(Node):
         self.arm = self.vehicle.arm_length  # U2, U3 -> moments d U2, d U3 (N m)
         self.speed_max = max(self.vehicle.rotor_speed_max,
                              self.plant.coefficients.rotor_speed_max) * (1.0 + 1e-9)
-        self.samples = int(round(self.sim.duration * self.sim.control_rate))  # 0: unbounded
-        self.sample, self.exit_code, self.done = 0, 0, Future()
+        self.done = Future()
 
         # Realtime: /clock at every physics step; lockstep: keep all (writer_depth gives 0).
         pub = lambda kind, topic, rate=self.sim.control_rate: GraphWriter(  # noqa: E731
@@ -91,21 +91,21 @@ class QuadSimNode(Node):
             preferred=self.params['sim_node'].command_source)
         self.single_clock = SingleClock(self)
 
-        # The rules (quad_smc_nn/protocols/lockstep.py), one counter for the diagnostics.
-        self.counters, self.last_rejection = collections.Counter(), ''
+        # The rules (quad_smc_nn/protocols/lockstep.py, flight.py), one counter for them all.
+        self.counters = collections.Counter()
         self.handshake, self.command_watch = (Handshake(self.counters),
                                               CommandWatch(self.counters))
-        self.running = self.finished = False
+        self.flight = Flight(int(round(self.sim.duration * self.sim.control_rate)),
+                             self.counters)  # 0 samples: unbounded
         self.path = wire.PathEncoder(self.params['sim_node'].path_length)
-        self.next_path_time, self.path_sent = 0.0, -1e9
+        self.viewers = ViewerPacer(self.params['viz'].marker_rate,
+                                   self.params['sim_node'].path_rate)
         self.latency = LatencyMeter()  # state publish to command arrival, wall
-        self.wall_start = None
         self.cached = None  # (clock, odom) serialized messages of the awaited state, resends
-        self.lock, self.latest, self.thread = threading.Lock(), None, None  # realtime
+        self.latest, self.thread = collections.deque(maxlen=1), None  # realtime
         self.stop = threading.Event()
         self.time_modes = TimeModes(self, topics.COMMAND, self.params['graph'].time_mode,
                                     'quad_sim_node')
-        self.next_markers, self.marker_rate = 0.0, self.params['viz'].marker_rate  # wall
         self.weight = self.vehicle.mass * self.vehicle.gravity
 
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -123,26 +123,21 @@ class QuadSimNode(Node):
     # Start, stop ------------------------------------------------------------------------
 
     def _try_start(self):
-        if self.running:
+        if self.flight.running:
             return
         self.clock_pub.publish(wire.clock_cdr(self.plant.time))
-        options = self.params['sim_node']
-        # With a recorder, its readers of the sim's other streams must be matched too.
-        recorders = 1 if options.wait_for_recorder else 0
-        ready = (self.odom_pub.get_subscription_count() >= options.wait_for_subscribers
-                 and self.inputs_pub.get_subscription_count() >= recorders
-                 and self.disturbance_pub.get_subscription_count() >= recorders
-                 and self.command_sub.get_publisher_count() > 0
-                 and (not options.wait_for_reference
-                      or self.count_publishers(topics.REFERENCE) > 0))
-        if ready and options.wait_for_recorder:
-            # By name too: another odom subscriber (a viewer) must not stand in for it.
-            ready = all(RECORDER in {i.node_name for i in self.get_subscriptions_info_by_topic(t)}
-                        for t in (topics.ODOM, topics.CONTROL_INPUTS, topics.DISTURBANCE))
-        if not ready or not self._time_modes_agree():
+        readers = lambda t: {i.node_name for i in self.get_subscriptions_info_by_topic(t)}  # noqa
+        if not ready_to_start(
+                self.params['sim_node'], self.odom_pub.get_subscription_count(),
+                self.inputs_pub.get_subscription_count(),
+                self.disturbance_pub.get_subscription_count(),
+                self.command_sub.get_publisher_count(), self.count_publishers(topics.REFERENCE),
+                lambda: all(RECORDER in readers(t) for t in (
+                    topics.ODOM, topics.CONTROL_INPUTS, topics.DISTURBANCE))):
             return
-        self.running = True
-        self.wall_start = time.monotonic()
+        if not self._time_modes_agree():
+            return
+        self.flight.start(time.monotonic())
         self.get_logger().info('controller matched: flight starts')
         if self.lockstep:
             self._publish_sample()
@@ -154,24 +149,19 @@ class QuadSimNode(Node):
         """Return whether every command publisher has our graph.time_mode; else end (2)."""
         verdict = self.time_modes.check()
         if verdict:
-            self.get_logger().error(verdict)
-            self.exit_code, self.finished = 2, True
-            self.done.set_result(True)
+            self._end(2, verdict)
         return verdict == ''
 
     def _finish(self):
-        self.finished = True
-        wall = time.monotonic() - self.wall_start
-        c = self.counters
-        self.get_logger().info(
-            f'flight finished at t = {self.plant.time:.3f} s after {wall:.2f} s wall '
-            f'(real-time factor {self.plant.time / max(wall, 1e-9):.2f}); commands '
-            f'{c["received"]}, rejected {c["rejected"]}, ignored {c["ignored"]}, '
-            f'command timeouts {c["command_timeouts"]}, lockstep waits {c["lockstep_waits"]}, '
-            f'overruns {c["overruns"]}; {self.latency.histogram.describe()}; command source '
-            f'{self.command_sub.arbiter.followed_name() or "none"}, '
-            f'{self.command_sub.arbiter.summary()}')
+        self.get_logger().info(self.flight.finish(
+            self.plant.time, time.monotonic(), self.latency.histogram.describe(),
+            self.command_sub.arbiter.followed_name(), self.command_sub.arbiter.summary()))
         self._publish_diagnostics()
+
+    @property
+    def exit_code(self) -> int:
+        """Return the node's exit code (run_node reads it): the flight's."""
+        return self.flight.exit_code
 
     def destroy_node(self):
         """Stop the physics thread, then destroy the node."""
@@ -188,7 +178,7 @@ class QuadSimNode(Node):
             ns, speeds = wire.joint_state_cdr_to_rotor_speeds(data, self.speed_max, JointState)
         except ValueError as error:
             self.counters['rejected'] += 1
-            self.last_rejection = str(error)
+            self.flight.last_rejection = str(error)
             self.get_logger().warning(f'rotor command rejected ({self.counters["rejected"]} so '
                                       f'far): {error}; holding the last valid one',
                                       throttle_duration_sec=1.0)
@@ -198,10 +188,9 @@ class QuadSimNode(Node):
         self.latency.answered(ns, time.monotonic())
         if not self.lockstep:
             self.counters['received'] += 1
-            with self.lock:
-                self.latest = speeds
+            self.latest.append(speeds)  # (one slot: the newest wins; atomic, no lock)
             return
-        verdict = self.handshake.command(ns, self.running and not self.finished)
+        verdict = self.handshake.command(ns, self.flight.running and not self.flight.finished)
         if verdict == IGNORED:  # an answer to a resent or earlier state
             return
         if verdict == BACK:
@@ -231,9 +220,9 @@ class QuadSimNode(Node):
         try:
             self.plant.step_finite(self.sim.steps_per_control)
         except FlightDiverged as error:
-            return self._fail(str(error))
-        self.sample += 1
-        if self.gate.due(self.sample):
+            return self._end(1, str(error))
+        self.flight.stepped()
+        if self.gate.due(self.flight.sample):
             self.gated = (inputs, t)
             return self._open_gate(GATE_WAIT)
         self._publish_sample(inputs, t)
@@ -241,15 +230,14 @@ class QuadSimNode(Node):
     def _caught_up(self, wait=0.0) -> bool:
         """Lockstep: return whether every reader acknowledged the streams; say a long wait."""
         deadline = time.monotonic() + wait
-        if not all(w.acknowledged(max(0.0, deadline - time.monotonic())) for w in self.streams):
-            line = self.gate_watch.waiting(time.monotonic(), self.odom_pub.readers())
-            if line:
-                self.get_logger().warning(line)
-            return False
-        line = self.gate_watch.ended(time.monotonic())
-        if line:
+        acked = all(w.acknowledged(max(0.0, deadline - time.monotonic())) for w in self.streams)
+        line = (self.gate_watch.ended(time.monotonic()) if acked else
+                self.gate_watch.waiting(time.monotonic(), self.odom_pub.readers()))
+        if line and acked:  # (one severity per call site: rclpy refuses a change)
             self.get_logger().info(line)
-        return True
+        elif line:
+            self.get_logger().warning(line)
+        return acked
 
     def _open_gate(self, wait=0.0):
         """Lockstep: publish the gated sample once the readers caught up."""
@@ -257,56 +245,62 @@ class QuadSimNode(Node):
             (inputs, t), self.gated = self.gated, None
             self._publish_sample(inputs, t)
 
-    def _fail(self, message):
-        """End the node on a failure of the flight itself: one FATAL line, exit 1."""
-        self.get_logger().fatal(message)
-        self.exit_code, self.finished = 1, True
+    def _end(self, code, message):
+        """End the node: 2 (time modes differ: one ERROR line), 1 (the flight failed: FATAL)."""
+        if code == 1:  # (one severity per call site: rclpy refuses a change)
+            self.get_logger().fatal(message)
+        else:
+            self.get_logger().error(message)
+        self.flight.end(code)
         self.done.set_result(True)
 
     def _publish_sample(self, inputs=None, inputs_time=0.0):
-        """Publish the state and /clock of sample k first (the critical path), then the rest."""
-        t = self.plant.time
-        clock = wire.clock_cdr(t)
+        """Lockstep: publish the state and /clock of sample k (then the rest); await it."""
+        ns, odom, clock = self._publish_state(self.plant.time, inputs, inputs_time)
+        if self.flight.over:
+            return self._finish()
+        self.cached = (clock, odom)
+        self.handshake.sent(ns, time.monotonic())
+
+    def _publish_state(self, t, inputs, inputs_time):
+        """
+        Publish the state of sample t (and its /clock, in lockstep), the inputs, the rest.
+
+        The state first: the controller answers it at once (realtime sent its /clock
+        already: a state ahead of /clock is not answered).
+        """
         odom, ns = wire.state_to_odometry_cdr(self.plant.measure(), t)
-        self.odom_pub.publish(odom)  # first: the controller answers it at once
-        self.clock_pub.publish(clock)
-        now = time.monotonic()
-        self.latency.sent(ns, now)
+        self.odom_pub.publish(odom)
+        clock = wire.clock_cdr(t) if self.lockstep else None
+        if clock is not None:
+            self.clock_pub.publish(clock)
+        self.latency.sent(ns, time.monotonic())  # thread-safe: _on_command answers it
         if inputs is not None:
             self.inputs_pub.publish(wire.inputs_to_wrench_cdr(inputs, self.arm, inputs_time))
         self._publish_extras(t)
-        if self.samples and self.sample >= self.samples:
-            self._finish()
-            return
-        self.cached = (clock, odom)
-        self.handshake.sent(ns, now)
+        return ns, odom, clock
 
     def _publish_extras(self, t):
         self.disturbance_pub.publish(wire.disturbance_to_wrench_cdr(
             self.plant.disturbance(), self.plant.mass_at(t), self.inertia, self.plant.state, t))
         now = time.monotonic()
-        if self.marker_rate and now >= self.next_markers:
-            self.next_markers = now + 1.0 / self.marker_rate
+        if self.viewers.markers_due(now):
             self.markers_pub.publish(vehicle_markers(
                 self.plant.state, self.plant.rotor_speeds, self.speed_max,
                 self.plant.inputs[0], self.weight, self.arm, t))
-        if t >= self.next_path_time - 1e-9:
-            period = 1.0 / self.params['sim_node'].path_rate
-            self.next_path_time += period
+        append, publish = self.viewers.path_due(t, now, self.flight.over)
+        if append:
             self.path.append(self.plant.state, t)
-            now = time.monotonic()
-            # Also at most path_rate in wall time: a long Path costs ms to publish.
-            if now - self.path_sent >= period or self.samples and self.sample >= self.samples:
-                self.path_sent = now
-                self.path_pub.publish(self.path.encode(t))
+        if publish:
+            self.path_pub.publish(self.path.encode(t))
 
     def _watchdog(self):
-        if self.finished:  # lockstep exits once its readers have all (however long)
-            if (self.params['sim_node'].on_finish == 'exit' and not self.done.done()
-                    and (not self.lockstep or self.exit_code or self._caught_up())):
+        if self.flight.finished:
+            if not self.done.done() and self.flight.may_exit(
+                    self.params['sim_node'].on_finish, self.lockstep, self._caught_up):
                 self.done.set_result(True)
             return
-        if not (self.lockstep and self.running):
+        if not (self.lockstep and self.flight.running):
             return
         if self.gated is not None:
             return self._open_gate()
@@ -337,85 +331,58 @@ class QuadSimNode(Node):
         try:
             self._run_realtime()
         except Exception as error:  # noqa: B902 - reported, and the node exits 1
-            self._fail(f'the physics thread stopped: {error}' if isinstance(error, FlightDiverged)
-                       else f'the physics thread failed at t = {self.plant.time:.3f} s: '
-                       f'{error!r}\n{traceback.format_exc()}')
+            self._end(1, f'the physics thread stopped: {error}'
+                      if isinstance(error, FlightDiverged) else
+                      f'the physics thread failed at t = {self.plant.time:.3f} s: {error!r}\n'
+                      f'{traceback.format_exc()}')
 
     def _run_realtime(self):
-        steps = self.sim.steps_per_control
-        dt = self.plant.dt
         # Time starts with the first command: discovery (seconds without this package's DDS
         # profile) must not leave the motors idle at t = 0. The state of t = 0 is resent.
         self._publish_realtime(True)
-        while not self.stop.wait(FIRST_COMMAND_RESEND):
-            with self.lock:
-                if self.latest is not None:
-                    break
+        while not self.stop.wait(FIRST_COMMAND_RESEND) and not self.latest:
             self._publish_realtime(True)
-        self.wall_start = time.monotonic()
-        pacer = Pacer(dt, self.wall_start, self.counters)
+        self.flight.wall_start = time.monotonic()  # (sim time starts now)
+        pacer = Pacer(self.plant.dt, self.flight.wall_start, self.counters)
         while not self.stop.is_set():
             delay = pacer.delay(time.monotonic())
             if delay > 0.0:
                 time.sleep(delay)
-            with self.lock:
-                speeds, self.latest = self.latest, None
-            if speeds is not None:
-                self._apply(speeds)
+            if self.latest:
+                self._apply(self.latest.popleft())
             self._check_command_timeout()
             self.plant.step_finite(1)
-            control_instant = self.plant.steps % steps == 0
-            if control_instant:
-                self.sample += 1
+            control_instant = self.plant.steps % self.sim.steps_per_control == 0
+            last = control_instant and self.flight.stepped()
             self._publish_realtime(control_instant)
-            if control_instant and self.samples and self.sample >= self.samples:
-                self._finish()
-                return
+            if last:
+                return self._finish()
 
     def _publish_realtime(self, control_instant):
         t = self.plant.time
         self.clock_pub.publish(wire.clock_cdr(t))
-        if not control_instant:
-            return
-        odom, ns = wire.state_to_odometry_cdr(self.plant.measure(), t)
-        self.odom_pub.publish(odom)
-        self.latency.sent(ns, time.monotonic())  # thread-safe: _on_command answers it
-        self.inputs_pub.publish(wire.inputs_to_wrench_cdr(self.plant.inputs, self.arm, t))
-        self._publish_extras(t)
+        if control_instant:
+            self._publish_state(t, self.plant.inputs, t)
 
     # Parameters, diagnostics -------------------------------------------------------------------
 
     def _set_viz(self, viz):
-        self.marker_rate = viz.marker_rate
+        self.viewers.marker_rate = viz.marker_rate
 
     def _retune(self, disturbance: DisturbanceParams):
         self.plant.retune(disturbance)  # the runtime-settable disturbance parameters
 
     def _publish_diagnostics(self):
-        c = self.counters
-        wall = time.monotonic() - self.wall_start if self.wall_start else 0.0
-        values = {
-            'time_mode': self.params['graph'].time_mode,
-            'state': ('finished' if self.finished else 'running' if self.running
-                      else 'waiting for a controller'),
-            'sim_time': f'{self.plant.time:.6f}', 'wall_time': f'{wall:.3f}',
-            'real_time_factor': f'{self.plant.time / wall:.3f}' if wall > 0 else '0',
-            'samples': str(self.sample),
-            'commands_received': str(c['received']), 'commands_rejected': str(c['rejected']),
-            'commands_ignored': str(c['ignored']), 'last_rejection': self.last_rejection,
-            'command_timeouts': str(c['command_timeouts']),
-            'motors_idle': str(self.command_watch.idle),
-            **{k: str(c[k]) for k in ('lockstep_waits', 'lockstep_resends', 'overruns')},
+        c, idle, arbiter = self.counters, self.command_watch.idle, self.command_sub.arbiter
+        values = self.flight.diagnostics(self.params['graph'].time_mode, self.plant.time,
+                                         time.monotonic(), {
+            'motors_idle': str(idle),
             'observer_waits': str(self.gate_watch.stalls),  # lockstep: the gate held so long
             'publishes_dropped': str(sum(w.refused for w in self.streams)),
-            **self.latency.diagnostics(),
-            'command_source': self.command_sub.arbiter.followed_name(),
-            'commands_refused': str(self.command_sub.arbiter.refused_total),
-            'refused_sources': self.command_sub.arbiter.summary(),
-        }
-        idle = self.command_watch.idle
+            **self.latency.diagnostics(), 'command_source': arbiter.followed_name(),
+            'commands_refused': str(arbiter.refused_total), 'refused_sources': arbiter.summary()})
         warn = (idle or c['rejected'] or (self.lockstep and self.handshake.timed_out)
-                or self.command_sub.arbiter.refused)
+                or arbiter.refused)
         self.diagnostics_pub.publish(messages.diagnostics(
             'quad_sim_node: simulation', values['state'] + (', motors idle' if idle else ''),
             warn, values, messages.stamp(self.plant.time)))

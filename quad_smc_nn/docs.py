@@ -11,8 +11,10 @@ import os
 import re
 import sys
 
+from quad_smc_nn.core.controllers import TUNING_GROUPS
 from quad_smc_nn.core.node_params import NODE_GROUPS
-from quad_smc_nn.core.params import GROUPS, markdown_table
+from quad_smc_nn.core.params import markdown_table
+from quad_smc_nn.core.scenario import GROUPS
 from quad_smc_nn.ros.parameters import default_yaml, NODE_PARAMETERS
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -27,6 +29,8 @@ def node_summary(node: str) -> str:
     lines = ['| group | declared | settable at runtime |', '|---|---|---|']
     for s in NODE_PARAMETERS[node]:
         declared = 'all' if s.names is None else ', '.join(f'`{n}`' for n in s.names)
+        if s.cls in TUNING_GROUPS:
+            declared = 'all, when `controller.kind` selects it'
         runtime = ', '.join(f'`{n}`' for n in s.runtime) or '-'
         lines.append(f'| `{s.group}.*` | {declared} | {runtime} |')
     return '\n'.join(lines)

@@ -1,14 +1,16 @@
 """
 Scenario files: YAML with one optional section per parameter group, and a name.
 
-``vehicle``, ``sim``, ``disturbance``, ``controller``, ``trajectory`` (each a mapping
-of field: value) and ``name``, as :meth:`Scenario.as_dict` writes them. A bag's
+``vehicle``, ``sim``, ``disturbance``, ``controller``, one per controller's group
+(``smc``, ``pid``, ``ismc``), ``trajectory``, ``check`` (each a mapping of field: value)
+and ``name``, as :meth:`Scenario.as_dict` writes them. A bag's
 ``scenario.yaml`` also says which ``conventions`` its streams follow
 (:data:`quad_smc_nn.ros.topics.CONVENTIONS`). Errors are one line that names the file.
 """
 
 from typing import Any, Dict
 
+from quad_smc_nn.core.controllers import ControllerParams
 from quad_smc_nn.core.params import ParameterError
 from quad_smc_nn.core.scenario import Scenario
 from quad_smc_nn.files import atomic_write
@@ -17,8 +19,13 @@ import yaml
 CONVENTIONS_KEY = 'conventions'
 
 
-def read_sections(path: str) -> Dict[str, Any]:
-    """Return the sections a scenario file sets (validated against the defaults)."""
+def read_sections(path: str, record: bool = False) -> Dict[str, Any]:
+    """
+    Return the sections a scenario file sets (validated against the defaults).
+
+    ``record``: the file is a bag's record, not input; one written before the groups per
+    controller (``controller.k1``) is read with each old name in its group (``smc.k1``).
+    """
     try:
         with open(path, encoding='utf-8') as stream:
             values = yaml.safe_load(stream)
@@ -28,6 +35,8 @@ def read_sections(path: str) -> Dict[str, Any]:
         return {}
     values = dict(_mapping(values))
     values.pop(CONVENTIONS_KEY, None)
+    if record:
+        values = regrouped(values)
     try:
         Scenario().with_(**values)
     except ParameterError as err:
@@ -54,9 +63,22 @@ def _mapping(values: Any) -> Dict[str, Any]:
     return values
 
 
-def load(path: str) -> Scenario:
-    """Return the Scenario of a file: the defaults with its sections."""
-    return Scenario().with_(**read_sections(path))
+def regrouped(values: Dict[str, Any]) -> Dict[str, Any]:
+    """Return scenario sections with the old flat controller names moved to their groups."""
+    controller = values.get('controller')
+    if not isinstance(controller, dict):
+        return values
+    out = {k: dict(v) if isinstance(v, dict) else v for k, v in values.items()}
+    for old, new in ControllerParams.RENAMED.items():
+        if old in controller:
+            group, name = new.split('.')
+            out.setdefault(group, {}).setdefault(name, out['controller'].pop(old))
+    return out
+
+
+def load(path: str, record: bool = False) -> Scenario:
+    """Return the Scenario of a file: the defaults with its sections (``record``: a bag's)."""
+    return Scenario().with_(**read_sections(path, record))
 
 
 def write(scenario: Scenario, path: str, conventions: int) -> None:

@@ -20,12 +20,12 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
-from quad_smc_nn.core.controllers import make_controller, telemetry_labels
-from quad_smc_nn.core.params import ControllerParams, SimParams, VehicleParams
-from quad_smc_nn.core.state import PSI, X, Y, Z
-from quad_smc_nn.core.trajectories import extrapolate, Hover
-from quad_smc_nn.protocols.control import (FUTURE, ReferenceBook, REPEAT, STALE, StallClock,
-                                           StateAdmission, StateWatch)
+from quad_smc_nn.core.controllers import make_controller, telemetry_labels, TUNING_GROUPS
+from quad_smc_nn.core.params import SimParams, VehicleParams
+from quad_smc_nn.core.trajectories import extrapolate
+from quad_smc_nn.protocols.control import (diagnostics, FUTURE, PositionHold, ReferenceBook,
+                                           ReferenceWait, REPEAT, STALE, StallClock,
+                                           StateAdmission, StateWatch, summary)
 from quad_smc_nn.ros import messages, topics, wire
 from quad_smc_nn.ros.arbitration import ArbitratedSubscription
 from quad_smc_nn.ros.clock_reader import ClockReader, NodeClockFeed
@@ -40,11 +40,7 @@ from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 PARAMETERS = NODE_PARAMETERS['smc_nn_controller_node']
-CARRIED = ('roll_filter', 'pitch_filter', 'omega_bar', 'integral')  # controller state kept
 REFERENCE_DEPTH = 256  # queued references at most (a burst at the start: the lead's samples)
-# Lockstep, a state whose reference has not come: look again for this long (s, wall), then
-# leave it pending (the watchdog looks every 0.05 s, until controller_node.reference_wait).
-REFERENCE_POLL = 0.005
 
 
 class ControllerNode(Node):
@@ -52,13 +48,17 @@ class ControllerNode(Node):
 
     def __init__(self):
         super().__init__('smc_nn_controller_node')
-        self.params = LiveParameters(self, PARAMETERS, {'controller': self._retune})
+        self.params = LiveParameters(self, [s for s in PARAMETERS if s.cls not in TUNING_GROUPS])
+        own = next(s for s in PARAMETERS if s.cls is self.params['controller'].group)
+        self.params.declare(own)  # the selected controller's group only
+        self.params.on_change.update({'controller': self._retune, own.group: self._retune})
         self.realtime_priority = self.params['graph'].realtime_priority  # run_node applies it
         self.lockstep = self.params['graph'].time_mode == 'lockstep'
         sim: SimParams = self.params['sim']
         self.period, self.rate = sim.control_period, sim.control_rate
         self.vehicle: VehicleParams = self.params['vehicle']
-        self.controller = make_controller(self.vehicle, self.params['controller'], self.period)
+        self.controller = make_controller(self.vehicle, self.params['controller'],
+                                          self.params[own.group], self.period)
         self.labels = telemetry_labels(self.controller.telemetry())
         self.encode_telemetry = wire.TelemetryEncoder(self.labels)
         depth = writer_depth(self.params['graph'], self.rate)
@@ -88,9 +88,9 @@ class ControllerNode(Node):
         self.stall_clock = StallClock()
         self.references = ReferenceBook(self.period)
         self.state_watch = StateWatch(self.counters)
-        self.pending = None  # lockstep: (index, (stamp ns, state), wall time) awaiting its ref.
+        self.waiting = ReferenceWait(self.counters)  # lockstep: a state awaiting its reference
+        self.hold = PositionHold(self.counters)
         self.command = None
-        self.hold = None  # the Reference held while no usable reference comes
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.05, self._watchdog, clock=steady)
         self.create_timer(1.0, self._publish_diagnostics, clock=steady)
@@ -112,9 +112,8 @@ class ControllerNode(Node):
             return  # another publisher than the followed one: refused and counted
         index = topics.sample_index(ns, self.rate)
         self.references.add(index, reference)
-        if self.pending is not None and self.pending[0] == index:
-            _, odom, _ = self.pending
-            self.pending = None
+        odom = self.waiting.came(index)
+        if odom is not None:
             self._answer(index, odom, reference)
 
     def _on_state(self, data: bytes):
@@ -143,10 +142,10 @@ class ControllerNode(Node):
             self.reference_sub.take_pending()  # every reference queued by now
             reference = self.references.exact(index)
         if reference is None and self.lockstep:
-            reference = self._await_reference(index)
+            reference = self.waiting.poll(index, self.references, self.reference_sub.take_pending,
+                                          time.monotonic, time.sleep)
         if reference is None and self.lockstep:
-            self.pending = (index, odom, time.monotonic())  # the watchdog looks again
-            self.counters['reference_waits'] += 1
+            self.waiting.wait(index, odom, time.monotonic())  # the watchdog looks again
             return
         recent = None if reference is not None else self.references.recent(
             index, self.params['controller_node'].reference_timeout)
@@ -156,31 +155,15 @@ class ControllerNode(Node):
         self._answer(index, odom, reference)
         self.reference_sub.take_pending()  # for the next states, after the command went out
 
-    def _await_reference(self, index: int):
-        """Lockstep: look for the reference of sample ``index`` for up to REFERENCE_POLL s."""
-        deadline = time.monotonic() + REFERENCE_POLL
-        while time.monotonic() < deadline:
-            time.sleep(REFERENCE_POLL / 50.0)
-            self.reference_sub.take_pending()
-            if self.references.exact(index) is not None:
-                return self.references.exact(index)
-        return None
-
     def _answer(self, index, odom, reference):
         """Compute and publish the command of (stamp ns, state); no reference: hold position."""
         ns, state = odom
         t = ns * 1e-9
-        if reference is None:
-            if self.hold is None:
-                self.hold = Hover(state[X], state[Y], state[Z], state[PSI]).sample(0.0)
-                self.counters['holds'] += 1
-                self.get_logger().warning(
-                    f'no usable reference for t = {t:.3f} s: holding position '
-                    f'({state[X]:.2f}, {state[Y]:.2f}, {state[Z]:.2f}) m')
-            reference = self.hold
-        elif self.hold is not None:
-            self.hold = None
-            self.get_logger().info(f'reference back at t = {t:.3f} s: tracking again')
+        reference, say = self.hold.reference(t, state, reference)
+        if say is not None and say.level == 'warning':  # (rclpy: one severity per call site)
+            self.get_logger().warning(say.line)
+        elif say is not None:
+            self.get_logger().info(say.line)
         speeds = self.controller.compute(state, reference)
         self.command = wire.rotor_speeds_to_joint_state_cdr(speeds, ns)
         self.command_pub.publish(self.command)  # the critical path; then the telemetry
@@ -201,14 +184,11 @@ class ControllerNode(Node):
 
     def _watchdog(self):
         options = self.params['controller_node']
-        if self.pending is not None:
+        if self.waiting.pending is not None:
             self.reference_sub.take_pending()  # answers the pending state if its reference came
-        waited = time.monotonic() - self.pending[2] if self.pending is not None else 0.0
-        if waited > options.reference_wait:
-            index, odom, _ = self.pending
-            self.pending = None
-            self.counters['reference_timeouts'] += 1
-            self._answer(index, odom, None)
+        timed_out = self.waiting.timed_out(time.monotonic(), options.reference_wait)
+        if timed_out is not None:
+            self._answer(*timed_out, None)
         newest = self.admission.last_state_time
         change = None if newest is None else self.state_watch.look(
             newest, self._sim_now() * 1e-9, options.state_timeout)
@@ -217,61 +197,27 @@ class ControllerNode(Node):
         elif change == 'back':
             self.get_logger().info('states are back')
 
-    def _retune(self, params: ControllerParams):
-        """
-        Rebuild the controller with new gains, keeping its filters and adapted gains.
-
-        An adaptive gain whose initial value was changed restarts from the new value.
-        """
-        old, old_params = self.controller, self.controller.params[0]
-        new = make_controller(self.vehicle, params, self.period)
-        for name in CARRIED:
-            if hasattr(old, name):
-                setattr(new, name, getattr(old, name))
-        if hasattr(old, 'eps'):
-            keep = lambda names, was, now: tuple(  # noqa: E731
-                w if getattr(old_params, n) == getattr(params, n) else v
-                for n, w, v in zip(names, was, now))
-            new.eps = keep(('eps_z', 'eps_phi', 'eps_theta', 'eps_psi'), old.eps, new.eps)
-            new.slope = keep(('w_z', 'w_phi', 'w_theta', 'w_psi'), old.slope, new.slope)
-        self.controller = new
+    def _retune(self, _):
+        """Take new parameters: the controller carries over what its class declares."""
+        self.controller = self.controller.retuned(
+            self.params['controller'], self.params[self.controller.Params.GROUP])
 
     def finish(self, executor):
         """Say what the flight was (run_node calls this once spinning ends)."""
-        c = self.counters
-        self.get_logger().info(
-            f'states answered {c["commands"]}, skipped {c["superseded_states"]} (superseded by '
-            f'a newer one), stale {c["stale_states"]}, future {c["future_states"]}, repeated '
-            f'{c["repeated_states"]}; references extrapolated {c["extrapolated_references"]}, '
-            f'position holds {c["holds"]}, references rejected '
-            f'{c["references_rejected"]}; reference source '
-            f'{self.reference_sub.arbiter.followed_name() or "none"}, '
-            f'{self.reference_sub.arbiter.summary()}')
+        arbiter = self.reference_sub.arbiter
+        self.get_logger().info(summary(self.counters, arbiter.followed_name(), arbiter.summary()))
         self._publish_diagnostics()
         if self.clock_reader is not None:
             self.clock_reader.destroy()
         self.reference_sub.destroy()
 
     def _publish_diagnostics(self):
-        c = self.counters
-        values = {'time_mode': self.params['graph'].time_mode,
-                  'holding_position': str(self.hold is not None),
-                  'state_missing': str(self.state_watch.missing)}
-        values.update({k: str(c[k]) for k in (
-            'states', 'commands', 'superseded_states', 'repeated_states', 'old_states',
-            'stale_states', 'future_states', 'references_rejected',
-            'reference_waits', 'reference_timeouts', 'extrapolated_references', 'holds',
-            'state_timeouts')})
-        values.update(reference_source=self.reference_sub.arbiter.followed_name(),
-                      references_refused=str(self.reference_sub.arbiter.refused_total))
-        if self.controller.gains():
-            values.update({n: f'{v:.6g}' for n, v in zip(
-                self.labels[1:], self.controller.gains())})
-        warn = self.hold is not None or self.state_watch.missing
+        arbiter = self.reference_sub.arbiter
+        status = diagnostics(self.params['graph'].time_mode, self.hold.holding,
+                             self.state_watch.missing, self.counters, arbiter.followed_name(),
+                             arbiter.refused_total, zip(self.labels[1:], self.controller.gains()))
         self.diagnostics_pub.publish(messages.diagnostics(
-            'smc_nn_controller_node: controller', 'holding position' if self.hold is not None
-            else 'no state' if self.state_watch.missing else 'tracking', warn, values,
-            self.get_clock().now().to_msg()))
+            'smc_nn_controller_node: controller', *status, self.get_clock().now().to_msg()))
 
 
 def main(args=None):

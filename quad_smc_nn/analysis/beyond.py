@@ -245,7 +245,7 @@ def control_rate_check(base) -> Sequence[Dict[str, Any]]:
     for rate, law in RATE_CASES:
         scenario = base.with_(
             name=f'smc_nn-circle-d0.8-{rate:g}Hz-{law}', sim={'control_rate': rate},
-            controller={'kind': 'smc_nn', 'adaptation': law}, trajectory={'kind': 'circle'},
+            controller={'kind': 'smc_nn'}, smc={'adaptation': law}, trajectory={'kind': 'circle'},
             disturbance={f'gain_{k}': 0.8 for k in 'abcd'})
         log = fly(scenario, keys=('t', 'position', 'position_ref', 'yaw', 'yaw_ref', 'gains'))
         rmse = tracking_errors(log['t'], log['position'], log['position_ref'], log['yaw'],

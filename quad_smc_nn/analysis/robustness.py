@@ -19,12 +19,13 @@ from quad_smc_nn.core.controllers import CONTROLLERS as REGISTRY
 from quad_smc_nn.core.scenario import Scenario
 from quad_smc_nn.files import atomic_write
 
-# label -> controller section: every registered controller, SMC-NN with both of its laws.
-CONTROLLERS: Dict[str, Dict[str, str]] = {}
+# label -> scenario sections: every registered controller, SMC-NN with both of its laws.
+CONTROLLERS: Dict[str, Dict[str, Dict[str, str]]] = {}
 for _kind, _entry in REGISTRY.items():
-    CONTROLLERS[_entry.label] = {'kind': _kind}
+    CONTROLLERS[_entry.label] = {'controller': {'kind': _kind}}
     if _kind == 'smc_nn':
-        CONTROLLERS[f'{_entry.label} (continuous)'] = {'kind': _kind, 'adaptation': 'continuous'}
+        CONTROLLERS[f'{_entry.label} (continuous)'] = {'controller': {'kind': _kind},
+                                                       'smc': {'adaptation': 'continuous'}}
 TRAJECTORIES = PAPER_TRAJECTORIES
 BEYOND = REGISTRY['ismc_adaptive'].label  # the controller beyond the paper (issue 16)
 
@@ -108,7 +109,7 @@ def matrix(seeds: int = 4, duration: Optional[float] = None, base: Optional[Scen
     flights = []
     for controller in controllers:
         for trajectory in trajectories:
-            cell = base.with_(controller=CONTROLLERS[controller],
+            cell = base.with_(**CONTROLLERS[controller],
                               trajectory={'kind': trajectory})
             for condition in conditions():
                 for seed in range(seeds):

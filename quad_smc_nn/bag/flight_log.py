@@ -58,10 +58,10 @@ def scenario_path(bag_path: str) -> Optional[str]:
     return candidate if os.path.isfile(candidate) else None
 
 
-def load_scenario(path: str) -> Scenario:
-    """Return the Scenario of a YAML file (``Scenario.as_dict()`` or some of its sections)."""
+def load_scenario(path: str, record: bool = False) -> Scenario:
+    """Return the Scenario of a YAML file (``record``: a bag's, read as scenario_file does)."""
     try:
-        return scenario_file.load(path)
+        return scenario_file.load(path, record)
     except ParameterError as exc:
         raise EvaluationError(str(exc).splitlines()[0]) from None
 
@@ -77,7 +77,7 @@ def bag_scenario(bag_path: str, override: Optional[str] = None) -> Tuple[Scenari
         return load_scenario(override), override
     found = scenario_path(bag_path)
     if found:
-        return load_scenario(found), found
+        return load_scenario(found, record=True), found
     name = os.path.basename(os.path.normpath(bag_path))
     if name.endswith('.mcap'):
         name = name[:-len('.mcap')]

@@ -88,15 +88,24 @@ class CascadedController:
     """What SMC and PID share: nominal model, desired angles, filter, mixer."""
 
     kind = ''
+    Params: type = type(None)  # the class of its own parameter group (a ParamGroup)
+    # Kept across a retune (retuned): these attributes whole, and each element i of a
+    # RESTARTS attribute unless the tuning field RESTARTS[attribute][i] changed.
+    CARRIES: Tuple[str, ...] = ('roll_filter', 'pitch_filter', 'omega_bar')
+    RESTARTS: Mapping[str, Tuple[str, ...]] = {}
 
-    def __init__(self, vehicle, params, period: float):
+    def __init__(self, vehicle, params, tuning, period: float):
         self.batched = is_batch(vehicle)
         vehicles = list(vehicle) if self.batched else [vehicle]
-        if not is_batch(params):
-            params = [params] * len(vehicles)
-        self.params = list(params)
-        if len(self.params) != len(vehicles):
+        params, tuning = ([p] * len(vehicles) if not is_batch(p) else list(p)
+                          for p in (params, tuning))
+        self.vehicles, self.params, self.tuning = vehicles, params, tuning
+        if len(self.params) != len(vehicles) or len(self.tuning) != len(vehicles):
             raise ValueError('one controller parameter set per vehicle is needed')
+        wrong = [t for t in self.tuning if type(t) is not self.Params]
+        if wrong:
+            raise ValueError(f'{type(self).__name__} takes its {self.Params.__name__}, got '
+                             f'{type(wrong[0]).__name__}')
         self.worlds, self.period = len(vehicles), period
         self.ops = ARRAY if self.batched else SCALAR
         self.model = Coefficients.stack(vehicles) if self.batched else Coefficients.of(vehicles[0])
@@ -116,6 +125,20 @@ class CascadedController:
             raise ValueError('a batch needs one controller.mixer')
         self.priority = first.mixer == 'attitude_priority'
         self.reset()
+
+    def retuned(self, params, tuning) -> 'CascadedController':
+        """Return this controller with new parameters, carrying what the class declares."""
+        new = type(self)(self.vehicles if self.batched else self.vehicles[0], params, tuning,
+                         self.period)
+        for name in self.CARRIES:
+            setattr(new, name, getattr(self, name))
+        for name, fields_ in self.RESTARTS.items():  # per world: kept where f is unchanged
+            setattr(new, name, tuple(
+                self.ops.where(self.column([getattr(a, f) == getattr(b, f) for a, b in zip(
+                    self.tuning, new.tuning)]), old, fresh)
+                for f, old, fresh in zip(fields_, getattr(self, name), getattr(new, name),
+                                         strict=True)))
+        return new
 
     def reset(self):
         """Return to the initial gains and filter states."""

@@ -1,23 +1,101 @@
 """
-SMC, SMC-NN (SPEC 6, eqs. 21-32) and a cascaded PID baseline, and their registry.
+SMC, SMC-NN (SPEC 6, eqs. 21-32) and a cascaded PID baseline, their groups, and the registry.
 
 Contract shared by every controller (tested for each entry of :data:`CONTROLLERS`):
-``compute(state, reference)`` takes the measured 12-state and a
+the class is built with ``(vehicle, params, tuning, period)``, where ``params`` is
+the common :class:`ControllerParams` and ``tuning`` its own group (its ``Params``,
+a :class:`quad_smc_nn.core.params.ParamGroup` named by ``Params.GROUP``: ``smc``,
+``pid``, ``ismc``); ``compute(state, reference)`` takes the measured 12-state and a
 :class:`quad_smc_nn.core.trajectories.Reference` once per control period and
 returns the four rotor speed commands (rad/s) within [0, w_max]; ``telemetry()``
 returns the labelled internals (gains, surfaces, errors, demanded U) of that
-sample. A controller is one world (floats) or a batch (arrays), like the plant:
-one parameter set, or a sequence of them (one per world).
+sample; ``retuned(params, tuning)`` returns the controller with new parameters
+that carries over only what the class declares (``CARRIES``, ``RESTARTS``). A
+controller is one world (floats) or a batch (arrays), like the plant: one
+parameter set, or a sequence of them (one per world).
 """
 
-from typing import Dict, NamedTuple
+from dataclasses import dataclass
+from typing import Dict, NamedTuple, Tuple
 
 import numpy as np
 from quad_smc_nn.core.cascade import (  # noqa: F401 (re-exported: the layout and the base)
     _expm, ADAPTIVE_NAMES, ATTITUDE_NAMES, CascadedController, CommandFilter, COS_FLOOR,
     DEMAND_NAMES, ERROR_NAMES, GAIN_NAMES, SURFACE_NAMES, telemetry_labels, TELEMETRY_SECTIONS)
-from quad_smc_nn.core.ismc import IntegralSlidingModeController
+from quad_smc_nn.core.ismc import IntegralSlidingModeController, IsmcParams
 from quad_smc_nn.core.ops import is_batch, wrap_angle
+from quad_smc_nn.core.params import ParameterError, ParamGroup, spec
+
+ADAPTATION_MODES = ('per_sample', 'continuous')
+MIXERS = ('clip', 'attitude_priority')
+
+
+@dataclass(frozen=True)
+class SmcParams(ParamGroup):
+    """SMC and SMC-NN: surfaces, switching gains and the adaptation law (Table 2, SPEC 5-6)."""
+
+    GROUP = 'smc'
+    adaptation: str = spec('per_sample', '', 'SMC-NN law: per control sample or continuous',
+                           choices=ADAPTATION_MODES)
+    eps_z: float = spec(1.0, '', 'initial switching gain eps1 (altitude)', 0.0, 1e3)
+    eps_phi: float = spec(2.0, '', 'initial switching gain eps2 (roll)', 0.0, 1e3)
+    eps_theta: float = spec(2.0, '', 'initial switching gain eps3 (pitch)', 0.0, 1e3)
+    eps_psi: float = spec(2.0, '', 'initial switching gain eps4 (yaw)', 0.0, 1e3)
+    w_z: float = spec(40.0, '1/s', 'initial surface slope w1 (altitude)', 0.0, 1e4)
+    w_phi: float = spec(10.0, '1/s', 'initial surface slope w2 (roll)', 0.0, 1e4)
+    w_theta: float = spec(10.0, '1/s', 'initial surface slope w3 (pitch)', 0.0, 1e4)
+    w_psi: float = spec(15.0, '1/s', 'initial surface slope w4 (yaw)', 0.0, 1e4)
+    eta_z: float = spec(0.01, '', 'learning rate eta1 (altitude)', 0.0, 10.0)
+    eta_phi: float = spec(0.01, '', 'learning rate eta2 (roll)', 0.0, 10.0)
+    eta_theta: float = spec(0.01, '', 'learning rate eta3 (pitch)', 0.0, 10.0)
+    eta_psi: float = spec(0.01, '', 'learning rate eta4 (yaw)', 0.0, 10.0)
+    eps_min: float = spec(0.1, '', 'lower projection bound of every eps', 0.0, 1e3)
+    eps_max: float = spec(50.0, '', 'upper projection bound of every eps', 0.0, 1e4)
+    w_min: float = spec(0.5, '1/s', 'lower projection bound of every w', 0.0, 1e4)
+    w_max: float = spec(200.0, '1/s', 'upper projection bound of every w', 0.0, 1e5)
+    k1: float = spec(10.0, '1/s', 'roll surface gain', 0.0, 1e4)
+    k2: float = spec(10.0, '1/s', 'pitch surface gain', 0.0, 1e4)
+    k3: float = spec(10.0, '1/s', 'yaw surface gain', 0.0, 1e4)
+    k4: float = spec(2.0, '1/s', 'x surface gain', 0.0, 1e4)
+    k5: float = spec(2.0, '1/s', 'y surface gain', 0.0, 1e4)
+    k6: float = spec(5.0, '1/s', 'altitude surface gain', 0.0, 1e4)
+    alpha_x: float = spec(1.0, '1/s', 'x surface slope alpha7', 0.0, 1e3)
+    alpha_y: float = spec(1.0, '1/s', 'y surface slope alpha9', 0.0, 1e3)
+    eps_position: float = spec(1.0, 'm/s^2', 'x and y switching gain', 0.0, 1e3)
+
+    def check(self):
+        if self.eps_min > self.eps_max:
+            raise ParameterError(f'smc.eps_min: {self.eps_min} exceeds eps_max {self.eps_max}')
+        if self.w_min > self.w_max:
+            raise ParameterError(f'smc.w_min: {self.w_min} exceeds w_max {self.w_max}')
+
+    @property
+    def initial_eps(self) -> Tuple[float, float, float, float]:
+        """Return the initial switching gains (z, phi, theta, psi)."""
+        return (self.eps_z, self.eps_phi, self.eps_theta, self.eps_psi)
+
+    @property
+    def initial_w(self) -> Tuple[float, float, float, float]:
+        """Return the initial surface slopes (z, phi, theta, psi)."""
+        return (self.w_z, self.w_phi, self.w_theta, self.w_psi)
+
+    @property
+    def eta(self) -> Tuple[float, float, float, float]:
+        """Return the learning rates (z, phi, theta, psi)."""
+        return (self.eta_z, self.eta_phi, self.eta_theta, self.eta_psi)
+
+
+@dataclass(frozen=True)
+class PidParams(ParamGroup):
+    """The PID baseline: PID on position, PD on attitude and yaw."""
+
+    GROUP = 'pid'
+    position_kp: float = spec(10.0, '1/s^2', 'position proportional gain', 0.0, 1e3)
+    position_ki: float = spec(2.0, '1/s^3', 'position integral gain', 0.0, 1e3)
+    position_kd: float = spec(6.0, '1/s', 'position derivative gain', 0.0, 1e3)
+    attitude_kp: float = spec(400.0, '1/s^2', 'attitude and yaw proportional gain', 0.0, 1e5)
+    attitude_kd: float = spec(40.0, '1/s', 'attitude and yaw derivative gain', 0.0, 1e4)
+    integral_limit: float = spec(2.0, 'm s', 'position integrator clamp', 0.0, 1e3)
 
 
 class SlidingModeController(CascadedController):
@@ -28,15 +106,21 @@ class SlidingModeController(CascadedController):
     """
 
     kind = 'smc'
+    Params = SmcParams
+    # Across a retune the adapted eps and w are kept, each one restarting from its new
+    # initial value when that value changed.
+    RESTARTS = {'eps': ('eps_z', 'eps_phi', 'eps_theta', 'eps_psi'),
+                'slope': ('w_z', 'w_phi', 'w_theta', 'w_psi')}
 
     def reset(self):
         super().reset()
         col = self.column
-        p = self.params
-        self.smooth = col([q.kind == 'smc_nn' for q in p])
-        self.adaptive = any(q.kind == 'smc_nn' for q in p)
-        eta_scale = [0.0 if q.kind != 'smc_nn' else (
-            1.0 if q.adaptation == 'per_sample' else self.period) for q in p]
+        kinds = [c.kind for c in self.params]
+        p = self.tuning
+        self.smooth = col([k == 'smc_nn' for k in kinds])
+        self.adaptive = 'smc_nn' in kinds
+        eta_scale = [0.0 if k != 'smc_nn' else (
+            1.0 if q.adaptation == 'per_sample' else self.period) for k, q in zip(kinds, p)]
         self.eta = tuple(col([e * s for e, s in zip(q_eta, eta_scale)])
                          for q_eta in zip(*(q.eta for q in p)))
         self.eps = tuple(col(v) for v in zip(*(q.initial_eps for q in p)))
@@ -128,16 +212,18 @@ class PidController(CascadedController):
     """Cascaded baseline: PID on position, feedback-linearised PD on attitude and yaw."""
 
     kind = 'pid'
+    Params = PidParams
+    CARRIES = CascadedController.CARRIES + ('integral',)
 
     def reset(self):
         super().reset()
-        p, col = self.params, self.column
-        self.kp = col([q.pid_position_kp for q in p])
-        self.ki = col([q.pid_position_ki for q in p])
-        self.kd = col([q.pid_position_kd for q in p])
-        self.att_kp = col([q.pid_attitude_kp for q in p])
-        self.att_kd = col([q.pid_attitude_kd for q in p])
-        self.integral_limit = col([q.pid_integral_limit for q in p])
+        p, col = self.tuning, self.column
+        self.kp = col([q.position_kp for q in p])
+        self.ki = col([q.position_ki for q in p])
+        self.kd = col([q.position_kd for q in p])
+        self.att_kp = col([q.attitude_kp for q in p])
+        self.att_kd = col([q.attitude_kd for q in p])
+        self.integral_limit = col([q.integral_limit for q in p])
         self.integral = (self.zero,) * 3
 
     def compute(self, x, ref):
@@ -175,8 +261,14 @@ class Registered(NamedTuple):
     label: str
     doc: str
 
+    @property
+    def group(self) -> type:
+        """Return the class of its own parameter group."""
+        return self.cls.Params
 
-# The registry: params' choices, the command lines, the studies and the docs read it.
+
+# The registry: the common group's choices, the scenario's sections, the nodes' parameters,
+# the command lines, the studies and the docs read it.
 CONTROLLERS: Dict[str, Registered] = {
     'smc': Registered(SlidingModeController, 'SMC', 'sign, frozen gains'),
     'smc_nn': Registered(SlidingModeController, 'SMC-NN', 'tanh, adaptive gains'),
@@ -185,13 +277,57 @@ CONTROLLERS: Dict[str, Registered] = {
                                 'beyond the paper: integral SMC, boundary layer, adaptive '
                                 'disturbance estimates and gains that do not wind up'),
 }
+# Each controller's group once (smc and smc_nn share one), in the registry's order.
+TUNING_GROUPS: Tuple[type, ...] = tuple(dict.fromkeys(r.group for r in CONTROLLERS.values()))
+# The names of the one flat group that came before the groups: refused, naming the new one.
+_FLAT = (('', SmcParams), ('pid_', PidParams), ('ismc_', IsmcParams))
 
 
-def make_controller(vehicle, params, period: float) -> CascadedController:
-    """Build the controller that ``params`` (one or one per world) select."""
+@dataclass(frozen=True)
+class ControllerParams(ParamGroup):
+    """What every controller shares: which one flies, the tilt limit, command filter, mixer."""
+
+    GROUP = 'controller'
+    RENAMED = {prefix + name: f'{group.GROUP}.{name}' for prefix, group in _FLAT
+               for name in group.__dataclass_fields__}
+    kind: str = spec('smc_nn', '', 'controller: ' + ', '.join(
+        f'{k} ({c.doc})' for k, c in CONTROLLERS.items()), choices=tuple(CONTROLLERS))
+    tilt_limit: float = spec(35.0, 'deg', 'limit of the desired roll and pitch', 1.0, 89.0)
+    thrust_floor: float = spec(0.1, '', 'U1 floor before it divides Ux, Uy, in m g', 0.01, 1.0)
+    filter_omega: float = spec(20.0, 'rad/s', 'desired-angle filter natural frequency', 0.1, 1e3)
+    filter_zeta: float = spec(1.0, '', 'desired-angle filter damping', 0.1, 10.0)
+    mixer: str = spec('clip', '', 'mixer: clip (each rotor to [0, w_max], the paper) or '
+                      'attitude_priority (keep the moments, give up collective thrust first)',
+                      choices=MIXERS)
+
+    @property
+    def group(self) -> type:
+        """Return the class of the selected controller's own group."""
+        return CONTROLLERS[self.kind].group
+
+
+def controller_params(kind: str = 'smc_nn', **fields) -> Tuple[ControllerParams, ParamGroup]:
+    """
+    Return (the common group, the own group) of controller ``kind`` from one set of names.
+
+    A name of :class:`ControllerParams` goes to the common group, any other to the
+    controller's own (``controller_params('pid', tilt_limit=20, position_kp=6)``);
+    a name of neither is a ParameterError.
+    """
+    group = ControllerParams().updated(kind=kind).group
+    common = {k: v for k, v in fields.items()  # (an old flat name: refused, naming the new)
+              if k in ControllerParams.__dataclass_fields__
+              or (k in ControllerParams.RENAMED and k not in group.__dataclass_fields__)}
+    params = ControllerParams().updated(kind=kind, **common)
+    own = group().updated(**{k: v for k, v in fields.items() if k not in common})
+    return params, own
+
+
+def make_controller(vehicle, params, tuning, period: float) -> CascadedController:
+    """Build the controller that ``params`` (one or one per world) select, with ``tuning``."""
     kinds = {p.kind for p in params} if is_batch(params) else {params.kind}
     classes = {CONTROLLERS[k].cls for k in kinds}
     if len(classes) != 1:
         raise ValueError('a batch cannot mix controller classes (PID, SMC, ISMC-A): fly them '
                          'as separate batches')
-    return classes.pop()(vehicle, params, period)
+    return classes.pop()(vehicle, params, tuning, period)

@@ -21,36 +21,77 @@ the robustness study shows (docs/model.md#beyond-the-paper-ismc_adaptive):
    thrust the rotors have.
 """
 
+from dataclasses import dataclass
 import math
 
 from quad_smc_nn.core.cascade import CascadedController, COS_FLOOR
 from quad_smc_nn.core.model import unmix_attitude_priority
 from quad_smc_nn.core.ops import wrap_angle
+from quad_smc_nn.core.params import ParamGroup, spec
+
+
+@dataclass(frozen=True)
+class IsmcParams(ParamGroup):
+    """ISMC-A (docs/model.md#beyond-the-paper-ismc_adaptive), per channel: z, xy, attitude, yaw."""
+
+    GROUP = 'ismc'
+    lambda_z: float = spec(3.0, '1/s', 'altitude surface slope', 0.0, 1e3)
+    lambda_xy: float = spec(3.0, '1/s', 'x, y surface slope', 0.0, 1e3)
+    lambda_attitude: float = spec(3.0, '1/s', 'roll, pitch surface slope', 0.0, 1e4)
+    lambda_yaw: float = spec(8.0, '1/s', 'yaw surface slope', 0.0, 1e4)
+    k_z: float = spec(4.0, '1/s', 'altitude surface gain', 0.0, 1e4)
+    k_xy: float = spec(4.0, '1/s', 'x, y surface gain', 0.0, 1e4)
+    k_attitude: float = spec(70.0, '1/s', 'roll, pitch surface gain', 0.0, 1e4)
+    k_yaw: float = spec(8.0, '1/s', 'yaw surface gain', 0.0, 1e4)
+    eps_z: float = spec(0.5, 'm/s^2', 'initial altitude switching gain', 0.0, 1e3)
+    eps_xy: float = spec(0.5, 'm/s^2', 'initial x, y switching gain', 0.0, 1e3)
+    eps_attitude: float = spec(2.0, '1/s^2', 'initial roll, pitch switching gain', 0.0, 1e4)
+    eps_yaw: float = spec(1.0, '1/s^2', 'initial yaw switching gain', 0.0, 1e4)
+    boundary_z: float = spec(0.2, 'm/s', 'altitude boundary layer Phi', 1e-6, 1e3)
+    boundary_xy: float = spec(0.2, 'm/s', 'x, y boundary layer Phi', 1e-6, 1e3)
+    boundary_attitude: float = spec(0.5, 'rad/s', 'roll, pitch boundary layer Phi', 1e-6, 1e3)
+    boundary_yaw: float = spec(0.5, 'rad/s', 'yaw boundary layer Phi', 1e-6, 1e3)
+    gamma_eps: float = spec(0.5, '1/s', 'switching-gain rate, per eps0 and per boundary layer '
+                            'of |s| outside it', 0.0, 1e3)
+    leakage_eps: float = spec(0.1, '1/s', 'switching-gain leakage to eps0 (sigma-modification)',
+                              0.0, 1e3)
+    eps_ratio_max: float = spec(4.0, '', 'switching gains stay in [eps0, this eps0]', 1.0, 1e3)
+    gamma_z: float = spec(30.0, '1/s^2', 'altitude disturbance-estimate rate', 0.0, 1e4)
+    gamma_xy: float = spec(30.0, '1/s^2', 'x, y disturbance-estimate rate', 0.0, 1e4)
+    leakage_estimate: float = spec(0.0, '1/s', 'disturbance-estimate leakage', 0.0, 1e3)
+    estimate_max: float = spec(5.0, 'm/s^2', 'disturbance-estimate bound (projection)', 0.0, 1e3)
+    error_limit_z: float = spec(1.0, 'm', 'altitude error limit of the surface (climb rate '
+                                'lambda_z times this)', 1e-3, 1e4)
+    thrust_filter: float = spec(0.03, 's', 'time constant of the low-pass on the altitude '
+                                'feedback; 0 = none', 0.0, 10.0)
+    error_limit_xy: float = spec(1.0, 'm', 'x, y error limit of the surface', 1e-3, 1e4)
+
 
 # Channel order of the per-channel states: z, x, y (translational), phi, theta, psi.
+ORDER = ('z', 'xy', 'xy', 'attitude', 'attitude', 'yaw')
 
 
 class IntegralSlidingModeController(CascadedController):
     """Integral SMC with boundary layer, adaptive estimates and anti-windup (one or a batch)."""
 
     kind = 'ismc_adaptive'
+    Params = IsmcParams
+    # Across a retune the estimates and the low-pass are kept, and each adapted switching
+    # gain unless its initial value (eps_z, ...) changed.
+    CARRIES = CascadedController.CARRIES + ('estimate', 'altitude_feedback', 'saturated')
+    RESTARTS = {'eps': tuple('eps_' + k for k in ORDER)}
 
     def reset(self):
         super().reset()
-        p, col, zero = self.params, self.column, self.zero
+        p, col, zero = self.tuning, self.column, self.zero
 
         def group(name):
-            return col([getattr(q, 'ismc_' + name) for q in p])
+            return col([getattr(q, name) for q in p])
 
-        lam = {k: group('lambda_' + k) for k in ('z', 'xy', 'attitude', 'yaw')}
-        gain = {k: group('k_' + k) for k in ('z', 'xy', 'attitude', 'yaw')}
-        layer = {k: group('boundary_' + k) for k in ('z', 'xy', 'attitude', 'yaw')}
-        eps0 = {k: group('eps_' + k) for k in ('z', 'xy', 'attitude', 'yaw')}
-        order = ('z', 'xy', 'xy', 'attitude', 'attitude', 'yaw')
-        self.lam = tuple(lam[k] for k in order)
-        self.gain = tuple(gain[k] for k in order)
-        self.layer = tuple(layer[k] for k in order)
-        self.eps0 = tuple(eps0[k] for k in order)
+        self.lam = tuple(group('lambda_' + k) for k in ORDER)
+        self.gain = tuple(group('k_' + k) for k in ORDER)
+        self.layer = tuple(group('boundary_' + k) for k in ORDER)
+        self.eps0 = tuple(group('eps_' + k) for k in ORDER)
         self.eps = tuple(e + zero for e in self.eps0)
         self.eps_top = tuple(e * group('eps_ratio_max') for e in self.eps0)
         self.gamma_eps, self.leak_eps = group('gamma_eps'), group('leakage_eps')
@@ -60,8 +101,8 @@ class IntegralSlidingModeController(CascadedController):
         self.estimate = (zero, zero, zero)
         self.saturated = zero
         self.altitude_feedback = zero
-        self.smoothing = col([1.0 if q.ismc_thrust_filter == 0.0 else
-                              1.0 - math.exp(-self.period / q.ismc_thrust_filter) for q in p])
+        self.smoothing = col([1.0 if q.thrust_filter == 0.0 else
+                              1.0 - math.exp(-self.period / q.thrust_filter) for q in p])
         self.slopes = (self.lam[0], self.lam[3], self.lam[4], self.lam[5])
 
     def gains(self):

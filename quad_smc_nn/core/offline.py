@@ -135,11 +135,12 @@ def _fly(scenarios: Sequence[Scenario], batched: bool,
         plant = Quadrotor([s.vehicle for s in scenarios], sim, [s.disturbance for s in scenarios],
                           [s.sim.motor_time_constant for s in scenarios])
         controller = make_controller([s.vehicle for s in scenarios],
-                                     [s.controller for s in scenarios], sim.control_period)
+                                     [s.controller for s in scenarios],
+                                     [s.tuning for s in scenarios], sim.control_period)
     else:
         s = scenarios[0]
         plant = Quadrotor(s.vehicle, sim, s.disturbance)
-        controller = make_controller(s.vehicle, s.controller, sim.control_period)
+        controller = make_controller(s.vehicle, s.controller, s.tuning, sim.control_period)
     distinct = sorted({s.trajectory for s in scenarios}, key=lambda p: repr(p))
     trajectories = [make_trajectory(p) for p in distinct]
     kinds = np.array([distinct.index(s.trajectory) for s in scenarios])

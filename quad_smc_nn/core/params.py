@@ -1,16 +1,18 @@
 """
-Every tunable of the model, the controllers, the disturbances and the simulation.
+How a tunable is declared (``spec``, ``ParamGroup``) and the groups of the model and the flight.
 
-Each parameter is written once here, with its default, unit, range and meaning
-(SPEC sections 5-7). The offline simulator, the ROS parameter declarations, the
-YAML files in ``config/`` and the command lines all read from these tables.
+Each parameter is written once, with its default, unit, range and meaning (SPEC
+sections 5-7): here the vehicle, the simulation, the disturbances, the reference and
+the flight check; each controller declares its own group beside its law
+(:mod:`quad_smc_nn.core.controllers`, :mod:`quad_smc_nn.core.ismc`). The offline
+simulator, the ROS parameter declarations, the YAML files in ``config/`` and the
+command lines all read from these tables.
 """
 
 from dataclasses import dataclass, field, fields, replace
 import math
 from typing import Any, Dict, Mapping, Optional, Tuple
 
-from quad_smc_nn.core.controllers import CONTROLLERS
 from quad_smc_nn.core.trajectories import TRAJECTORIES
 
 
@@ -86,6 +88,7 @@ class ParamGroup:
     """Mixin for the frozen dataclasses below: validation, updates and export."""
 
     GROUP = ''
+    RENAMED: Mapping[str, str] = {}  # an old name -> the full name it is now (refused)
 
     def __post_init__(self):
         for f in fields(self):
@@ -99,6 +102,10 @@ class ParamGroup:
     def updated(self, **changes):
         """Return a validated copy with ``changes``; unknown names are an error."""
         known = {f.name for f in fields(self)}
+        moved = sorted(set(changes) & set(self.RENAMED))
+        if moved:
+            raise ParameterError(f'{self.GROUP}.{moved[0]} is now {self.RENAMED[moved[0]]} '
+                                 '(a group of parameters per controller)')
         unknown = sorted(set(changes) - known)
         if unknown:
             raise ParameterError(f'{self.GROUP}: unknown parameter {short(unknown[0])} '
@@ -241,120 +248,6 @@ class DisturbanceParams(ParamGroup):
                                      self.noise_angle, self.noise_rate))
 
 
-CONTROLLER_KINDS = tuple(CONTROLLERS)  # the registry's
-ADAPTATION_MODES = ('per_sample', 'continuous')
-MIXERS = ('clip', 'attitude_priority')
-
-
-@dataclass(frozen=True)
-class ControllerParams(ParamGroup):
-    """SMC / SMC-NN gains (Table 2 and SPEC 5-6) and the PID baseline's gains."""
-
-    GROUP = 'controller'
-    kind: str = spec('smc_nn', '', 'controller: ' + ', '.join(
-        f'{k} ({c.doc})' for k, c in CONTROLLERS.items()), choices=CONTROLLER_KINDS)
-    adaptation: str = spec('per_sample', '', 'SMC-NN law: per control sample or continuous',
-                           choices=ADAPTATION_MODES)
-    eps_z: float = spec(1.0, '', 'initial switching gain eps1 (altitude)', 0.0, 1e3)
-    eps_phi: float = spec(2.0, '', 'initial switching gain eps2 (roll)', 0.0, 1e3)
-    eps_theta: float = spec(2.0, '', 'initial switching gain eps3 (pitch)', 0.0, 1e3)
-    eps_psi: float = spec(2.0, '', 'initial switching gain eps4 (yaw)', 0.0, 1e3)
-    w_z: float = spec(40.0, '1/s', 'initial surface slope w1 (altitude)', 0.0, 1e4)
-    w_phi: float = spec(10.0, '1/s', 'initial surface slope w2 (roll)', 0.0, 1e4)
-    w_theta: float = spec(10.0, '1/s', 'initial surface slope w3 (pitch)', 0.0, 1e4)
-    w_psi: float = spec(15.0, '1/s', 'initial surface slope w4 (yaw)', 0.0, 1e4)
-    eta_z: float = spec(0.01, '', 'learning rate eta1 (altitude)', 0.0, 10.0)
-    eta_phi: float = spec(0.01, '', 'learning rate eta2 (roll)', 0.0, 10.0)
-    eta_theta: float = spec(0.01, '', 'learning rate eta3 (pitch)', 0.0, 10.0)
-    eta_psi: float = spec(0.01, '', 'learning rate eta4 (yaw)', 0.0, 10.0)
-    eps_min: float = spec(0.1, '', 'lower projection bound of every eps', 0.0, 1e3)
-    eps_max: float = spec(50.0, '', 'upper projection bound of every eps', 0.0, 1e4)
-    w_min: float = spec(0.5, '1/s', 'lower projection bound of every w', 0.0, 1e4)
-    w_max: float = spec(200.0, '1/s', 'upper projection bound of every w', 0.0, 1e5)
-    k1: float = spec(10.0, '1/s', 'roll surface gain', 0.0, 1e4)
-    k2: float = spec(10.0, '1/s', 'pitch surface gain', 0.0, 1e4)
-    k3: float = spec(10.0, '1/s', 'yaw surface gain', 0.0, 1e4)
-    k4: float = spec(2.0, '1/s', 'x surface gain', 0.0, 1e4)
-    k5: float = spec(2.0, '1/s', 'y surface gain', 0.0, 1e4)
-    k6: float = spec(5.0, '1/s', 'altitude surface gain', 0.0, 1e4)
-    alpha_x: float = spec(1.0, '1/s', 'x surface slope alpha7', 0.0, 1e3)
-    alpha_y: float = spec(1.0, '1/s', 'y surface slope alpha9', 0.0, 1e3)
-    eps_position: float = spec(1.0, 'm/s^2', 'x and y switching gain', 0.0, 1e3)
-    tilt_limit: float = spec(35.0, 'deg', 'limit of the desired roll and pitch', 1.0, 89.0)
-    thrust_floor: float = spec(0.1, '', 'U1 floor before it divides Ux, Uy, in m g', 0.01, 1.0)
-    filter_omega: float = spec(20.0, 'rad/s', 'desired-angle filter natural frequency', 0.1, 1e3)
-    filter_zeta: float = spec(1.0, '', 'desired-angle filter damping', 0.1, 10.0)
-    pid_position_kp: float = spec(10.0, '1/s^2', 'PID position proportional gain', 0.0, 1e3)
-    pid_position_ki: float = spec(2.0, '1/s^3', 'PID position integral gain', 0.0, 1e3)
-    pid_position_kd: float = spec(6.0, '1/s', 'PID position derivative gain', 0.0, 1e3)
-    pid_attitude_kp: float = spec(400.0, '1/s^2', 'PID attitude proportional gain', 0.0, 1e5)
-    pid_attitude_kd: float = spec(40.0, '1/s', 'PID attitude derivative gain', 0.0, 1e4)
-    pid_integral_limit: float = spec(2.0, 'm s', 'PID position integrator clamp', 0.0, 1e3)
-    mixer: str = spec('clip', '', 'mixer: clip (each rotor to [0, w_max], the paper) or '
-                      'attitude_priority (keep the moments, give up collective thrust first)',
-                      choices=MIXERS)
-    # ismc_adaptive (docs/model.md#beyond-the-paper-ismc_adaptive); z, xy, attitude, yaw.
-    ismc_lambda_z: float = spec(3.0, '1/s', 'ISMC-A altitude surface slope', 0.0, 1e3)
-    ismc_lambda_xy: float = spec(3.0, '1/s', 'ISMC-A x, y surface slope', 0.0, 1e3)
-    ismc_lambda_attitude: float = spec(3.0, '1/s', 'ISMC-A roll, pitch surface slope', 0.0, 1e4)
-    ismc_lambda_yaw: float = spec(8.0, '1/s', 'ISMC-A yaw surface slope', 0.0, 1e4)
-    ismc_k_z: float = spec(4.0, '1/s', 'ISMC-A altitude surface gain', 0.0, 1e4)
-    ismc_k_xy: float = spec(4.0, '1/s', 'ISMC-A x, y surface gain', 0.0, 1e4)
-    ismc_k_attitude: float = spec(70.0, '1/s', 'ISMC-A roll, pitch surface gain', 0.0, 1e4)
-    ismc_k_yaw: float = spec(8.0, '1/s', 'ISMC-A yaw surface gain', 0.0, 1e4)
-    ismc_eps_z: float = spec(0.5, 'm/s^2', 'ISMC-A initial altitude switching gain', 0.0, 1e3)
-    ismc_eps_xy: float = spec(0.5, 'm/s^2', 'ISMC-A initial x, y switching gain', 0.0, 1e3)
-    ismc_eps_attitude: float = spec(2.0, '1/s^2', 'ISMC-A initial roll, pitch switching gain',
-                                    0.0, 1e4)
-    ismc_eps_yaw: float = spec(1.0, '1/s^2', 'ISMC-A initial yaw switching gain', 0.0, 1e4)
-    ismc_boundary_z: float = spec(0.2, 'm/s', 'ISMC-A altitude boundary layer Phi', 1e-6, 1e3)
-    ismc_boundary_xy: float = spec(0.2, 'm/s', 'ISMC-A x, y boundary layer Phi', 1e-6, 1e3)
-    ismc_boundary_attitude: float = spec(0.5, 'rad/s', 'ISMC-A roll, pitch boundary layer Phi',
-                                         1e-6, 1e3)
-    ismc_boundary_yaw: float = spec(0.5, 'rad/s', 'ISMC-A yaw boundary layer Phi', 1e-6, 1e3)
-    ismc_gamma_eps: float = spec(0.5, '1/s', 'ISMC-A switching-gain rate, per eps0 and per '
-                                 'boundary layer of |s| outside it', 0.0, 1e3)
-    ismc_leakage_eps: float = spec(0.1, '1/s', 'ISMC-A switching-gain leakage to eps0 '
-                                   '(sigma-modification)', 0.0, 1e3)
-    ismc_eps_ratio_max: float = spec(4.0, '', 'ISMC-A switching gains stay in [eps0, this eps0]',
-                                     1.0, 1e3)
-    ismc_gamma_z: float = spec(30.0, '1/s^2', 'ISMC-A altitude disturbance-estimate rate',
-                               0.0, 1e4)
-    ismc_gamma_xy: float = spec(30.0, '1/s^2', 'ISMC-A x, y disturbance-estimate rate', 0.0, 1e4)
-    ismc_leakage_estimate: float = spec(0.0, '1/s', 'ISMC-A disturbance-estimate leakage',
-                                        0.0, 1e3)
-    ismc_estimate_max: float = spec(5.0, 'm/s^2', 'ISMC-A disturbance-estimate bound '
-                                    '(projection)', 0.0, 1e3)
-    ismc_error_limit_z: float = spec(1.0, 'm', 'ISMC-A altitude error limit of the surface '
-                                     '(climb rate lambda_z times this)', 1e-3, 1e4)
-    ismc_thrust_filter: float = spec(0.03, 's', 'ISMC-A time constant of the low-pass on the '
-                                     'altitude feedback; 0 = none', 0.0, 10.0)
-    ismc_error_limit_xy: float = spec(1.0, 'm', 'ISMC-A x, y error limit of the surface',
-                                      1e-3, 1e4)
-
-    def check(self):
-        if self.eps_min > self.eps_max:
-            raise ParameterError(f'controller.eps_min: {self.eps_min} exceeds eps_max '
-                                 f'{self.eps_max}')
-        if self.w_min > self.w_max:
-            raise ParameterError(f'controller.w_min: {self.w_min} exceeds w_max {self.w_max}')
-
-    @property
-    def initial_eps(self) -> Tuple[float, float, float, float]:
-        """Return the initial switching gains (z, phi, theta, psi)."""
-        return (self.eps_z, self.eps_phi, self.eps_theta, self.eps_psi)
-
-    @property
-    def initial_w(self) -> Tuple[float, float, float, float]:
-        """Return the initial surface slopes (z, phi, theta, psi)."""
-        return (self.w_z, self.w_phi, self.w_theta, self.w_psi)
-
-    @property
-    def eta(self) -> Tuple[float, float, float, float]:
-        """Return the learning rates (z, phi, theta, psi)."""
-        return (self.eta_z, self.eta_phi, self.eta_theta, self.eta_psi)
-
-
 TRAJECTORY_KINDS = tuple(TRAJECTORIES)  # the registry's
 
 
@@ -404,10 +297,6 @@ class CheckParams(ParamGroup):
     error_bound: float = spec(1.0, 'm', '3D error above this ...', 0.0, 1e4)
     error_time: float = spec(2.0, 's', '... for this long without a break: the vehicle is lost',
                              0.0, 3600.0)
-
-
-GROUPS = (VehicleParams, SimParams, DisturbanceParams, ControllerParams, TrajectoryParams,
-          CheckParams)
 
 
 def markdown_table(group) -> str:

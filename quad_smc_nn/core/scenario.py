@@ -1,21 +1,26 @@
 """
 A scenario: everything that defines one flight, one validated section per group.
 
-Sections ``vehicle``, ``sim``, ``disturbance``, ``controller`` and ``trajectory``
+Sections ``vehicle``, ``sim``, ``disturbance``, ``controller`` (what every controller
+shares), one per controller's own group (``smc``, ``pid``, ``ismc``:
+:data:`quad_smc_nn.core.controllers.TUNING_GROUPS`), ``trajectory`` and ``check``
 (:mod:`quad_smc_nn.core.params`) and a ``name``. Updates are validated: an unknown
 section or field, a section that is not a mapping, a value of the wrong type or out
 of its range is a :class:`ParameterError` with a one-line message.
 """
 
 from dataclasses import dataclass, field, replace
-from typing import Any, Dict, Mapping
+from typing import Any, Dict, Mapping, Tuple
 
-from quad_smc_nn.core.params import (CheckParams, ControllerParams, DisturbanceParams,
-                                     ParameterError, short, SimParams, TrajectoryParams,
-                                     VehicleParams)
+from quad_smc_nn.core.controllers import ControllerParams, TUNING_GROUPS
+from quad_smc_nn.core.params import (CheckParams, DisturbanceParams, ParameterError, ParamGroup,
+                                     short, SimParams, TrajectoryParams, VehicleParams)
 
-SECTIONS = {'vehicle': VehicleParams, 'sim': SimParams, 'disturbance': DisturbanceParams,
-            'controller': ControllerParams, 'trajectory': TrajectoryParams, 'check': CheckParams}
+_OWN = {'vehicle': VehicleParams, 'sim': SimParams, 'disturbance': DisturbanceParams,
+        'controller': ControllerParams}
+SECTIONS = {**_OWN, **{g.GROUP: g for g in TUNING_GROUPS}, 'trajectory': TrajectoryParams,
+            'check': CheckParams}
+GROUPS = tuple(SECTIONS.values())  # every group of a flight, in the scenario's order
 
 
 @dataclass(frozen=True)
@@ -29,6 +34,21 @@ class Scenario:
     controller: ControllerParams = field(default_factory=ControllerParams)
     trajectory: TrajectoryParams = field(default_factory=TrajectoryParams)
     check: CheckParams = field(default_factory=CheckParams)
+    # Each controller's own group (TUNING_GROUPS' order); ``tuning`` is the selected one's.
+    groups: Tuple[ParamGroup, ...] = field(default_factory=lambda: tuple(
+        g() for g in TUNING_GROUPS))
+
+    @property
+    def tuning(self) -> ParamGroup:
+        """Return the own group of the selected controller (``smc`` for smc and smc_nn)."""
+        return self.section(self.controller.group.GROUP)
+
+    def section(self, key: str) -> ParamGroup:
+        """Return the group of section ``key`` (a name of :data:`SECTIONS`)."""
+        if key not in SECTIONS:
+            raise ParameterError(f'scenario: unknown section {key!r}')
+        return getattr(self, key) if key in self.__dataclass_fields__ else next(
+            g for g in self.groups if g.GROUP == key)
 
     def __post_init__(self):
         d = self.disturbance
@@ -46,17 +66,20 @@ class Scenario:
     def with_(self, **sections) -> 'Scenario':
         """Return a copy with some sections updated from mappings; ParameterError if bad."""
         changes: Dict[str, Any] = {}
+        groups = {g.GROUP: g for g in self.groups}
         for key, update in _checked_sections(sections).items():
             if key == 'name':
                 changes['name'] = str(update)
+            elif key in groups:
+                groups[key] = groups[key].updated(**update)
             else:
                 changes[key] = getattr(self, key).updated(**update)
-        return replace(self, **changes)
+        return replace(self, **changes, groups=tuple(groups.values()))
 
     def as_dict(self) -> Dict[str, Any]:
         """Return the scenario as nested plain dicts (YAML/JSON ready)."""
         out: Dict[str, Any] = {'name': self.name}
-        out.update({k: getattr(self, k).as_dict() for k in SECTIONS})
+        out.update({k: self.section(k).as_dict() for k in SECTIONS})
         return out
 
 

@@ -10,13 +10,21 @@ The controller node's rules (SPEC 9): which state it answers, and with which ref
   realtime a recent one extrapolated, else none (the node holds position).
 - :class:`StateWatch`: no state for longer than the state timeout (the node stops
   commanding), and when they are back.
+- :class:`ReferenceWait`: lockstep, the state whose reference has not come: looked for
+  briefly, then pending until it comes or ``reference_wait`` s of wall time passed.
+- :class:`PositionHold`: without a usable reference, the position to hold, and when
+  tracking resumes.
+- :func:`diagnostics` and :func:`summary`: what /diagnostics and the last log line say.
 
 Times are seconds (sim time from the stamps and /clock, wall time from a monotonic clock
 the node passes in); sample indices count control periods (``topics.sample_index``).
 """
 
 import collections
-from typing import Callable, Counter, Dict, Optional
+from typing import Callable, Counter, Dict, Iterable, NamedTuple, Optional, Tuple
+
+from quad_smc_nn.core.state import PSI, X, Y, Z
+from quad_smc_nn.core.trajectories import Hover
 
 # A node that did not look at /clock for STALL s (wall: it was frozen or starved) reads it
 # again for FRESH_CLOCK s (ros/clock_reader.py ``ClockReader.fresh``): the ticks queued in
@@ -26,6 +34,9 @@ STALL, FRESH_CLOCK = 0.05, 0.005
 # long (s): the middleware hands on the states and ticks queued meanwhile oldest first.
 RECOVERY = 0.1
 KEPT_REFERENCES = 512  # references kept by sample (trajectory_node.lead: up to 0.25 s ahead)
+# Lockstep, a state whose reference has not come: look again for this long (s, wall), then
+# leave it pending (the watchdog looks every 0.05 s, until controller_node.reference_wait).
+REFERENCE_POLL = 0.005
 
 REPEAT, OLD, FUTURE, STALE, ANSWER = 'repeat', 'old', 'future', 'stale', 'answer'
 
@@ -173,3 +184,124 @@ class StateWatch:
             self.missing = False
             return 'back'
         return None
+
+
+class ReferenceWait:
+    """
+    Lockstep: the state whose reference has not come, until it comes or times out.
+
+    :meth:`poll` looks for it for ``poll`` s of wall time (in the state's callback: the
+    reference is usually a moment behind); then :meth:`wait` leaves the state pending,
+    :meth:`came` hands it back when the reference of its sample comes, and
+    :meth:`timed_out` when more than ``reference_wait`` s of wall time passed without it
+    (the node then holds position). ``pending``: (sample index, state, wall time) or None.
+    """
+
+    def __init__(self, counts: Optional[Counter] = None, poll: float = REFERENCE_POLL):
+        self.counts = collections.Counter() if counts is None else counts
+        self.poll_time = poll
+        self.pending: Optional[tuple] = None
+
+    def poll(self, index: int, references: ReferenceBook, take: Callable[[], object],
+             wall: Callable[[], float], sleep: Callable[[float], None]):
+        """
+        Return the reference of sample ``index`` if it comes within poll s, else None.
+
+        Every poll / 50 s of ``wall`` time, ``take`` hands on the references queued.
+        """
+        deadline = wall() + self.poll_time
+        while wall() < deadline:
+            sleep(self.poll_time / 50.0)
+            take()
+            if references.exact(index) is not None:
+                return references.exact(index)
+        return None
+
+    def wait(self, index: int, state, wall: float) -> None:
+        """Leave ``state`` of sample ``index`` pending from wall time ``wall`` (s)."""
+        self.pending = (index, state, wall)
+        self.counts['reference_waits'] += 1
+
+    def came(self, index: int):
+        """Return the state that the reference of sample ``index`` answers, or None."""
+        if self.pending is None or self.pending[0] != index:
+            return None
+        state, self.pending = self.pending[1], None
+        return state
+
+    def timed_out(self, wall: float, reference_wait: float) -> Optional[Tuple[int, object]]:
+        """Return (index, state) of the pending state if it waited too long at ``wall``."""
+        if self.pending is None or wall - self.pending[2] <= reference_wait:
+            return None
+        (index, state, _), self.pending = self.pending, None
+        self.counts['reference_timeouts'] += 1
+        return index, state
+
+
+class Say(NamedTuple):
+    """A line for the node's log: its level ('warning' or 'info') and its text."""
+
+    level: str
+    line: str
+
+
+class PositionHold:
+    """
+    Without a usable reference: hold the position of the state it went missing at.
+
+    :meth:`reference` is fed each answered state (its time, the state, its reference or
+    None) and returns the reference to fly and what to say, if anything: a warning when
+    the hold begins (counted as ``holds``), the same hold meanwhile, and a line when a
+    reference is back and tracking resumes.
+    """
+
+    def __init__(self, counts: Optional[Counter] = None):
+        self.counts = collections.Counter() if counts is None else counts
+        self.held = None  # the Reference held, or None
+
+    @property
+    def holding(self) -> bool:
+        """Whether a position is held now."""
+        return self.held is not None
+
+    def reference(self, t: float, state, reference) -> Tuple[object, Optional[Say]]:
+        """Return (the reference to fly at ``t`` s, a Say or None)."""
+        if reference is not None:
+            if self.held is None:
+                return reference, None
+            self.held = None
+            return reference, Say('info', f'reference back at t = {t:.3f} s: tracking again')
+        if self.held is not None:
+            return self.held, None
+        self.held = Hover(state[X], state[Y], state[Z], state[PSI]).sample(0.0)
+        self.counts['holds'] += 1
+        return self.held, Say('warning', f'no usable reference for t = {t:.3f} s: holding '
+                              f'position ({state[X]:.2f}, {state[Y]:.2f}, {state[Z]:.2f}) m')
+
+
+DIAGNOSED = ('states', 'commands', 'superseded_states', 'repeated_states', 'old_states',
+             'stale_states', 'future_states', 'references_rejected', 'reference_waits',
+             'reference_timeouts', 'extrapolated_references', 'holds', 'state_timeouts')
+
+
+def diagnostics(time_mode: str, holding: bool, missing: bool, counts: Counter, source,
+                refused: int, gains: Iterable[Tuple[str, float]]) -> Tuple[str, bool, dict]:
+    """Return the controller's /diagnostics status: (message, warn, values)."""
+    values = {'time_mode': time_mode, 'holding_position': str(holding),
+              'state_missing': str(missing)}
+    values.update({k: str(counts[k]) for k in DIAGNOSED})
+    values.update(reference_source=source, references_refused=str(refused))
+    values.update({n: f'{v:.6g}' for n, v in gains})
+    message = 'holding position' if holding else 'no state' if missing else 'tracking'
+    return message, holding or missing, values
+
+
+def summary(counts: Counter, source: Optional[str], sources: str) -> str:
+    """Return the line that says what the flight was (``sources``: the arbiter's summary)."""
+    c = counts
+    return (f'states answered {c["commands"]}, skipped {c["superseded_states"]} (superseded '
+            f'by a newer one), stale {c["stale_states"]}, future {c["future_states"]}, '
+            f'repeated {c["repeated_states"]}; references extrapolated '
+            f'{c["extrapolated_references"]}, position holds {c["holds"]}, references '
+            f'rejected {c["references_rejected"]}; reference source {source or "none"}, '
+            f'{sources}')

@@ -14,11 +14,11 @@ from dataclasses import fields
 import math
 from typing import Any, Callable, Dict, Iterable, Mapping, NamedTuple, Optional, Sequence, Tuple
 
+from quad_smc_nn.core.controllers import ControllerParams, TUNING_GROUPS
 from quad_smc_nn.core.node_params import (ControllerNodeParams, GraphParams, RecorderParams,
                                           SimNodeParams, TrajectoryNodeParams, VizParams)
-from quad_smc_nn.core.params import (check_value, ControllerParams, DisturbanceParams,
-                                     ParameterError, ParamGroup, SimParams, TrajectoryParams,
-                                     VehicleParams)
+from quad_smc_nn.core.params import (check_value, DisturbanceParams, ParameterError, ParamGroup,
+                                     SimParams, TrajectoryParams, VehicleParams)
 
 
 class GroupSpec(NamedTuple):
@@ -44,8 +44,9 @@ class GroupSpec(NamedTuple):
                 yield f
 
 
-# What each node declares (docs/parameters.md has the tables; config/ the YAML files).
-_CONTROLLER_FIXED = ('kind', 'adaptation', 'filter_omega', 'filter_zeta')
+# What each node declares (docs/parameters.md has the tables; config/ the YAML files). The
+# controller node declares of TUNING_GROUPS only the group of its controller.kind.
+FIXED = ('kind', 'filter_omega', 'filter_zeta', 'adaptation')  # read at start only
 NODE_PARAMETERS: Dict[str, Tuple[GroupSpec, ...]] = {
     'quad_sim_node': (
         GroupSpec(GraphParams),
@@ -72,8 +73,8 @@ NODE_PARAMETERS: Dict[str, Tuple[GroupSpec, ...]] = {
                                                  'state_timeout')),
         GroupSpec(SimParams, names=('physics_rate', 'control_rate')),
         GroupSpec(VehicleParams),
-        GroupSpec(ControllerParams, runtime=tuple(
-            f.name for f in fields(ControllerParams) if f.name not in _CONTROLLER_FIXED)),
+        *(GroupSpec(g, runtime=tuple(f.name for f in fields(g) if f.name not in FIXED))
+          for g in (ControllerParams, *TUNING_GROUPS)),
     ),
     'mcap_recorder_node': (GroupSpec(RecorderParams),),
 }
@@ -131,6 +132,16 @@ def _declare(node, spec_: GroupSpec, f) -> Any:
     return node.declare_parameter(name, value, descriptor, ignore_override=True).value
 
 
+def overridden(node) -> frozenset:
+    """
+    Return the names of the parameters given to ``node`` (``-p``, ``--params-file``).
+
+    rclpy keeps them in ``Node._parameter_overrides`` (no public accessor in Jazzy);
+    test_ros_params.py starts a node with an old name and fails if this stops seeing it.
+    """
+    return frozenset(node._parameter_overrides)
+
+
 class LiveParameters:
     """
     A node's parameter groups: declared, validated, and kept current at runtime.
@@ -142,20 +153,30 @@ class LiveParameters:
 
     def __init__(self, node, specs: Sequence[GroupSpec],
                  on_change: Optional[Dict[str, Callable[[ParamGroup], None]]] = None):
-        self.node, self.specs = node, {s.group: s for s in specs}
+        self.node, self.specs = node, {}
         self.on_change = dict(on_change or {})
         self.values: Dict[str, ParamGroup] = {}
         self._fields: Dict[str, Tuple[str, Any]] = {}  # ROS name -> (group, field)
         for s in specs:
-            declared = {}
-            for f in s.fields():
-                self._fields[s.name_of(f.name)] = (s.group, f)
-                declared[f.name] = _declare(node, s, f)
-            self.values[s.group] = s.cls.from_mapping(declared)
+            self.declare(s)
         self._pending: Dict[str, ParamGroup] = {}
         node.add_pre_set_parameters_callback(self._coerce)
         node.add_on_set_parameters_callback(self._validate)
         node.add_post_set_parameters_callback(self._apply)
+
+    def declare(self, s: GroupSpec) -> ParamGroup:
+        """Declare one more group and return its value; an old name given is refused."""
+        given = overridden(self.node)
+        for old, new in s.cls.RENAMED.items():
+            if s.name_of(old) in given:
+                raise ParameterError(f'{s.name_of(old)} is now {new} (a group of parameters '
+                                     'per controller)')
+        declared = {f.name: _declare(self.node, s, f) for f in s.fields()}
+        # Known to the set callbacks from now on (declaring calls them, for their own checks).
+        self._fields.update({s.name_of(f.name): (s.group, f) for f in s.fields()})
+        self.specs[s.group] = s
+        self.values[s.group] = s.cls.from_mapping(declared)
+        return self.values[s.group]
 
     def __getitem__(self, group: str) -> ParamGroup:
         return self.values[group]

@@ -72,7 +72,8 @@ def test_a_frozen_node_answers_the_newest_at_once(node, topic):
             seen = observer.last_stamp(topics.ODOM)
             gh.wait_for(lambda: observer.last_stamp(topics.ODOM) > seen + 2.0, 30,
                         'two more seconds of flight')
-            assert graph.alive()
+            assert graph.alive(), {n: graph.output(n)[-3000:] for n, p in graph.processes.items()
+                                   if p.poll() is not None}  # which died, and its last words
             # Judged by when each message was published (the writer's source timestamp),
             # not by when this observer got to it: the observer may lag on a busy machine.
             states = _published(observer, topics.ODOM)

@@ -10,7 +10,7 @@ from quad_smc_nn.ros import messages, topics
 
 BAD_START = {'quad_sim_node': ({'sim.duration': -1.0}, 'sim.duration'),
              'trajectory_node': ({'trajectory.kind': 'square'}, 'trajectory.kind'),
-             'smc_nn_controller_node': ({'controller.eps_min': 60.0}, 'controller.eps_min')}
+             'smc_nn_controller_node': ({'smc.eps_min': 60.0}, 'smc.eps_min')}
 
 
 @pytest.mark.parametrize('node', sorted(BAD_START))
@@ -53,7 +53,7 @@ def test_runtime_parameters_and_faults(running_graph):
     # the dataclass's cross-check, and a read-only parameter.
     for node, values, words in (
             ('quad_sim_node', {'disturbance.gain_a': 500.0}, 'disturbance.gain_a'),
-            ('smc_nn_controller_node', {'controller.eps_min': 60.0}, 'eps_max'),
+            ('smc_nn_controller_node', {'smc.eps_min': 60.0}, 'eps_max'),
             ('quad_sim_node', {'vehicle.mass': 3.0}, 'read-only')):
         result = observer.set_parameters(node, values)[0]
         assert not result.successful and words in result.reason, result.reason

@@ -35,6 +35,15 @@ BAD_START = [
     ('smc_nn_controller_node', {'controller.tilt_limit': 'steep'}, 'controller.tilt_limit'),
     ('smc_nn_controller_node', {'controller_node.state_timeout': -1.0},
      'controller_node.state_timeout'),
+    # A group per controller: an old flat name is refused naming the new one; the selected
+    # controller's group is validated at start.
+    ('smc_nn_controller_node', {'controller.k1': 3.0}, 'controller.k1 is now smc.k1'),
+    ('smc_nn_controller_node', {'controller.pid_position_kp': 3.0},
+     'controller.pid_position_kp is now pid.position_kp'),
+    ('smc_nn_controller_node', {'controller.kind': 'pid', 'pid.position_kp': -1.0},
+     'pid.position_kp'),
+    ('smc_nn_controller_node', {'controller.kind': 'ismc_adaptive', 'ismc.boundary_z': 0.0},
+     'ismc.boundary_z'),
     ('mcap_recorder_node', {}, 'output'),
     ('mcap_recorder_node', {'compression': 'gzip'}, 'compression'),
     ('mcap_recorder_node', {'chunk_size': 10}, 'chunk_size'),
@@ -80,8 +89,10 @@ BAD_RUNTIME = {
     'smc_nn_controller_node': [
         ({'controller.kind': 'pid'}, 'read-only'),
         ({'controller.tilt_limit': 120.0}, 'tilt_limit'),
-        ({'controller.w_min': 300.0}, 'w_max'),
-        ({'controller.eta_z': float('nan')}, 'eta_z'),
+        ({'smc.w_min': 300.0}, 'w_max'),
+        ({'smc.eta_z': float('nan')}, 'eta_z'),
+        ({'smc.adaptation': 'continuous'}, 'read-only'),
+        ({'pid.position_kp': 5.0}, 'undeclared'),  # only the selected controller's group
         ({'controller_node.reference_wait': -1.0}, 'reference_wait'),
         ({'vehicle.mass': -1.0}, 'read-only'),
     ],
@@ -93,7 +104,7 @@ BAD_RUNTIME = {
 GOOD_RUNTIME = {
     'quad_sim_node': {'disturbance.wind_y': 0.5},
     'trajectory_node': {'trajectory.kind': 'hover'},
-    'smc_nn_controller_node': {'controller.tilt_limit': 30.0},
+    'smc_nn_controller_node': {'smc.k1': 12.0},  # a retune
 }
 
 

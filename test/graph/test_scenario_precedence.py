@@ -21,7 +21,7 @@ import yaml
 
 BIN = os.path.dirname(sys.executable)
 SCENARIO = {'sim': {'duration': 2.0, 'control_rate': 200.0}, 'vehicle': {'mass': 2.2},
-            'controller': {'eps_z': 1.5}, 'disturbance': {'wind_y': 0.3}}
+            'smc': {'eps_z': 1.5}, 'disturbance': {'wind_y': 0.3}}
 
 
 def run(program, *args, timeout=300):
@@ -74,11 +74,11 @@ def test_one_scenario_file_flies_the_same_through_every_command(tmp_path, scenar
         'ros__parameters']
     assert sim['sim']['duration'] == 2.0 and sim['vehicle']['mass'] == 2.2
     assert sim['disturbance']['wind_y'] == 0.3
-    assert controller['controller']['eps_z'] == 1.5 and controller['sim']['control_rate'] == 200
+    assert controller['smc']['eps_z'] == 1.5 and controller['sim']['control_rate'] == 200
 
 
 def test_flags_given_override_the_file(tmp_path, scenario_file):
-    flags = ('--duration', '1.5', '--set', 'controller.eps_z=2.5', '--with', 'wind=1.2')
+    flags = ('--duration', '1.5', '--set', 'smc.eps_z=2.5', '--with', 'wind=1.2')
     run('quad_bringup', 'run', '--scenario', scenario_file, *flags, '--out',
         str(tmp_path / 'run'), '--no-eval', '--quiet')
     run('quad_study', '--offline', '--scenario', scenario_file, *flags, '--cases', 'smc_nn:0',
@@ -93,7 +93,7 @@ def test_flags_given_override_the_file(tmp_path, scenario_file):
         assert flown['sim']['duration'] == 1.5  # the flag, over the file's 2.0
         assert flown['vehicle']['mass'] == 2.2  # the file, where no flag is given
     for flown in (controller, offline):
-        assert flown['controller']['eps_z'] == 2.5
+        assert flown['smc']['eps_z'] == 2.5
     for flown in (sim, offline):
         assert flown['disturbance']['wind_x'] == 1.2 and flown['disturbance']['wind_y'] == 0.3
 

@@ -16,8 +16,8 @@ difference of two larger numbers is compared, as stated there.
 import math
 
 import pytest
-from quad_smc_nn.core.controllers import PidController, SlidingModeController
-from quad_smc_nn.core.params import ControllerParams, VehicleParams
+from quad_smc_nn.core.controllers import controller_params, PidController, SlidingModeController
+from quad_smc_nn.core.params import VehicleParams
 from quad_smc_nn.core.trajectories import Reference
 
 REL = 1e-12
@@ -190,7 +190,7 @@ def run(frame, kind, x=None, ref=REF, ob=OMEGA_BAR, **params):
     """Return (controller, rotor speeds) after one compute() on a fresh controller."""
     vehicle = VehicleParams(**AIRFRAMES[frame])
     cls = PidController if kind == 'pid' else SlidingModeController
-    controller = cls(vehicle, ControllerParams(kind=kind, **params), PERIOD)
+    controller = cls(vehicle, *controller_params(kind, **params), PERIOD)
     controller.omega_bar = ob
     speeds = controller.compute(state() if x is None else x, ref)
     return controller, speeds

@@ -12,16 +12,19 @@ import math
 from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
-from quad_smc_nn.core.controllers import IntegralSlidingModeController, make_controller
+from quad_smc_nn.core.controllers import (ControllerParams, IntegralSlidingModeController,
+                                          make_controller)
+from quad_smc_nn.core.ismc import IsmcParams
 from quad_smc_nn.core.model import Coefficients, mix, unmix, unmix_attitude_priority
 from quad_smc_nn.core.offline import fly, fly_batch
-from quad_smc_nn.core.params import ControllerParams, VehicleParams
+from quad_smc_nn.core.params import VehicleParams
 from quad_smc_nn.core.scenario import Scenario
 from quad_smc_nn.core.trajectories import Reference
 
 VEHICLE = VehicleParams()
 PERIOD = 1.0 / 250.0
 G = 9.81
+ISMC = ControllerParams(kind='ismc_adaptive')  # the common group; each test its own IsmcParams
 HOVER = Reference((0.0, 0.0, 1.0), (0.0,) * 3, (0.0,) * 3, 0.0, 0.0, 0.0)
 
 
@@ -36,53 +39,53 @@ def sat(v):
 
 
 def test_altitude_law_with_boundary_layer_term_by_term():
-    p = ControllerParams(kind='ismc_adaptive', ismc_thrust_filter=0.0)
-    c = IntegralSlidingModeController(VEHICLE, p, PERIOD)
+    p = IsmcParams(thrust_filter=0.0)
+    c = IntegralSlidingModeController(VEHICLE, ISMC, p, PERIOD)
     e, e_dot, vz = 0.3, -0.05, 0.05
     ref = Reference((0.0, 0.0, 1.0 + e), (0.0, 0.0, 0.0), (0.0, 0.0, 0.4), 0.0, 0.0, 0.0)
     c.compute(level_state(z=1.0, vz=vz), ref)
-    s = e_dot + p.ismc_lambda_z * e
-    accel = (0.4 + VEHICLE.kftz / VEHICLE.mass * vz + p.ismc_lambda_z * e_dot
-             + p.ismc_k_z * s + p.ismc_eps_z * sat(s / p.ismc_boundary_z))
+    s = e_dot + p.lambda_z * e
+    accel = (0.4 + VEHICLE.kftz / VEHICLE.mass * vz + p.lambda_z * e_dot
+             + p.k_z * s + p.eps_z * sat(s / p.boundary_z))
     assert c.surfaces[0] == pytest.approx(s)
     assert c.demand[0] == pytest.approx(VEHICLE.mass * (accel + G), rel=1e-12)
 
 
 def test_error_beyond_its_limit_enters_the_surface_at_the_limit():
-    """The take-off governor: 3 m below the reference, the surface sees ismc_error_limit_z."""
-    p = ControllerParams(kind='ismc_adaptive', ismc_thrust_filter=0.0, ismc_error_limit_z=0.5)
-    c = IntegralSlidingModeController(VEHICLE, p, PERIOD)
+    """The take-off governor: 3 m below the reference, the surface sees ismc.error_limit_z."""
+    p = IsmcParams(thrust_filter=0.0, error_limit_z=0.5)
+    c = IntegralSlidingModeController(VEHICLE, ISMC, p, PERIOD)
     ref = Reference((0.0, 0.0, 4.0), (0.0,) * 3, (0.0,) * 3, 0.0, 0.0, 0.0)
     c.compute(level_state(z=1.0, vz=0.2), ref)
-    s = -0.2 + p.ismc_lambda_z * 0.5
-    accel = VEHICLE.kftz / VEHICLE.mass * 0.2 + p.ismc_k_z * s + p.ismc_eps_z * sat(
-        s / p.ismc_boundary_z)  # d/dt of the limited error is 0 beyond the limit
+    s = -0.2 + p.lambda_z * 0.5
+    accel = VEHICLE.kftz / VEHICLE.mass * 0.2 + p.k_z * s + p.eps_z * sat(
+        s / p.boundary_z)  # d/dt of the limited error is 0 beyond the limit
     assert c.demand[0] == pytest.approx(VEHICLE.mass * (accel + G), rel=1e-12)
     assert c.estimate == (0.0, 0.0, 0.0)  # no integration while beyond the limit
     assert c.demand[0] < c.thrust_max  # unsaturated, unlike the paper's take-off
 
 
 def test_disturbance_estimate_and_gain_laws_one_step():
-    p = ControllerParams(kind='ismc_adaptive', ismc_thrust_filter=0.0, ismc_gamma_eps=2.0)
-    c = IntegralSlidingModeController(VEHICLE, p, PERIOD)
+    p = IsmcParams(thrust_filter=0.0, gamma_eps=2.0)
+    c = IntegralSlidingModeController(VEHICLE, ISMC, p, PERIOD)
     ref = Reference((0.0, 0.0, 1.2), (0.0,) * 3, (0.0,) * 3, 0.0, 0.0, 0.0)
     c.compute(level_state(z=1.0, vz=-0.1), ref)
-    s = 0.1 + p.ismc_lambda_z * 0.2
+    s = 0.1 + p.lambda_z * 0.2
     assert c.saturated == 0.0
-    assert c.estimate[0] == pytest.approx(PERIOD * p.ismc_gamma_z * s)
-    excess = max(abs(s) / p.ismc_boundary_z - 1.0, 0.0)
+    assert c.estimate[0] == pytest.approx(PERIOD * p.gamma_z * s)
+    excess = max(abs(s) / p.boundary_z - 1.0, 0.0)
     assert excess > 0.0
-    assert c.gains()[0] == pytest.approx(p.ismc_eps_z * (1.0 + PERIOD * 2.0 * excess))
+    assert c.gains()[0] == pytest.approx(p.eps_z * (1.0 + PERIOD * 2.0 * excess))
 
 
 def test_gain_leaks_back_to_eps0_inside_the_layer():
-    p = ControllerParams(kind='ismc_adaptive', ismc_leakage_eps=1.0)
-    c = IntegralSlidingModeController(VEHICLE, p, PERIOD)
-    c.eps = (3.0 * p.ismc_eps_z,) + c.eps[1:]
+    p = IsmcParams(leakage_eps=1.0)
+    c = IntegralSlidingModeController(VEHICLE, ISMC, p, PERIOD)
+    c.eps = (3.0 * p.eps_z,) + c.eps[1:]
     for _ in range(250):
         c.compute(level_state(), HOVER)
     # one second of eps' = -(eps - eps0): the excess decays by about e^-1
-    assert c.gains()[0] == pytest.approx(p.ismc_eps_z * (1.0 + 2.0 * math.exp(-1.0)), rel=1e-2)
+    assert c.gains()[0] == pytest.approx(p.eps_z * (1.0 + 2.0 * math.exp(-1.0)), rel=1e-2)
 
 
 @settings(max_examples=200, deadline=None)
@@ -90,9 +93,8 @@ def test_gain_leaks_back_to_eps0_inside_the_layer():
        vx=st.floats(-10.0, 10.0), zd=st.floats(0.0, 5.0), azd=st.floats(-30.0, 30.0))
 def test_no_adaptation_while_saturated(z, vz, x, vx, zd, azd):
     """Anti-windup: a saturated sample leaves d and every eps as they were."""
-    p = ControllerParams(kind='ismc_adaptive', ismc_gamma_eps=5.0, ismc_error_limit_z=10.0,
-                         ismc_error_limit_xy=10.0)
-    c = IntegralSlidingModeController(VEHICLE, p, PERIOD)
+    p = IsmcParams(gamma_eps=5.0, error_limit_z=10.0, error_limit_xy=10.0)
+    c = IntegralSlidingModeController(VEHICLE, ISMC, p, PERIOD)
     c.estimate = (0.3, -0.2, 0.1)
     before = (c.estimate, c.eps)
     ref = Reference((0.0, 0.0, zd), (0.0,) * 3, (0.0, 0.0, azd), 0.0, 0.0, 0.0)
@@ -110,8 +112,8 @@ def test_no_adaptation_while_saturated(z, vz, x, vx, zd, azd):
 
 
 def test_saturated_take_off_demand_is_frozen_and_the_telemetry_says_so():
-    p = ControllerParams(kind='ismc_adaptive', ismc_error_limit_z=100.0, ismc_thrust_filter=0.0)
-    c = IntegralSlidingModeController(VEHICLE, p, PERIOD)
+    p = IsmcParams(error_limit_z=100.0, thrust_filter=0.0)
+    c = IntegralSlidingModeController(VEHICLE, ISMC, p, PERIOD)
     c.compute(level_state(z=0.0), HOVER._replace(position=(0.0, 0.0, 3.0)))
     assert c.saturated == 1.0
     names = dict(zip(('d_z', 'd_x', 'd_y', 'eps_x', 'eps_y', 'saturated'),
@@ -174,6 +176,5 @@ def test_attitude_priority_mixer(u1, u2, u3, u4):
 
 def test_mixer_is_selected_per_batch():
     with pytest.raises(ValueError, match='^a batch needs one controller.mixer$'):
-        make_controller([VEHICLE] * 2, [ControllerParams(kind='ismc_adaptive'),
-                                        ControllerParams(kind='ismc_adaptive',
-                                                         mixer='attitude_priority')], PERIOD)
+        make_controller([VEHICLE] * 2, [ISMC, ISMC.updated(mixer='attitude_priority')],
+                        [IsmcParams()] * 2, PERIOD)

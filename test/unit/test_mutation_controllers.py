@@ -13,10 +13,11 @@ import math
 
 import numpy as np
 import pytest
-from quad_smc_nn.core.controllers import (ADAPTIVE_NAMES, ATTITUDE_NAMES, DEMAND_NAMES,
-                                          ERROR_NAMES, GAIN_NAMES, make_controller,
+from quad_smc_nn.core.controllers import (ADAPTIVE_NAMES, ATTITUDE_NAMES, controller_params,
+                                          ControllerParams, DEMAND_NAMES, ERROR_NAMES,
+                                          GAIN_NAMES, make_controller, PidParams, SmcParams,
                                           SURFACE_NAMES, telemetry_labels)
-from quad_smc_nn.core.params import ControllerParams, VehicleParams
+from quad_smc_nn.core.params import VehicleParams
 from quad_smc_nn.core.trajectories import Reference
 
 PERIOD = 1.0 / 250.0
@@ -56,39 +57,41 @@ def batched_reference(refs):
                      *columns([(r.yaw, r.yaw_rate, r.yaw_acceleration) for r in refs]))
 
 
+# Per batch: the vehicles and, per world, (the common group, the controller's own group).
 BATCHES = {
     'smc and smc_nn mixed': (
         [VEHICLE, OTHER, HEAVY],
-        [ControllerParams(kind='smc'), ControllerParams(kind='smc_nn', k1=7.0, eps_phi=3.0),
-         ControllerParams(kind='smc_nn', adaptation='continuous', thrust_floor=0.3,
-                          tilt_limit=20.0, eta_z=2.0)]),
-    'smc only': ([VEHICLE, OTHER], [ControllerParams(kind='smc'),
-                                    ControllerParams(kind='smc', w_phi=14.0, k6=3.0)]),
-    'smc_nn only': ([OTHER, HEAVY], [ControllerParams(kind='smc_nn', eta_phi=0.5),
-                                     ControllerParams(kind='smc_nn', alpha_x=2.0)]),
+        [controller_params('smc'), controller_params('smc_nn', k1=7.0, eps_phi=3.0),
+         controller_params('smc_nn', adaptation='continuous', thrust_floor=0.3,
+                           tilt_limit=20.0, eta_z=2.0)]),
+    'smc only': ([VEHICLE, OTHER], [controller_params('smc'),
+                                    controller_params('smc', w_phi=14.0, k6=3.0)]),
+    'smc_nn only': ([OTHER, HEAVY], [controller_params('smc_nn', eta_phi=0.5),
+                                     controller_params('smc_nn', alpha_x=2.0)]),
     'pid only': ([VEHICLE, OTHER, HEAVY], [
-        ControllerParams(kind='pid'), ControllerParams(kind='pid', pid_position_kp=6.0),
-        ControllerParams(kind='pid', pid_attitude_kd=30.0, pid_integral_limit=0.01)]),
+        controller_params('pid'), controller_params('pid', position_kp=6.0),
+        controller_params('pid', attitude_kd=30.0, integral_limit=0.01)]),
     # ismc_adaptive: saturated and unsaturated worlds, frozen and free adaptation, both mixers
     # (one per batch), errors beyond and within their limits.
     'ismc_adaptive only': ([VEHICLE, OTHER, HEAVY], [
-        ControllerParams(kind='ismc_adaptive'),
-        ControllerParams(kind='ismc_adaptive', ismc_k_xy=7.0, ismc_gamma_eps=5.0,
-                         ismc_error_limit_xy=0.2, ismc_thrust_filter=0.0),
-        ControllerParams(kind='ismc_adaptive', ismc_boundary_attitude=0.01, ismc_gamma_z=80.0,
-                         ismc_error_limit_z=0.1, tilt_limit=10.0)]),
+        controller_params('ismc_adaptive'),
+        controller_params('ismc_adaptive', k_xy=7.0, gamma_eps=5.0, error_limit_xy=0.2,
+                          thrust_filter=0.0),
+        controller_params('ismc_adaptive', boundary_attitude=0.01, gamma_z=80.0,
+                          error_limit_z=0.1, tilt_limit=10.0)]),
     'ismc_adaptive, attitude-priority mixer': ([VEHICLE, HEAVY], [
-        ControllerParams(kind='ismc_adaptive', mixer='attitude_priority'),
-        ControllerParams(kind='ismc_adaptive', mixer='attitude_priority', ismc_k_attitude=400.0,
-                         ismc_leakage_estimate=0.5)]),
+        controller_params('ismc_adaptive', mixer='attitude_priority'),
+        controller_params('ismc_adaptive', mixer='attitude_priority', k_attitude=400.0,
+                          leakage_estimate=0.5)]),
 }
 
 
 @pytest.mark.parametrize('name', sorted(BATCHES))
 def test_a_batch_equals_its_worlds_computed_alone(name):
-    vehicles, params = BATCHES[name]
-    batch = make_controller(vehicles, params, PERIOD)
-    singles = [make_controller(v, p, PERIOD) for v, p in zip(vehicles, params)]
+    vehicles, worlds = BATCHES[name]
+    params, tuning = ([w[i] for w in worlds] for i in (0, 1))
+    batch = make_controller(vehicles, params, tuning, PERIOD)
+    singles = [make_controller(v, p, t, PERIOD) for v, (p, t) in zip(vehicles, worlds)]
     rng = np.random.default_rng(len(name))
     for sample in range(6):
         xs = [state(rng) for _ in vehicles]
@@ -110,17 +113,19 @@ def test_fresh_telemetry_matches_its_labelled_layout(kind):
              'demand': len(DEMAND_NAMES), 'attitude': len(ATTITUDE_NAMES),
              'gains': 0 if kind == 'pid' else len(GAIN_NAMES),
              'adaptive': len(ADAPTIVE_NAMES) if kind == 'ismc_adaptive' else 0}
-    params = ControllerParams(kind=kind)
-    for vehicles, params_, shape in ((VEHICLE, params, ()),
-                                     ([VEHICLE, OTHER], [params, params], (2,))):
-        tele = make_controller(vehicles, params_, PERIOD).telemetry()
+    params, tuning = controller_params(kind)
+    for vehicles, params_, tuning_, shape in ((VEHICLE, params, tuning, ()),
+                                              ([VEHICLE, OTHER], [params] * 2, [tuning] * 2,
+                                               (2,))):
+        tele = make_controller(vehicles, params_, tuning_, PERIOD).telemetry()
         assert {k: len(v) for k, v in tele.items()} == sizes
         for section, values in tele.items():
             if section not in ('gains', 'adaptive'):
                 assert all(np.shape(v) == shape and np.all(v == 0.0) for v in values), section
     labels = ('stamp',) + (() if kind == 'pid' else GAIN_NAMES) + SURFACE_NAMES + ERROR_NAMES
     labels += DEMAND_NAMES + ATTITUDE_NAMES + (ADAPTIVE_NAMES if kind == 'ismc_adaptive' else ())
-    assert telemetry_labels(make_controller(VEHICLE, params, PERIOD).telemetry()) == labels
+    assert telemetry_labels(make_controller(VEHICLE, params, tuning, PERIOD).telemetry()) == (
+        labels)
 
 
 def test_telemetry_labels_skip_empty_sections():
@@ -150,8 +155,8 @@ REF = Reference((0.9, -0.6, 1.7), (0.1, 0.05, 0.0), (0.0, 0.0, 0.0), 0.4, 0.0, 0
 
 @pytest.mark.parametrize('kind', ['smc', 'smc_nn', 'pid'])
 def test_the_second_sample_uses_the_filtered_angles(kind):
-    params = ControllerParams(kind=kind)
-    controller = make_controller(OTHER, params, PERIOD)
+    params, tuning = controller_params(kind)
+    controller = make_controller(OTHER, params, tuning, PERIOD)
     first = controller.compute(FIRST, REF)
     phi_d1, theta_d1 = controller.telemetry()['attitude'][:2]
     assert 0.01 < abs(phi_d1) and 0.01 < abs(theta_d1)
@@ -173,7 +178,7 @@ def test_the_second_sample_uses_the_filtered_angles(kind):
     cancel2 = -c['a1'] * q * r - c['a2'] * p * p - c['a3'] * ob * q
     cancel3 = -c['a4'] * p * r - c['a5'] * q * q - c['a6'] * ob * p
     if kind == 'pid':
-        kp, kd = params.pid_attitude_kp, params.pid_attitude_kd
+        kp, kd = tuning.attitude_kp, tuning.attitude_kd
         u2 = acc_roll + kp * (roll[0] - phi) + kd * (roll[1] - p) + cancel2
         u3 = acc_pitch + kp * (pitch[0] - theta) + kd * (pitch[1] - q) + cancel3
     else:
@@ -185,9 +190,9 @@ def test_the_second_sample_uses_the_filtered_angles(kind):
         assert tele['surfaces'][2] == pytest.approx(s3, rel=1e-12)
         if kind == 'smc_nn':
             return  # U2, U3 with the adapted eps: pinned for one sample in test_controller_laws
-        u2 = (params.eps_phi * np.sign(s2) + params.k1 * s2 + cancel2 + acc_roll
+        u2 = (tuning.eps_phi * np.sign(s2) + tuning.k1 * s2 + cancel2 + acc_roll
               + w2 * (roll[1] - p))
-        u3 = (params.eps_theta * np.sign(s3) + params.k2 * s3 + cancel3 + acc_pitch
+        u3 = (tuning.eps_theta * np.sign(s3) + tuning.k2 * s3 + cancel3 + acc_pitch
               + w3 * (pitch[1] - q))
     assert tele['demand'][1] == pytest.approx(u2 / c['b1'], rel=1e-9)
     assert tele['demand'][2] == pytest.approx(u3 / c['b2'], rel=1e-9)
@@ -198,16 +203,16 @@ def test_the_second_sample_uses_the_filtered_angles(kind):
 @pytest.mark.parametrize('vehicle', [VEHICLE, HEAVY], ids=['table1', 'heavy'])
 def test_the_thrust_floor_sets_the_tilt_of_a_descent(vehicle):
     """Ours (docs/model.md): U1 floored at thrust_floor m g divides Ux (SMC-NN, tanh)."""
-    params = ControllerParams(kind='smc_nn', thrust_floor=0.2)
-    controller = make_controller(vehicle, params, PERIOD)
+    params, tuning = controller_params('smc_nn', thrust_floor=0.2)
+    controller = make_controller(vehicle, params, tuning, PERIOD)
     x = [0.0] * 12
     x[10] = 6.0  # 4 m above the reference: U1 < 0, floored
     ex = 0.05
     controller.compute(x, Reference((ex, 0.0, 2.0), (0.0,) * 3, (0.0,) * 3, 0.0, 0.0, 0.0))
     assert controller.telemetry()['demand'][0] < 0.0
     floor = 0.2 * vehicle.mass * vehicle.gravity
-    sx = params.alpha_x * ex  # s_x = e_x' + alpha_x e_x, e_x' = 0
-    ux = vehicle.mass / floor * (params.eps_position * math.tanh(sx) + params.k4 * sx)
+    sx = tuning.alpha_x * ex  # s_x = e_x' + alpha_x e_x, e_x' = 0
+    ux = vehicle.mass / floor * (tuning.eps_position * math.tanh(sx) + tuning.k4 * sx)
     phi_d, theta_d = controller.telemetry()['attitude'][:2]
     assert phi_d == 0.0
     assert theta_d == pytest.approx(math.asin(ux), rel=1e-12)
@@ -215,7 +220,7 @@ def test_the_thrust_floor_sets_the_tilt_of_a_descent(vehicle):
 
 
 def test_far_above_the_reference_every_rotor_stops():
-    controller = make_controller(VEHICLE, ControllerParams(kind='pid'), PERIOD)
+    controller = make_controller(VEHICLE, *controller_params('pid'), PERIOD)
     x = [0.0] * 12
     x[10] = 12.0
     speeds = controller.compute(x, Reference((0.0, 0.0, 2.0), (0.0,) * 3, (0.0,) * 3, 0.0,
@@ -227,7 +232,7 @@ def test_far_above_the_reference_every_rotor_stops():
 
 @pytest.mark.parametrize('kind', ['smc', 'smc_nn', 'pid'])
 def test_omega_bar_is_that_of_the_commanded_speeds(kind):
-    controller = make_controller(OTHER, ControllerParams(kind=kind), PERIOD)
+    controller = make_controller(OTHER, *controller_params(kind), PERIOD)
     # On the reference but tilted and rolling: every rotor differs and none saturates.
     x = [0.05, 0.1, -0.04, 0.2, REF.yaw, 0.0, 0.9, 0.1, -0.6, 0.05, 1.7, 0.0]
     speeds = controller.compute(x, REF)
@@ -239,13 +244,21 @@ def test_omega_bar_is_that_of_the_commanded_speeds(kind):
 # --- Refusals ------------------------------------------------------------------------------
 
 def test_bad_batches_are_refused_with_a_reason():
-    with pytest.raises(ValueError, match='^one controller parameter set per vehicle is needed$'):
-        make_controller([VEHICLE] * 2, [ControllerParams()] * 3, PERIOD)
+    for params, tuning in (([ControllerParams()] * 3, [SmcParams()] * 3),
+                           ([ControllerParams()] * 3, [SmcParams()] * 2),
+                           ([ControllerParams()] * 2, [SmcParams()] * 3)):
+        with pytest.raises(ValueError,
+                           match='^one controller parameter set per vehicle is needed$'):
+            make_controller([VEHICLE] * 2, params, tuning, PERIOD)
     with pytest.raises(ValueError, match='^the batched command filter needs one filter_omega '
                                          'and filter_zeta$'):
         make_controller([VEHICLE] * 2, [ControllerParams(), ControllerParams(filter_zeta=0.7)],
-                        PERIOD)
+                        [SmcParams()] * 2, PERIOD)
     with pytest.raises(ValueError, match=r'^a batch cannot mix controller classes \(PID, SMC, '
                                          r'ISMC-A\): fly them as separate batches$'):
         make_controller([VEHICLE] * 2, [ControllerParams(kind='pid'), ControllerParams()],
+                        [PidParams(), SmcParams()], PERIOD)
+    with pytest.raises(ValueError, match='^SlidingModeController takes its SmcParams, got '
+                                         'PidParams$'):
+        make_controller([VEHICLE] * 2, [ControllerParams()] * 2, [SmcParams(), PidParams()],
                         PERIOD)

@@ -32,9 +32,9 @@ MIXED = [
           vehicle={'mass': 1.7}, disturbance={'noise_angle': 0.002, 'seed': 2}),
     short(controller={'kind': 'smc_nn'}, trajectory={'kind': 'spiral'},
           disturbance={'gust_std': 0.3, 'mass_mismatch': 0.1, 'seed': 3}),
-    short(controller={'kind': 'pid', 'pid_position_kp': 6.0},
+    short(controller={'kind': 'pid'}, pid={'position_kp': 6.0},
           trajectory={'kind': 'hover', 'hover_z': 0.5, 'hover_yaw': 0.3}),
-    short(controller={'kind': 'smc_nn', 'adaptation': 'continuous'},
+    short(controller={'kind': 'smc_nn'}, smc={'adaptation': 'continuous'},
           trajectory={'kind': 'circle', 'time_offset': 5.0}, vehicle={'ixx': 0.014}),
 ]
 

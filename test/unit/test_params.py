@@ -4,8 +4,10 @@ from dataclasses import fields
 import math
 
 import pytest
-from quad_smc_nn.core.params import (ControllerParams, GROUPS, ParameterError, SimParams,
-                                     TrajectoryParams, VehicleParams)
+from quad_smc_nn.core.controllers import ControllerParams, PidParams, SmcParams
+from quad_smc_nn.core.ismc import IsmcParams
+from quad_smc_nn.core.params import ParameterError, SimParams, TrajectoryParams, VehicleParams
+from quad_smc_nn.core.scenario import GROUPS, Scenario
 
 
 @pytest.mark.parametrize('group', GROUPS, ids=[g.GROUP for g in GROUPS])
@@ -65,10 +67,34 @@ def test_control_rate_must_divide_the_physics_rate(physics, control, ok):
 
 
 def test_projection_bounds_must_be_ordered():
-    with pytest.raises(ParameterError, match='eps_min'):
-        ControllerParams(eps_min=5.0, eps_max=1.0)
-    with pytest.raises(ParameterError, match='w_min'):
-        ControllerParams(w_min=5.0, w_max=1.0)
+    with pytest.raises(ParameterError, match=r'^smc\.eps_min: 5\.0 exceeds eps_max 1\.0$'):
+        SmcParams(eps_min=5.0, eps_max=1.0)
+    with pytest.raises(ParameterError, match=r'^smc\.w_min: 5\.0 exceeds w_max 1\.0$'):
+        SmcParams(w_min=5.0, w_max=1.0)
+
+
+# The one flat controller group of before: each name now lives in its controller's group.
+MOVED = [('k1', SmcParams, 'k1'), ('adaptation', SmcParams, 'adaptation'),
+         ('eps_position', SmcParams, 'eps_position'),
+         ('pid_position_kp', PidParams, 'position_kp'),
+         ('pid_integral_limit', PidParams, 'integral_limit'),
+         ('ismc_lambda_z', IsmcParams, 'lambda_z'),
+         ('ismc_error_limit_xy', IsmcParams, 'error_limit_xy')]
+
+
+@pytest.mark.parametrize('old, group, name', MOVED, ids=[m[0] for m in MOVED])
+def test_a_flat_controller_name_is_refused_naming_its_group(old, group, name):
+    value = getattr(group(), name)
+    message = f'controller.{old} is now {group.GROUP}.{name} ('
+    for update in (lambda: ControllerParams().updated(**{old: value}),
+                   lambda: Scenario().with_(controller={old: value})):
+        with pytest.raises(ParameterError) as err:
+            update()
+        assert str(err.value).startswith(message) and '\n' not in str(err.value)
+    # The new name is accepted in its own group and section.
+    assert getattr(group().updated(**{name: value}), name) == value
+    assert getattr(Scenario().with_(**{group.GROUP: {name: value}}).section(group.GROUP),
+                   name) == value
 
 
 @pytest.mark.parametrize('blend, valid', [(0.0, True), (1e-3, True), (2.5, True),

@@ -14,8 +14,8 @@ import message_oracles as oracles
 import numpy as np
 import pytest
 from quad_smc_nn.core import controllers
-from quad_smc_nn.core.controllers import make_controller
-from quad_smc_nn.core.params import ControllerParams, VehicleParams
+from quad_smc_nn.core.controllers import controller_params, make_controller
+from quad_smc_nn.core.params import VehicleParams
 from quad_smc_nn.core.trajectories import Reference
 from quad_smc_nn.ros import markers, messages, wire
 from rclpy.serialization import deserialize_message, serialize_message
@@ -104,7 +104,7 @@ def test_wrench_bytes_equal_rclpy_serialization(seed):
 
 @pytest.mark.parametrize('kind', ['smc', 'smc_nn', 'pid'])
 def test_telemetry_bytes_equal_rclpy_serialization(kind):
-    controller = make_controller(VehicleParams(), ControllerParams(kind=kind), 0.004)
+    controller = make_controller(VehicleParams(), *controller_params(kind), 0.004)
     rng = np.random.default_rng(1)
     state = random_state(rng)
     state[10] = abs(state[10]) + 1.0
