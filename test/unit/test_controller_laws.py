@@ -19,23 +19,10 @@ import pytest
 from quad_smc_nn.core.controllers import controller_params, PidController, SlidingModeController
 from quad_smc_nn.core.params import VehicleParams
 from quad_smc_nn.core.trajectories import Reference
+# Table 1 (with SPEC 5's Kd and thrust/weight 2) and an airframe with every term different.
+from spec_model import AIRFRAMES, ASYMMETRIC, FRAMES, REL
 
-REL = 1e-12
 PERIOD = 1.0 / 250.0  # SPEC 5: 250 Hz control
-
-# Table 1, plus SPEC 5's chosen Kd and thrust/weight 2 (w_max = sqrt(2) hover speed).
-TABLE1 = {
-    'mass': 2.0, 'arm_length': 0.45, 'thrust_coefficient': 7.73e-6,
-    'drag_coefficient': 1.275e-7, 'ixx': 0.0119, 'iyy': 0.0119, 'izz': 0.0223,
-    'kfax': 5.567e-4, 'kfay': 5.567e-4, 'kfaz': 6.354e-4,
-    'kftx': 5.567e-4, 'kfty': 5.567e-4, 'kftz': 6.354e-4,
-    'rotor_inertia': 8.5e-4, 'gravity': 9.81, 'thrust_to_weight': 2.0,
-}
-# Ix, Iy, Iz and the drags all different, so that every coupling term is non-zero.
-ASYMMETRIC = dict(TABLE1, mass=1.7, arm_length=0.31, iyy=0.0157, kfay=4.1e-4,
-                  kfty=7.9e-4, kftz=3.2e-4, rotor_inertia=9.1e-4)
-AIRFRAMES = {'table1': TABLE1, 'asymmetric': ASYMMETRIC}
-FRAMES = sorted(AIRFRAMES)
 
 # Table 2 (z, phi, theta, psi) and SPEC 5's chosen gains.
 EPS0 = (1.0, 2.0, 2.0, 2.0)
