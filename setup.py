@@ -43,5 +43,12 @@ setup(
             'quad_bringup = bringup_scripts.entry:quad_bringup',
             'quad_eval = bringup_scripts.entry:quad_eval',
         ],
+        # The controllers, registered as another package's are (docs/plugins.md).
+        'quad_smc_nn.controllers': [
+            'smc = quad_smc_nn.core.controllers:SMC',
+            'smc_nn = quad_smc_nn.core.controllers:SMC_NN',
+            'pid = quad_smc_nn.core.controllers:PID',
+            'ismc_adaptive = quad_smc_nn.core.controllers:ISMC_A',
+        ],
     },
 )

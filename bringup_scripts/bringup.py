@@ -21,7 +21,7 @@ from quad_smc_nn.analysis.campaign import CampaignError
 from quad_smc_nn.analysis.study import (PAPER_CASES, paper_matrix, PAPER_TRAJECTORIES, parse_case,
                                         run_name)
 from quad_smc_nn.bag.flight_log import EvaluationError
-from quad_smc_nn.core.controllers import CONTROLLERS
+from quad_smc_nn.core.controllers import CONTROLLERS, PLUGIN_PROBLEMS
 from quad_smc_nn.core.params import ParameterError
 from quad_smc_nn.core.scenario import Scenario
 from quad_smc_nn.core.trajectories import TRAJECTORIES
@@ -110,7 +110,8 @@ def parse_args(argv):
     sub = parser.add_subparsers(dest='command', required=True)
     run = sub.add_parser('run', help='fly one scenario through the graph')
     add_flight_options(run)
-    run.add_argument('--controller', choices=tuple(CONTROLLERS), default=None)
+    run.add_argument('--controller', choices=(*CONTROLLERS, *PLUGIN_PROBLEMS), default=None,
+                     help='controller.kind (quad_bringup controllers lists them)')
     run.add_argument('--trajectory', choices=tuple(TRAJECTORIES),
                      default=None)
     run.add_argument('--gains', type=float, default=None,
@@ -120,6 +121,7 @@ def parse_args(argv):
                      'writer keeps for a recorder that falls behind (default 5)')
     run.add_argument('--name', default=None, help='run name (default from the scenario)')
     run.add_argument('--out', default=None, help='output folder (default: results/runs/NAME)')
+    sub.add_parser('controllers', help='list the controllers: built in and from other packages')
     study = sub.add_parser('study', help='fly a study matrix through the graph')
     add_flight_options(study)
     study.add_argument('--paper', action='store_true', required=True,
@@ -142,6 +144,8 @@ def parse_args(argv):
                        'instance')
     cli.add_engine_options(study)
     args = parser.parse_args(argv)
+    if args.command == 'controllers':
+        return args
     try:
         args.domain = domain_id(args.domain_id if args.domain_id is not None
                                 else os.environ.get('ROS_DOMAIN_ID'))
@@ -196,12 +200,23 @@ def run_one(args, outcome: Outcome) -> None:
         say(f'done: {out_dir}')
 
 
+def list_controllers() -> int:
+    """Print every registered controller and every one left out (with why); return 0."""
+    for name, entry in CONTROLLERS.items():
+        print(f'{name:16} {entry.label:14} {entry.group.GROUP + ".*":14} {entry.doc}')
+    for line in PLUGIN_PROBLEMS.values():
+        print(f'left out: {line}')
+    return 0
+
+
 def main(argv=None, stops=None) -> int:
     """Run quad_bringup; return the exit code (docs/graph.md, "Exit codes")."""
     stops = stops or for_process()  # SIGINT and SIGTERM are recorded, never raised
     args = parse_args(sys.argv[1:] if argv is None else argv)
     args.stops = stops
     outcome = Outcome()
+    if args.command == 'controllers':
+        return list_controllers()
     try:
         stops.check()
         if args.command == 'study':

@@ -12,7 +12,7 @@ import os
 from typing import Any, Dict, List, Sequence, Tuple
 
 from quad_smc_nn.analysis import beyond, metrics
-from quad_smc_nn.core.controllers import CONTROLLERS
+from quad_smc_nn.core.controllers import CONTROLLERS, PLUGIN_PROBLEMS
 from quad_smc_nn.core.flight_check import verdict
 from quad_smc_nn.core.scenario import Scenario
 from quad_smc_nn.files import atomic_write
@@ -26,6 +26,8 @@ CONTROLLER_LABELS = {kind: entry.label for kind, entry in CONTROLLERS.items()}
 def parse_case(text: str) -> Tuple[str, float]:
     """Parse ``CONTROLLER:GAIN`` (a case of the study; argparse type)."""
     controller, _, gain = text.partition(':')
+    if controller in PLUGIN_PROBLEMS:
+        raise argparse.ArgumentTypeError(PLUGIN_PROBLEMS[controller])
     if controller not in CONTROLLERS:
         raise argparse.ArgumentTypeError(f'{text!r}: the controller is one of '
                                          f'{", ".join(CONTROLLERS)}')

@@ -8,7 +8,7 @@ angles, their second-order command filter and the mixer; SMC, SMC-NN, PID
 """
 
 import math
-from typing import Dict, Mapping, Sequence, Tuple
+from typing import Dict, Mapping, NamedTuple, Sequence, Tuple
 
 import numpy as np
 from quad_smc_nn.core.model import Coefficients, unmix, unmix_attitude_priority
@@ -82,6 +82,24 @@ class CommandFilter:
         g0, g1 = self._gamma
         self.value, self.rate = (p00 * self.value + p01 * self.rate + g0 * target,
                                  p10 * self.value + p11 * self.rate + g1 * target)
+
+
+class Registered(NamedTuple):
+    """
+    One controller of the registry: its class, its label in tables and its meaning.
+
+    What a package's entry point in ``quad_smc_nn.controllers`` names
+    (:mod:`quad_smc_nn.core.plugins`); a plugin imports it and its base from here.
+    """
+
+    cls: type
+    label: str
+    doc: str
+
+    @property
+    def group(self) -> type:
+        """Return the class of its own parameter group."""
+        return self.cls.Params
 
 
 class CascadedController:

@@ -16,15 +16,17 @@ parameter set, or a sequence of them (one per world).
 """
 
 from dataclasses import dataclass
-from typing import Dict, NamedTuple, Tuple
+from typing import Callable, Dict, Optional, Tuple
 
 import numpy as np
 from quad_smc_nn.core.cascade import (  # noqa: F401 (re-exported: the layout and the base)
     _expm, ADAPTIVE_NAMES, ATTITUDE_NAMES, CascadedController, CommandFilter, COS_FLOOR,
-    DEMAND_NAMES, ERROR_NAMES, GAIN_NAMES, SURFACE_NAMES, telemetry_labels, TELEMETRY_SECTIONS)
+    DEMAND_NAMES, ERROR_NAMES, GAIN_NAMES, Registered, SURFACE_NAMES, telemetry_labels,
+    TELEMETRY_SECTIONS)
 from quad_smc_nn.core.ismc import IntegralSlidingModeController, IsmcParams
 from quad_smc_nn.core.ops import is_batch, wrap_angle
 from quad_smc_nn.core.params import ParameterError, ParamGroup, spec
+from quad_smc_nn.core.plugins import CONTROLLERS_GROUP, load as load_plugins
 
 ADAPTATION_MODES = ('per_sample', 'continuous')
 MIXERS = ('clip', 'attitude_priority')
@@ -254,29 +256,54 @@ class PidController(CascadedController):
         return self.rotor_command(u1, u2, u3, u4)
 
 
-class Registered(NamedTuple):
-    """One controller of the registry: its class, its label in tables and its meaning."""
-
-    cls: type
-    label: str
-    doc: str
-
-    @property
-    def group(self) -> type:
-        """Return the class of its own parameter group."""
-        return self.cls.Params
-
-
 # The registry: the common group's choices, the scenario's sections, the nodes' parameters,
-# the command lines, the studies and the docs read it.
-CONTROLLERS: Dict[str, Registered] = {
-    'smc': Registered(SlidingModeController, 'SMC', 'sign, frozen gains'),
-    'smc_nn': Registered(SlidingModeController, 'SMC-NN', 'tanh, adaptive gains'),
-    'pid': Registered(PidController, 'PID', 'cascaded PID baseline'),
-    'ismc_adaptive': Registered(IntegralSlidingModeController, 'ISMC-A',
-                                'beyond the paper: integral SMC, boundary layer, adaptive '
-                                'disturbance estimates and gains that do not wind up'),
-}
+# the command lines, the studies and the docs read it. These four come in through this
+# package's entry points (setup.py), as a plugin's do (quad_smc_nn/core/plugins.py).
+SMC = Registered(SlidingModeController, 'SMC', 'sign, frozen gains')
+SMC_NN = Registered(SlidingModeController, 'SMC-NN', 'tanh, adaptive gains')
+PID = Registered(PidController, 'PID', 'cascaded PID baseline')
+ISMC_A = Registered(IntegralSlidingModeController, 'ISMC-A',
+                    'beyond the paper: integral SMC, boundary layer, adaptive disturbance '
+                    'estimates and gains that do not wind up')
+OWN = {'smc': SMC, 'smc_nn': SMC_NN, 'pid': PID, 'ismc_adaptive': ISMC_A}
+# Section names a controller's group may not take (the scenario's and the nodes' own).
+RESERVED = ('name', 'vehicle', 'sim', 'disturbance', 'controller', 'trajectory', 'check',
+            'graph', 'sim_node', 'controller_node', 'trajectory_node', 'viz')
+
+
+def contract_check() -> Callable[[object], Optional[str]]:
+    """
+    Return a check of registry entries against the controller contract (one registry's).
+
+    The check returns what breaks the contract in an entry, or None: a Registered whose
+    class is a CascadedController with a ``Params`` ParamGroup, its group name not one of
+    RESERVED nor another class's, its defaults valid.
+    """
+    groups: Dict[str, type] = {}
+
+    def check(entry) -> Optional[str]:
+        if not isinstance(entry, Registered):
+            return f'its object is a {type(entry).__name__}, not a Registered'
+        cls = entry.cls
+        if not (isinstance(cls, type) and issubclass(cls, CascadedController)):
+            return f'{cls!r} is not a CascadedController'
+        group = getattr(cls, 'Params', None)
+        if not (isinstance(group, type) and issubclass(group, ParamGroup) and group.GROUP):
+            return f'{cls.__name__}.Params is not a ParamGroup with a GROUP name'
+        if group.GROUP in RESERVED or groups.get(group.GROUP, group) is not group:
+            return f'its group name {group.GROUP!r} is taken'
+        try:
+            group()
+        except ParameterError as error:
+            return f'a default of its group is invalid ({error})'
+        groups[group.GROUP] = group
+        return None
+
+    return check
+
+
+CONTROLLERS: Dict[str, Registered]
+CONTROLLERS, PLUGIN_PROBLEMS = load_plugins(CONTROLLERS_GROUP, contract_check(), OWN)
 # Each controller's group once (smc and smc_nn share one), in the registry's order.
 TUNING_GROUPS: Tuple[type, ...] = tuple(dict.fromkeys(r.group for r in CONTROLLERS.values()))
 # The names of the one flat group that came before the groups: refused, naming the new one.
@@ -299,6 +326,11 @@ class ControllerParams(ParamGroup):
     mixer: str = spec('clip', '', 'mixer: clip (each rotor to [0, w_max], the paper) or '
                       'attitude_priority (keep the moments, give up collective thrust first)',
                       choices=MIXERS)
+
+    def __post_init__(self):
+        if isinstance(self.kind, str) and self.kind in PLUGIN_PROBLEMS:  # asked for by name
+            raise ParameterError(f'controller.kind: {PLUGIN_PROBLEMS[self.kind]}')
+        super().__post_init__()
 
     @property
     def group(self) -> type:

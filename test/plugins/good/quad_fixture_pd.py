@@ -1,0 +1,51 @@
+"""
+A controller from another package, for the tests: what a plugin writes (docs/plugins.md).
+
+``fixture_pd``: the PID baseline's laws with its integral off, under a group of its own
+(``fixture_pd.*``). Registered by this folder's dist-info (entry_points.txt), found
+when the folder is on sys.path (PYTHONPATH), as an installed package would be.
+"""
+
+from dataclasses import dataclass
+
+from quad_smc_nn.core.cascade import Registered
+from quad_smc_nn.core.controllers import PidController
+from quad_smc_nn.core.params import ParamGroup, spec
+
+
+@dataclass(frozen=True)
+class FixturePdParams(ParamGroup):
+    """The fixture's group: PD on position, PD on attitude."""
+
+    GROUP = 'fixture_pd'
+    position_kp: float = spec(8.0, '1/s^2', 'position proportional gain', 0.0, 1e3)
+    position_ki: float = spec(0.0, '1/s^3', 'position integral gain (off)', 0.0, 1e3)
+    position_kd: float = spec(5.0, '1/s', 'position derivative gain', 0.0, 1e3)
+    attitude_kp: float = spec(400.0, '1/s^2', 'attitude proportional gain', 0.0, 1e5)
+    attitude_kd: float = spec(40.0, '1/s', 'attitude derivative gain', 0.0, 1e4)
+    integral_limit: float = spec(0.0, 'm s', 'position integrator clamp', 0.0, 1e3)
+
+
+class FixturePd(PidController):
+    """PD on position and attitude (the PID baseline without its integral)."""
+
+    kind = 'fixture_pd'
+    Params = FixturePdParams
+
+
+@dataclass(frozen=True)
+class BadDefaultParams(ParamGroup):
+    """A group whose default is outside its own range (a broken plugin)."""
+
+    GROUP = 'fixture_bad_default'
+    position_kp: float = spec(-1.0, '1/s^2', 'a default below its minimum', 0.0, 1e3)
+
+
+class BadDefault(PidController):
+    """Broken: its group's default is out of range."""
+
+    Params = BadDefaultParams
+
+
+ENTRY = Registered(FixturePd, 'PD (fixture)', 'the PID baseline without its integral')
+BAD_DEFAULT = Registered(BadDefault, 'bad', 'a default out of range')
