@@ -34,6 +34,10 @@ def test_a_plugin_controller_flies_through_the_graph_as_offline(tmp_path):
     env = _env('good')
     listed = _run('quad_bringup', 'controllers', env=env)
     assert listed.returncode == 0 and 'fixture_pd' in listed.stdout, listed.stderr
+    kit = subprocess.run([sys.executable, '-c', 'from quad_smc_nn.testing import '
+                          "check_controller; print(check_controller('fixture_pd'))"],
+                         capture_output=True, text=True, env=env, timeout=120)
+    assert kit.returncode == 0 and 'batched' in kit.stdout, kit.stderr[-2000:]
     flags = ('--duration', '12', '--trajectories', 'circle', '--set', 'fixture_pd.position_kp=6')
     graph = _run('quad_bringup', 'study', '--paper', '--cases', 'fixture_pd:0', *flags,
                  '--out', str(tmp_path / 'graph'), '--no-plots', '--quiet', env=env)

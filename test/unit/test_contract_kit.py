@@ -1,0 +1,112 @@
+"""
+The contract kit (quad_smc_nn/testing.py): every built-in passes, each broken copy fails.
+
+Each broken copy below breaks one rule of the contract in the way a plugin could; the
+check of that rule must fail on it with one line, and the checks of the other rules
+must not mind it (so that a failure points at its cause).
+"""
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+import pytest
+from quad_smc_nn.core.cascade import Registered
+from quad_smc_nn.core.controllers import CONTROLLERS, PidController, PidParams
+from quad_smc_nn.core.params import spec
+from quad_smc_nn.testing import check_controller, CHECKS, ContractError
+
+
+@pytest.mark.parametrize('kind', list(CONTROLLERS))
+def test_every_registered_controller_passes_the_kit(kind):
+    assert check_controller(kind) == list(CHECKS)
+
+
+def test_an_unknown_name_is_one_line():
+    with pytest.raises(ContractError, match="'lqr' is not a registered controller"):
+        check_controller('lqr')
+
+
+class NotFinite(PidController):
+    def compute(self, x, ref):
+        speeds = super().compute(x, ref)
+        return (math.nan,) + tuple(speeds[1:]) if x[10] > 0.5 else speeds
+
+
+class TooFast(PidController):
+    def compute(self, x, ref):
+        return tuple(3.0 * s for s in super().compute(x, ref))
+
+
+class Noisy(PidController):
+    def compute(self, x, ref):
+        return tuple(s + np.random.default_rng().normal(0.0, 1e-3)
+                     for s in super().compute(x, ref))
+
+
+class Climbs(PidController):
+    """Open loop: a little more than the hover speed on every rotor, whatever the state."""
+
+    def compute(self, x, ref):
+        super().compute(x, ref)
+        return (1.01 * self.vehicles[0].hover_speed,) * 4
+
+
+class Remembers(PidController):
+    """A state of its own that reset() does not restore."""
+
+    samples = 0
+
+    def compute(self, x, ref):
+        self.samples += 1
+        return tuple(s + 1e-3 * self.samples for s in super().compute(x, ref))
+
+
+class Relabels(PidController):
+    calls = 0
+
+    def telemetry(self):
+        self.calls += 1
+        out = super().telemetry()
+        return dict(out, adaptive=(0.0,) * 6) if self.calls > 10 else out
+
+
+class Forgets(PidController):
+    CARRIES = ('roll_filter', 'pitch_filter', 'omega_bar')  # not its integral
+
+
+class BatchOnly(PidController):
+    def compute(self, x, ref):
+        speeds = super().compute(x, ref)
+        return tuple(s + 1e-3 for s in speeds) if self.batched else speeds
+
+
+@dataclass(frozen=True)
+class OutOfRangeParams(PidParams):
+    GROUP = 'out_of_range'
+    position_kp: float = spec(-1.0, '1/s^2', 'below its minimum', 0.0, 1e3)
+
+
+class OutOfRange(PidController):
+    Params = OutOfRangeParams
+
+
+BROKEN = [(NotFinite, 'commands', 'not four finite speeds'),
+          (TooFast, 'commands', 'not four finite speeds in [0,'),
+          (Noisy, 'determinism', 'the same flight twice gave other commands'),
+          (Climbs, 'hover', 'from the hover state it drifted'),
+          (Remembers, 'reset', 'after reset() its commands differ'),
+          (Relabels, 'telemetry', 'its telemetry labels changed'),
+          (Forgets, 'retune', 'after a retune with the same parameters'),
+          (BatchOnly, 'batched', 'its batched form differs from world 0'),
+          (OutOfRange, 'group', 'out_of_range.position_kp: -1.0 is below the minimum')]
+
+
+@pytest.mark.parametrize('cls, check, words', BROKEN, ids=[c.__name__ for c, _, _ in BROKEN])
+def test_a_broken_copy_fails_the_check_of_what_it_breaks_in_one_line(cls, check, words):
+    entry = Registered(cls, cls.__name__, 'broken on purpose')
+    with pytest.raises(ContractError) as error:
+        check_controller(entry, checks=[check])
+    message = str(error.value)
+    assert words in message and message.startswith(f'{cls.__name__}: ') and '\n' not in message
+    assert check_controller(Registered(PidController, 'PID', ''), checks=[check]) == [check]
