@@ -213,8 +213,9 @@ CHECKS = {'group': check_group, 'commands': check_commands, 'determinism': check
 
 def check_controller(what: Union[str, Registered], duration: float = 3.0,
                      checks: Sequence[str] = tuple(CHECKS)) -> List[str]:
-    """Run ``checks`` on a controller; return their names, or raise ContractError (one line)."""
+    """Run ``checks`` on a controller; return the names of those run, or raise ContractError."""
     subject = _Subject(what)
-    for name in checks:
+    ran = [n for n in checks if n != 'batched' or subject.entry.cls.BATCHED]
+    for name in ran:  # (one without the batched form: no batched check)
         CHECKS[name](subject, duration)
-    return list(checks)
+    return ran

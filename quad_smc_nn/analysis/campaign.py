@@ -23,92 +23,25 @@ import ctypes
 import fcntl
 import hashlib
 import json
-import math
 import os
 import socket
+import sys
 import time
 from typing import Any, Callable, Dict, Iterator, List, Mapping, Optional, Sequence, Tuple
 
-from quad_smc_nn.core.controllers import CONTROLLERS
-from quad_smc_nn.core.offline import shared_sim
+from quad_smc_nn.analysis.campaign_plan import (  # noqa: F401 (re-exported: the plan)
+    batch_key, batched_groups, CampaignError, chunk_size, CHUNKS_PER_WORKER, feature_key,
+    MAX_CHUNK, MIN_CHUNK, plan, unbatched_line)
 from quad_smc_nn.core.scenario import Scenario
 from quad_smc_nn.progress import Progress
 
 ENGINES = ('local', 'ray')
-# Largest batch: the lean 40 s logs of 1,536 worlds are ~1.6 GB per process; the array
-# core is fastest per world between about 1,000 and 2,000 worlds (numpy calls amortised,
-# the state still in cache).
-MAX_CHUNK = 1536
-MIN_CHUNK = 64  # smaller batches pay numpy's per-call overhead more than they balance
-CHUNKS_PER_WORKER = 1  # the largest batches; plan() makes the count a multiple of the workers
 STORE_FORMAT = 1
 RESULTS, MANIFEST, LOCK = 'results.jsonl', 'manifest.json', 'lock'
 # Ray kept local and quiet unless told otherwise (no usage reports, no dashboard).
 RAY_ENV = {'RAY_USAGE_STATS_ENABLED': '0'}
 
 Work = Callable[[List[Scenario], bool], List[Dict[str, Any]]]
-
-
-class CampaignError(ValueError):
-    """Bad campaign input (a changed argument, a missing engine): one line for the user."""
-
-
-def batch_key(scenario: Scenario) -> Tuple:
-    """Return what worlds must share to fly in one batch (the array core's rule)."""
-    return (shared_sim(scenario.sim), CONTROLLERS[scenario.controller.kind].cls.__name__)
-
-
-def feature_key(scenario: Scenario) -> Tuple:
-    """Return which optional parts of the plant a world exercises (sorts chunks)."""
-    d = scenario.disturbance
-    return (bool(d.wind_x or d.wind_y or d.wind_z), d.gust_std > 0.0, d.payload_mass > 0.0,
-            bool(d.has_noise), scenario.sim.motor_time_constant > 0.0, scenario.controller.kind)
-
-
-def chunk_size(flights: int, workers: int) -> int:
-    """Return the default chunk size: a few chunks per worker, within the batch limits."""
-    per = math.ceil(flights / max(1, workers * CHUNKS_PER_WORKER))
-    return max(MIN_CHUNK, min(MAX_CHUNK, per))
-
-
-def batched_groups(scenarios: Sequence[Scenario], min_batch: int) -> set:
-    """Return the batch keys of the groups of at least ``min_batch`` worlds."""
-    sizes: Dict[Tuple, int] = {}
-    for s in scenarios:
-        key = batch_key(s)
-        sizes[key] = sizes.get(key, 0) + 1
-    return {k for k, n in sizes.items() if n >= min_batch}
-
-
-def plan(scenarios: Sequence[Scenario], indices: Sequence[int], size: int,
-         workers: int = 1) -> List[List[int]]:
-    """
-    Return chunks of ``indices`` (into ``scenarios``) of at most ``size``, largest first.
-
-    Each group of batch-compatible worlds is cut into near-equal pieces, so that no
-    chunk is a small remainder; within a group the worlds are sorted by
-    :func:`feature_key`, so that a chunk mostly exercises one part of the plant. With
-    ``workers`` the chunk count is made a multiple of it where the groups allow (the
-    group with the largest pieces is cut once more), so that no worker waits alone for
-    a last chunk at the end.
-    """
-    if size < 1:
-        raise CampaignError(f'the chunk size must be at least 1, got {size}')
-    groups: Dict[Tuple, List[int]] = {}
-    for i in indices:
-        groups.setdefault(batch_key(scenarios[i]), []).append(i)
-    members = list(groups.values())
-    pieces = [math.ceil(len(m) / size) for m in members]
-    while workers > 1 and sum(pieces) % workers and any(
-            len(m) > p for m, p in zip(members, pieces)):
-        largest = max(range(len(members)), key=lambda g: len(members[g]) / pieces[g])
-        pieces[largest] += 1
-    out = []
-    for group, count in zip(members, pieces):
-        group.sort(key=lambda i: (feature_key(scenarios[i]), i))
-        bounds = [round(k * len(group) / count) for k in range(count + 1)]
-        out += [group[a:b] for a, b in zip(bounds, bounds[1:])]
-    return sorted(out, key=len, reverse=True)
 
 
 def campaign_key(scenarios: Sequence[Scenario]) -> str:
@@ -423,6 +356,9 @@ def run(scenarios: Sequence[Scenario], work: Work, jobs: int = 2,
             count = workers(engine, jobs, address)
             chunks = plan(scenarios, missing, chunk or chunk_size(len(missing), count), count)
             batched = batched_groups(scenarios, min_batch)
+            line = unbatched_line([scenarios[i] for i in missing])
+            if line:
+                print(line, file=sys.stderr, flush=True)
             jobs_list = [(n, [scenarios[i] for i in c], batch_key(scenarios[c[0]]) in batched)
                          for n, c in enumerate(chunks)]
             finished = (_local(work, jobs_list, count, stops) if engine == 'local'

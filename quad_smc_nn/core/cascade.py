@@ -107,6 +107,7 @@ class CascadedController:
 
     kind = ''
     Params: type = type(None)  # the class of its own parameter group (a ParamGroup)
+    BATCHED = True  # it has the batched form (arrays, a world each); False: world by world
     # Kept across a retune (retuned): these attributes whole, and each element i of a
     # RESTARTS attribute unless the tuning field RESTARTS[attribute][i] changed.
     CARRIES: Tuple[str, ...] = ('roll_filter', 'pitch_filter', 'omega_bar')

@@ -191,13 +191,21 @@ def fly_groups(scenarios: Sequence[Scenario], keys: Optional[Sequence[str]] = No
     Fly many scenarios at once as arrays, one batch per controller class.
 
     Return (indices into ``scenarios``, the batch's log) per batch; in a batch's
-    log the worlds are the last axis (``t`` is shared).
+    log the worlds are the last axis (``t`` is shared). A controller without the
+    batched form (``BATCHED`` false) is flown world by world, each a batch of one.
     """
     groups: Dict[type, List[int]] = {}
     for i, s in enumerate(scenarios):
         groups.setdefault(CONTROLLERS[s.controller.kind].cls, []).append(i)
-    return [(indices, _fly([scenarios[i] for i in indices], True, keys))
-            for indices in groups.values()]
+    out = []
+    for cls, indices in groups.items():
+        if cls.BATCHED:
+            out.append((indices, _fly([scenarios[i] for i in indices], True, keys)))
+            continue
+        for i in indices:
+            log = _fly([scenarios[i]], False, keys)
+            out.append(([i], {k: v if k == 't' else v[..., None] for k, v in log.items()}))
+    return out
 
 
 def fly_batch(scenarios: Sequence[Scenario],

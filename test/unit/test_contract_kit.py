@@ -110,3 +110,30 @@ def test_a_broken_copy_fails_the_check_of_what_it_breaks_in_one_line(cls, check,
     message = str(error.value)
     assert words in message and message.startswith(f'{cls.__name__}: ') and '\n' not in message
     assert check_controller(Registered(PidController, 'PID', ''), checks=[check]) == [check]
+
+
+def test_a_controller_without_the_batched_form_is_flown_world_by_world(monkeypatch):
+    from quad_smc_nn.analysis import campaign
+    from quad_smc_nn.analysis.flight_metrics import fly_metrics
+    from quad_smc_nn.core.offline import fly, fly_batch
+    from quad_smc_nn.core.scenario import Scenario
+    scenarios = [Scenario().with_(sim={'duration': 0.5}, controller={'kind': kind},
+                                  disturbance={'wind_x': wind})
+                 for kind in ('pid', 'smc_nn') for wind in (0.0, 1.0)]
+    long = [s.with_(sim={'duration': 10.5}) for s in scenarios[:2]]  # PID (metrics: > 10 s)
+    batched, with_batch = fly_batch(scenarios), fly_metrics(long)
+    assert len(campaign.batched_groups(scenarios, 2)) == 2
+    assert campaign.unbatched_line(scenarios) is None
+    monkeypatch.setattr(PidController, 'BATCHED', False)
+    assert len(campaign.batched_groups(scenarios, 2)) == 1  # PID's group flies one by one
+    assert campaign.unbatched_line(scenarios) == ('campaign: no batched form, flown world by '
+                                                  'world: pid (2 flights)')
+    for log, one, scenario in zip(fly_batch(scenarios), batched, scenarios):
+        exact = fly(scenario) if scenario.controller.kind == 'pid' else one
+        for key in ('position', 'rotor_speeds', 'final_state'):
+            assert log[key].shape == one[key].shape
+            np.testing.assert_array_equal(log[key], exact[key])
+    for got, want in zip(fly_metrics(long), with_batch):  # the campaign's path
+        assert got.keys() == want.keys()
+        assert got['rmse_3d'] == pytest.approx(want['rmse_3d'], rel=1e-9)
+    assert 'batched' not in check_controller('pid', duration=0.5)
