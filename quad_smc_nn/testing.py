@@ -62,7 +62,7 @@ def _scenario(trajectory: str, gain: float, duration: float, **sim) -> Scenario:
 
 def _fly(subject: _Subject, scenario: Scenario, controller=None,
          each: Callable = None) -> List[tuple]:
-    """Fly the closed loop; return every command (``each(controller)`` after each)."""
+    """Fly the closed loop; return every command (``each(controller, state)`` after each)."""
     sim = scenario.sim
     controller = controller or subject.build(scenario)
     plant = Quadrotor(scenario.vehicle, sim, scenario.disturbance)
@@ -74,12 +74,12 @@ def _fly(subject: _Subject, scenario: Scenario, controller=None,
         speeds = tuple(float(v) for v in controller.compute(
             plant.measure(), reference.sample(k * sim.control_period)))
         commands.append(speeds)
-        if each is not None:
-            each(controller)
         if not all(math.isfinite(v) for v in speeds):
             return commands
         plant.command(speeds)
         plant.step(sim.steps_per_control)
+        if each is not None:
+            each(controller, plant.state)
     return commands
 
 
@@ -121,19 +121,13 @@ def check_hover(subject: _Subject, duration: float) -> None:
     """From the hover state, the vehicle holds the hover point."""
     scenario = _scenario('hover', 0.0, duration, start='on_path').with_(
         trajectory={'hover_z': 1.0})
-    controller = subject.build(scenario)
-    plant = Quadrotor(scenario.vehicle, scenario.sim, scenario.disturbance)
-    reference = make_trajectory(scenario.trajectory)
-    plant.start_on(reference.sample(0.0))
-    worst = 0.0
-    for k in range(int(round(duration * scenario.sim.control_rate))):
-        plant.command(controller.compute(plant.measure(), reference.sample(0.0)))
-        plant.step(scenario.sim.steps_per_control)
-        x = plant.state
-        worst = max(worst, math.dist((x[X], x[Y], x[Z]), (0.0, 0.0, 1.0)))
-    if not worst <= HOVER_TOLERANCE:
-        raise ContractError(f'{subject.name}: from the hover state it drifted {worst:.3g} m '
-                            f'from the hover point (at most {HOVER_TOLERANCE} m)')
+    distances = []
+    _fly(subject, scenario, each=lambda controller, x: distances.append(
+        math.dist((x[X], x[Y], x[Z]), (0.0, 0.0, 1.0))))
+    if not max(distances) <= HOVER_TOLERANCE:
+        raise ContractError(f'{subject.name}: from the hover state it drifted '
+                            f'{max(distances):.3g} m from the hover point (at most '
+                            f'{HOVER_TOLERANCE} m)')
 
 
 def check_reset(subject: _Subject, duration: float) -> None:
@@ -151,7 +145,7 @@ def check_telemetry(subject: _Subject, duration: float) -> None:
     """Telemetry: the same labels at every sample, finite values, one per label."""
     seen: Dict[tuple, int] = {}
 
-    def look(controller):
+    def look(controller, _):
         telemetry = controller.telemetry()
         labels = telemetry_labels(telemetry)
         values = [v for section in telemetry.values() for v in section]

@@ -9,20 +9,18 @@ when the folder is on sys.path (PYTHONPATH), as an installed package would be.
 from dataclasses import dataclass
 
 from quad_smc_nn.core.cascade import Registered
-from quad_smc_nn.core.controllers import PidController
+from quad_smc_nn.core.controllers import PidController, PidParams
 from quad_smc_nn.core.params import ParamGroup, spec
 
 
 @dataclass(frozen=True)
-class FixturePdParams(ParamGroup):
-    """The fixture's group: PD on position, PD on attitude."""
+class FixturePdParams(PidParams):
+    """The fixture's group: the PID's fields under its own name, the integral off."""
 
     GROUP = 'fixture_pd'
     position_kp: float = spec(8.0, '1/s^2', 'position proportional gain', 0.0, 1e3)
     position_ki: float = spec(0.0, '1/s^3', 'position integral gain (off)', 0.0, 1e3)
     position_kd: float = spec(5.0, '1/s', 'position derivative gain', 0.0, 1e3)
-    attitude_kp: float = spec(400.0, '1/s^2', 'attitude proportional gain', 0.0, 1e5)
-    attitude_kd: float = spec(40.0, '1/s', 'attitude derivative gain', 0.0, 1e4)
     integral_limit: float = spec(0.0, 'm s', 'position integrator clamp', 0.0, 1e3)
 
 
