@@ -186,7 +186,8 @@ def aside(call: Callable, *args, **kwargs):
         worker.start()  # (its mask is this one, inherited)
     finally:
         signal.pthread_sigmask(signal.SIG_SETMASK, mask)
-    worker.join()  # (interrupted by a signal to this thread for its handler, then on)
+    while worker.is_alive():  # woken every 50 ms: a signal this thread took is handled then
+        worker.join(0.05)  # (a wait for a lock is not always cut short by one)
     if 'error' in outcome:
         raise outcome['error']
     return outcome.get('value')
