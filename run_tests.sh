@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Set up .venv, then run the test suite with ROS traffic kept on this machine.
-# Arguments are passed to pytest (e.g. ./run_tests.sh -k flake8 -x).
+# Arguments are passed to pytest (e.g. ./run_tests.sh -k flake8 -x); without any, the
+# example plugins' tests run after the suite (examples/run_tests.sh).
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -22,5 +23,9 @@ rc=0
 if [ "$rc" -eq 5 ]; then
   echo 'run_tests.sh: pytest collected no tests; that is a failure' >&2
   exit 1
+fi
+# The whole suite (no arguments): then each example plugin, installed as a user's package.
+if [ "$#" -eq 0 ]; then
+  examples/run_tests.sh || { one=$?; [ "$rc" -ne 0 ] || rc="$one"; }
 fi
 exit "$rc"

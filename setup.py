@@ -50,5 +50,11 @@ setup(
             'pid = quad_smc_nn.core.controllers:PID',
             'ismc_adaptive = quad_smc_nn.core.controllers:ISMC_A',
         ],
+        'quad_smc_nn.trajectories': [
+            'circle = quad_smc_nn.core.trajectories:Circle',
+            'spiral = quad_smc_nn.core.trajectories:Spiral',
+            'lemniscate = quad_smc_nn.core.trajectories:Lemniscate',
+            'hover = quad_smc_nn.core.trajectories:Hover',
+        ],
     },
 )

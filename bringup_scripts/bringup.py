@@ -19,12 +19,13 @@ from bringup_scripts.orchestrator import (check_free_space, domain_id, RecordSto
 from bringup_scripts.scenario_args import add_scenario_options, scenario_from_args
 from quad_smc_nn.analysis.campaign import CampaignError
 from quad_smc_nn.analysis.study import (PAPER_CASES, paper_matrix, PAPER_TRAJECTORIES, parse_case,
+                                        parse_trajectory,
                                         run_name)
 from quad_smc_nn.bag.flight_log import EvaluationError
 from quad_smc_nn.core.controllers import CONTROLLERS, PLUGIN_PROBLEMS
 from quad_smc_nn.core.params import ParameterError
 from quad_smc_nn.core.scenario import Scenario
-from quad_smc_nn.core.trajectories import TRAJECTORIES
+from quad_smc_nn.core.trajectories import PLUGIN_PROBLEMS as TRAJECTORY_PROBLEMS, TRAJECTORIES
 from quad_smc_nn.protocols.outcome import Outcome
 from quad_smc_nn.protocols.stops import for_process, StopRequested
 from quad_smc_nn.ros import topics
@@ -112,8 +113,8 @@ def parse_args(argv):
     add_flight_options(run)
     run.add_argument('--controller', choices=(*CONTROLLERS, *PLUGIN_PROBLEMS), default=None,
                      help='controller.kind (quad_bringup controllers lists them)')
-    run.add_argument('--trajectory', choices=tuple(TRAJECTORIES),
-                     default=None)
+    run.add_argument('--trajectory', type=parse_trajectory, default=None, metavar='NAME',
+                     help='trajectory.kind (quad_bringup trajectories lists them)')
     run.add_argument('--gains', type=float, default=None,
                      help="the paper's disturbance gains A = B = C = D")
     run.add_argument('--writer-history', type=float, default=None, metavar='S',
@@ -122,6 +123,7 @@ def parse_args(argv):
     run.add_argument('--name', default=None, help='run name (default from the scenario)')
     run.add_argument('--out', default=None, help='output folder (default: results/runs/NAME)')
     sub.add_parser('controllers', help='list the controllers: built in and from other packages')
+    sub.add_parser('trajectories', help='list the trajectories: built in and from other packages')
     study = sub.add_parser('study', help='fly a study matrix through the graph')
     add_flight_options(study)
     study.add_argument('--paper', action='store_true', required=True,
@@ -134,8 +136,8 @@ def parse_args(argv):
                        metavar='CONTROLLER:GAIN',
                        help="fly only these cases of the paper's matrix, e.g. smc:0.8 "
                        'smc_nn:0 smc_nn:0.8 (the nine runs of SPEC 11)')
-    study.add_argument('--trajectories', nargs='+', choices=PAPER_TRAJECTORIES,
-                       default=list(PAPER_TRAJECTORIES))
+    study.add_argument('--trajectories', nargs='+', type=parse_trajectory, metavar='NAME',
+                       default=list(PAPER_TRAJECTORIES), help="default: the paper's three")
     study.add_argument('--out', default='results/graph_study', help='output folder '
                        '(default: %(default)s)')
     study.add_argument('--jobs', type=int, default=os.cpu_count() or 1,
@@ -144,7 +146,7 @@ def parse_args(argv):
                        'instance')
     cli.add_engine_options(study)
     args = parser.parse_args(argv)
-    if args.command == 'controllers':
+    if args.command in LISTINGS:
         return args
     try:
         args.domain = domain_id(args.domain_id if args.domain_id is not None
@@ -209,14 +211,26 @@ def list_controllers() -> int:
     return 0
 
 
+def list_trajectories() -> int:
+    """Print every registered trajectory and every one left out (with why); return 0."""
+    for name, cls in TRAJECTORIES.items():
+        print(f'{name:16} {cls.doc}')
+    for line in TRAJECTORY_PROBLEMS.values():
+        print(f'left out: {line}')
+    return 0
+
+
+LISTINGS = {'controllers': list_controllers, 'trajectories': list_trajectories}
+
+
 def main(argv=None, stops=None) -> int:
     """Run quad_bringup; return the exit code (docs/graph.md, "Exit codes")."""
     stops = stops or for_process()  # SIGINT and SIGTERM are recorded, never raised
     args = parse_args(sys.argv[1:] if argv is None else argv)
     args.stops = stops
     outcome = Outcome()
-    if args.command == 'controllers':
-        return list_controllers()
+    if args.command in LISTINGS:
+        return LISTINGS[args.command]()
     try:
         stops.check()
         if args.command == 'study':

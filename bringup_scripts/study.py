@@ -20,10 +20,10 @@ import numpy as np
 from quad_smc_nn.analysis import beyond, campaign, plots, robustness
 from quad_smc_nn.analysis.flight_metrics import flight_metrics
 from quad_smc_nn.analysis.study import (evaluate_run, PAPER_CASES, paper_matrix,
-                                        PAPER_TRAJECTORIES, parse_case, run_name, text_table,
-                                        write_report)
+                                        PAPER_TRAJECTORIES, parse_case, parse_trajectory,
+                                        run_name, text_table, write_report)
 from quad_smc_nn.core.offline import FlightDiverged, fly
-from quad_smc_nn.core.params import ParameterError
+from quad_smc_nn.core.params import ControllerFailed, ParameterError
 from quad_smc_nn.core.scenario import Scenario
 from quad_smc_nn.files import atomic_path, atomic_write, remove_temporaries
 from quad_smc_nn.protocols.stops import for_process, StopRequested
@@ -87,7 +87,9 @@ def parse_args(argv):
                         help='robustness: seeds per controller, trajectory and condition '
                         '(default: %(default)s, giving 1,500 flights)')
     parser.add_argument('--trajectories', nargs='+', default=list(PAPER_TRAJECTORIES),
-                        choices=PAPER_TRAJECTORIES, help='trajectories to fly (default: all)')
+                        type=parse_trajectory, metavar='NAME',
+                        help="trajectories to fly (default: the paper's three; any registered, "
+                        'quad_bringup trajectories lists them)')
     parser.add_argument('--cases', nargs='+', type=parse_case, default=None,
                         metavar='CONTROLLER:GAIN',
                         help="offline: fly only these cases of the paper's matrix, e.g. "
@@ -202,7 +204,7 @@ def offline_main(args):
                 i = futures[future]
                 try:
                     results[i], logs[i] = future.result()
-                except FlightDiverged as err:
+                except (FlightDiverged, ControllerFailed) as err:
                     print(f'quad_study: {err}', file=sys.stderr)
                     return 1
                 except BrokenProcessPool:  # a worker killed while it started (a stop)

@@ -63,7 +63,7 @@
     viz:
       marker_rate: 20.0  # rate of /quad/markers in wall time (a viewer takes 10-30 Hz); 0: no markers [Hz (wall)]; range [0.0, 100.0]; settable at runtime
     trajectory:
-      kind: 'circle'  # reference: circle, spiral, lemniscate, hover (Table 3 and a hover point); one of circle, spiral, lemniscate, hover
+      kind: 'circle'  # reference: circle, spiral, lemniscate, hover (Table 3, a hover point and any from other packages); one of circle, spiral, lemniscate, hover
       hover_x: 0.0  # hover point x [m]; range [-10000.0, 10000.0]
       hover_y: 0.0  # hover point y [m]; range [-10000.0, 10000.0]
       hover_z: 1.0  # hover point z [m]; range [0.0, 10000.0]

@@ -1,7 +1,7 @@
 /**:
   ros__parameters:
     trajectory:
-      kind: 'circle'  # reference: circle, spiral, lemniscate, hover (Table 3 and a hover point); one of circle, spiral, lemniscate, hover; settable at runtime
+      kind: 'circle'  # reference: circle, spiral, lemniscate, hover (Table 3, a hover point and any from other packages); one of circle, spiral, lemniscate, hover; settable at runtime
       hover_x: 0.0  # hover point x [m]; range [-10000.0, 10000.0]; settable at runtime
       hover_y: 0.0  # hover point y [m]; range [-10000.0, 10000.0]; settable at runtime
       hover_z: 1.0  # hover point z [m]; range [0.0, 10000.0]; settable at runtime

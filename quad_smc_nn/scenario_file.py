@@ -10,9 +10,10 @@ and ``name``, as :meth:`Scenario.as_dict` writes them. A bag's
 
 from typing import Any, Dict
 
-from quad_smc_nn.core.controllers import ControllerParams
+from quad_smc_nn.core.controllers import ControllerParams, CONTROLLERS
 from quad_smc_nn.core.params import ParameterError
-from quad_smc_nn.core.scenario import Scenario
+from quad_smc_nn.core.scenario import Scenario, SECTIONS
+from quad_smc_nn.core.trajectories import TRAJECTORIES
 from quad_smc_nn.files import atomic_write
 import yaml
 
@@ -24,7 +25,8 @@ def read_sections(path: str, record: bool = False) -> Dict[str, Any]:
     Return the sections a scenario file sets (validated against the defaults).
 
     ``record``: the file is a bag's record, not input; one written before the groups per
-    controller (``controller.k1``) is read with each old name in its group (``smc.k1``).
+    controller (``controller.k1``) is read with each old name in its group (``smc.k1``),
+    and the groups of controllers not installed here are left out (:func:`installed`).
     """
     try:
         with open(path, encoding='utf-8') as stream:
@@ -36,7 +38,7 @@ def read_sections(path: str, record: bool = False) -> Dict[str, Any]:
     values = dict(_mapping(values))
     values.pop(CONVENTIONS_KEY, None)
     if record:
-        values = regrouped(values)
+        values = installed(regrouped(values), path)
     try:
         Scenario().with_(**values)
     except ParameterError as err:
@@ -74,6 +76,24 @@ def regrouped(values: Dict[str, Any]) -> Dict[str, Any]:
             group, name = new.split('.')
             out.setdefault(group, {}).setdefault(name, out['controller'].pop(old))
     return out
+
+
+def installed(values: Dict[str, Any], path: str) -> Dict[str, Any]:
+    """
+    Return a record's sections without the groups of controllers not registered here.
+
+    A bag records every registered controller's group; those of a package uninstalled
+    since did not fly (they are not the selected one's) and are left out. A bag flown by
+    a controller or along a trajectory that is not registered here is one line.
+    """
+    for what, registry, listing in (('controller', CONTROLLERS, 'controllers'),
+                                    ('trajectory', TRAJECTORIES, 'trajectories')):
+        kind = values[what].get('kind') if isinstance(values.get(what), dict) else None
+        if isinstance(kind, str) and kind not in registry:
+            raise ParameterError(f'{path}: flown by {what} {kind!r}, which is not registered '
+                                 'here (install the package that registers it; quad_bringup '
+                                 f'{listing} lists those that are)')
+    return {k: v for k, v in values.items() if k in SECTIONS or k == 'name'}
 
 
 def load(path: str, record: bool = False) -> Scenario:

@@ -1,16 +1,26 @@
 """
-The controller contract as checks a package's own tests call (docs/plugins.md).
+The controller and trajectory contracts as checks a package's own tests call (docs/plugins.md).
 
 ``check_controller(NAME)`` (a registered controller) or ``check_controller(ENTRY)`` (a
 :class:`quad_smc_nn.core.cascade.Registered` not registered yet) runs every check of
 :data:`CHECKS` offline, on the plant and the references of the package, and raises
 :class:`ContractError` with one line at the first that fails; it returns the names of
-the checks passed. No pytest, no ROS: call it from any test. This package's four
-controllers pass it in its own tests (test/unit/test_contract_kit.py).
+the checks passed. No pytest, no ROS: call it from any test. ``check_trajectory(NAME)``
+(or a Trajectory class) does the same for a trajectory. ``check_graph_flight(NAME)``
+flies a controller through the real graph (``quad_bringup run``: its processes over DDS
+on this machine) and checks that the lockstep flight is the offline one. This package's
+controllers and trajectories pass them in its own tests (test/unit/test_contract_kit.py,
+test/graph/test_plugin_flights.py).
 """
 
+import glob
 import math
-from typing import Callable, Dict, List, Sequence, Union
+import os
+import random
+import subprocess
+import sys
+import tempfile
+from typing import Callable, Dict, List, Optional, Sequence, Union
 
 import numpy as np
 from quad_smc_nn.core.cascade import Registered, telemetry_labels
@@ -19,13 +29,20 @@ from quad_smc_nn.core.params import ParameterError, ParamGroup
 from quad_smc_nn.core.plant import Quadrotor
 from quad_smc_nn.core.scenario import Scenario
 from quad_smc_nn.core.state import X, Y, Z
-from quad_smc_nn.core.trajectories import make_trajectory
+from quad_smc_nn.core.trajectories import (contract_check as trajectory_contract,
+                                           make_trajectory, PLUGIN_PROBLEMS, TRAJECTORIES)
 import yaml
 
 PAPER_CASES = tuple((trajectory, gain) for trajectory in ('circle', 'spiral', 'lemniscate')
                     for gain in (0.0, 0.8))
 HOVER_TOLERANCE = 0.05  # m: from the hover state, the vehicle stays this close to it
 BATCH_TOLERANCE = 1e-9  # relative: the batched form against the worlds flown alone
+# A trajectory's derivatives against central differences (step DIFFERENCE_STEP) over its
+# first DERIVATIVE_SPAN seconds: |analytic - difference| <= this x (1 + the largest value).
+DERIVATIVE_TOLERANCE = 1e-6
+DIFFERENCE_STEP = 1e-4  # s
+DERIVATIVE_SPAN = 60.0  # s
+GRAPH_TOLERANCE = 1e-6  # m: the lockstep graph's positions against the offline core's
 
 
 class ContractError(AssertionError):
@@ -213,3 +230,102 @@ def check_controller(what: Union[str, Registered], duration: float = 3.0,
     for name in ran:  # (one without the batched form: no batched check)
         CHECKS[name](subject, duration)
     return ran
+
+
+def _trajectory_class(what: Union[str, type]) -> type:
+    if not isinstance(what, str):
+        return what
+    if what in PLUGIN_PROBLEMS:
+        raise ContractError(PLUGIN_PROBLEMS[what])
+    if what not in TRAJECTORIES:
+        raise ContractError(f'{what!r} is not a registered trajectory (known: '
+                            f'{", ".join(TRAJECTORIES)})')
+    return TRAJECTORIES[what]
+
+
+def _fields(reference) -> np.ndarray:
+    """Return a Reference's 12 values (position, velocity, acceleration, yaw, its rates)."""
+    return np.array([*reference.position, *reference.velocity, *reference.acceleration,
+                     *reference[3:]], dtype=float)
+
+
+def check_trajectory(what: Union[str, type]) -> List[str]:
+    """
+    Check a trajectory (a registered name or a Trajectory class); return the checks run.
+
+    ``contract``: a Trajectory subclass built with no arguments whose sample of an array
+    of times is finite, field by field an array of those times; ``derivatives``: its
+    velocity, acceleration, yaw rate and yaw acceleration are the derivatives of its
+    position, velocity, yaw and yaw rate (central differences, DERIVATIVE_TOLERANCE);
+    ``scalar``: a float time gives what the array gives at that time (1e-12).
+    """
+    cls = _trajectory_class(what)
+    label = getattr(cls, 'name', '') or repr(cls)
+    broken = trajectory_contract(getattr(cls, 'name', ''), cls)
+    if broken:
+        raise ContractError(f'trajectory {label}: {broken}')
+    trajectory = cls()
+    t = np.linspace(0.0, DERIVATIVE_SPAN, 601) + 0.0123  # off any round knot time
+    at, ahead, behind = (_fields(trajectory.sample(t + d)) for d in (
+        0.0, DIFFERENCE_STEP, -DIFFERENCE_STEP))
+    slopes = (ahead - behind) / (2.0 * DIFFERENCE_STEP)
+    names = ('velocity', 'acceleration', 'yaw rate', 'yaw acceleration')
+    for name, analytic, of in zip(names, (at[3:6], at[6:9], at[10], at[11]),
+                                  (slopes[0:3], slopes[3:6], slopes[9], slopes[10])):
+        error = np.abs(np.asarray(analytic) - np.asarray(of))
+        bound = DERIVATIVE_TOLERANCE * (1.0 + np.abs(analytic).max())
+        if error.max() > bound:
+            k = np.unravel_index(error.argmax(), error.shape)[-1]
+            raise ContractError(f'trajectory {label}: its {name} is not the derivative (at t = '
+                                f'{t[k]:.3f} s off by {error.max():.3g}, bound {bound:.3g})')
+    for k in (0, 137, 600):
+        one = _fields(trajectory.sample(float(t[k])))
+        if not np.allclose(one, at[:, k], rtol=1e-12, atol=1e-12):
+            raise ContractError(f'trajectory {label}: sample({t[k]:.3f}) differs from the same '
+                                'time in an array of times')
+    return ['contract', 'derivatives', 'scalar']
+
+
+def check_graph_flight(name: str, trajectory: str = 'circle', duration: float = 3.0,
+                       gain: float = 0.8, out: Optional[str] = None) -> float:
+    """
+    Fly controller ``name`` through the real graph in lockstep and the same flight offline.
+
+    Runs ``quad_bringup run`` of this interpreter's environment (its nodes in their own
+    processes, over DDS kept on this machine: ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and
+    ROS_DOMAIN_ID, a random one unless set), reads its bag and raises ContractError
+    unless every recorded position is the offline core's within GRAPH_TOLERANCE; returns
+    the largest difference (m). ``out``: where the run goes (else a temporary folder).
+    """
+    from quad_smc_nn.bag.flight_log import flight_log, load_scenario
+    from quad_smc_nn.core.offline import fly
+
+    if name not in CONTROLLERS:
+        _Subject(name)  # its one line
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    env.setdefault('ROS_DOMAIN_ID', str(random.randint(1, 101)))
+    with tempfile.TemporaryDirectory(prefix='quad_kit_') as scratch:
+        folder = out or os.path.join(scratch, 'run')
+        program = os.path.join(os.path.dirname(sys.executable), 'quad_bringup')
+        run = subprocess.run(
+            [program, 'run', '--controller', name, '--trajectory', trajectory, '--gains',
+             str(gain), '--duration', str(duration), '--time-mode', 'lockstep', '--no-eval',
+             '--quiet', '--out', folder], capture_output=True, text=True, env=env,
+            timeout=120 + 20 * duration)
+        if run.returncode != 0:
+            last = (run.stderr.strip().splitlines() or ['(nothing on stderr)'])[-1]
+            raise ContractError(f'{name}: its graph flight failed (exit {run.returncode}): '
+                                f'{last}')
+        bag = glob.glob(os.path.join(folder, 'bag', '*.mcap'))[0]
+        scenario = load_scenario(os.path.join(folder, 'bag', 'scenario.yaml'), record=True)
+        log, _ = flight_log(bag, scenario)
+    offline = fly(scenario, keys=('t', 'position'))
+    graph = np.asarray(log['state'], dtype=float)[:, [X, Y, Z]]
+    if len(graph) != len(offline['t']):
+        raise ContractError(f'{name}: the graph logged {len(graph)} samples, the offline core '
+                            f'{len(offline["t"])}')
+    difference = float(np.abs(graph - offline['position']).max())
+    if not difference <= GRAPH_TOLERANCE:
+        raise ContractError(f'{name}: its lockstep graph flight left the offline one by '
+                            f'{difference:.3g} m (at most {GRAPH_TOLERANCE} m)')
+    return difference

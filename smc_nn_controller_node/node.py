@@ -21,7 +21,7 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from quad_smc_nn.core.controllers import make_controller, telemetry_labels, TUNING_GROUPS
-from quad_smc_nn.core.params import SimParams, VehicleParams
+from quad_smc_nn.core.params import ControllerFailed, SimParams, VehicleParams
 from quad_smc_nn.core.trajectories import extrapolate
 from quad_smc_nn.protocols.control import (diagnostics, FUTURE, PositionHold, ReferenceBook,
                                            ReferenceWait, REPEAT, STALE, StallClock,
@@ -35,6 +35,7 @@ from quad_smc_nn.ros.runtime import run_node
 from quad_smc_nn.ros.writers import GraphWriter, writer_depth
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.task import Future
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import MultiDOFJointTrajectory
@@ -48,6 +49,7 @@ class ControllerNode(Node):
 
     def __init__(self):
         super().__init__('smc_nn_controller_node')
+        self.done, self.exit_code = Future(), 0  # run_node: a controller that raised ends it
         self.params = LiveParameters(self, [s for s in PARAMETERS if s.cls not in TUNING_GROUPS])
         own = next(s for s in PARAMETERS if s.cls is self.params['controller'].group)
         self.params.declare(own)  # the selected controller's group only
@@ -164,7 +166,15 @@ class ControllerNode(Node):
             self.get_logger().warning(say.line)
         elif say is not None:
             self.get_logger().info(say.line)
-        speeds = self.controller.compute(state, reference)
+        try:
+            speeds = self.controller.compute(state, reference)
+        except Exception as error:  # noqa: B902 - the node ends with this one line (exit 1)
+            if not self.done.done():
+                self.get_logger().fatal(str(ControllerFailed.of(
+                    self.params['controller'].kind, t, error)))
+                self.exit_code = 1
+                self.done.set_result(True)
+            return
         self.command = wire.rotor_speeds_to_joint_state_cdr(speeds, ns)
         self.command_pub.publish(self.command)  # the critical path; then the telemetry
         self.admission.answered(index)

@@ -15,12 +15,23 @@ from quad_smc_nn.analysis import beyond, metrics
 from quad_smc_nn.core.controllers import CONTROLLERS, PLUGIN_PROBLEMS
 from quad_smc_nn.core.flight_check import verdict
 from quad_smc_nn.core.scenario import Scenario
+from quad_smc_nn.core.trajectories import PLUGIN_PROBLEMS as TRAJECTORY_PROBLEMS, TRAJECTORIES
 from quad_smc_nn.files import atomic_write
 
 PAPER_TRAJECTORIES = ('circle', 'spiral', 'lemniscate')
 # (controller, A = B = C = D): the paper's three cases plus SMC without disturbance.
 PAPER_CASES = (('smc', 0.8), ('smc_nn', 0.0), ('smc_nn', 0.8), ('smc', 0.0))
 CONTROLLER_LABELS = {kind: entry.label for kind, entry in CONTROLLERS.items()}
+
+
+def parse_trajectory(text: str) -> str:
+    """Parse the name of a registered trajectory (argparse type)."""
+    if text in TRAJECTORY_PROBLEMS:
+        raise argparse.ArgumentTypeError(TRAJECTORY_PROBLEMS[text])
+    if text not in TRAJECTORIES:
+        raise argparse.ArgumentTypeError(f'{text!r}: the trajectory is one of '
+                                         f'{", ".join(TRAJECTORIES)}')
+    return text
 
 
 def parse_case(text: str) -> Tuple[str, float]:

@@ -271,7 +271,7 @@ RESERVED = ('name', 'vehicle', 'sim', 'disturbance', 'controller', 'trajectory',
             'graph', 'sim_node', 'controller_node', 'trajectory_node', 'viz')
 
 
-def contract_check() -> Callable[[object], Optional[str]]:
+def contract_check() -> Callable[[str, object], Optional[str]]:
     """
     Return a check of registry entries against the controller contract (one registry's).
 
@@ -281,7 +281,7 @@ def contract_check() -> Callable[[object], Optional[str]]:
     """
     groups: Dict[str, type] = {}
 
-    def check(entry) -> Optional[str]:
+    def check(name: str, entry) -> Optional[str]:
         if not isinstance(entry, Registered):
             return f'its object is a {type(entry).__name__}, not a Registered'
         cls = entry.cls

@@ -11,7 +11,7 @@ from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 from quad_smc_nn.core.controllers import CONTROLLERS, make_controller
-from quad_smc_nn.core.params import FlightDiverged, ParameterError, SimParams
+from quad_smc_nn.core.params import ControllerFailed, FlightDiverged, ParameterError, SimParams
 from quad_smc_nn.core.plant import Quadrotor
 from quad_smc_nn.core.scenario import Scenario
 from quad_smc_nn.core.state import PSI, X, Y, Z
@@ -163,7 +163,14 @@ def _fly(scenarios: Sequence[Scenario], batched: bool,
         ref, ref_row = _reference_columns(trajectories, kinds, t, worlds)
         # Floats: math.sin(inf) raises where numpy gives nan (a batch flies on).
         try:
-            plant.command(controller.compute(plant.measure(), ref))
+            speeds = controller.compute(plant.measure(), ref)
+        except Exception as error:  # noqa: B902 - a controller's failure, said in one line
+            if isinstance(error, (ValueError, OverflowError)) and not batched and not all(
+                    math.isfinite(v) for v in plant.state):
+                raise FlightDiverged.at(scenarios[0], t) from None
+            raise ControllerFailed.of(scenarios[0].controller.kind, t, error) from error
+        try:
+            plant.command(speeds)
         except (ValueError, OverflowError):
             if batched or all(math.isfinite(v) for v in plant.state):
                 raise

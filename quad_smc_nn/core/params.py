@@ -13,7 +13,8 @@ from dataclasses import dataclass, field, fields, replace
 import math
 from typing import Any, Dict, Mapping, Optional, Tuple
 
-from quad_smc_nn.core.trajectories import TRAJECTORIES
+from quad_smc_nn.core.plugins import CONTROLLERS_GROUP, first_line, origin
+from quad_smc_nn.core.trajectories import PLUGIN_PROBLEMS, TRAJECTORIES
 
 
 def spec(default, unit: str, doc: str, minimum: Optional[float] = None,
@@ -40,6 +41,16 @@ class FlightDiverged(ArithmeticError):
         """Return the error of a flight (named ``name``, if any) diverging after sim time t."""
         return cls(f'{name}: ' * bool(name) + 'the flight diverged (its state is no longer '
                    f'finite) after t = {t:.3f} s')
+
+
+class ControllerFailed(RuntimeError):
+    """A controller that raised in flight (one line: it, its package, when and the cause)."""
+
+    @classmethod
+    def of(cls, kind: str, t: float, error: BaseException) -> 'ControllerFailed':
+        """Return the error of controller ``kind`` raising ``error`` at sim time t."""
+        return cls(f'controller {kind!r} (package {origin(CONTROLLERS_GROUP, kind)}) raised at '
+                   f't = {t:.3f} s: {first_line(error)}')
 
 
 def short(value: Any, limit: int = 60) -> str:
@@ -259,8 +270,8 @@ class TrajectoryParams(ParamGroup):
     """Which reference to fly (Table 3), and the hover point."""
 
     GROUP = 'trajectory'
-    kind: str = spec('circle', '', 'reference: ' + ', '.join(TRAJECTORY_KINDS) + ' (Table 3 '
-                     'and a hover point)', choices=TRAJECTORY_KINDS)
+    kind: str = spec('circle', '', 'reference: ' + ', '.join(TRAJECTORY_KINDS) + ' (Table 3, '
+                     'a hover point and any from other packages)', choices=TRAJECTORY_KINDS)
     hover_x: float = spec(0.0, 'm', 'hover point x', -1e4, 1e4)
     hover_y: float = spec(0.0, 'm', 'hover point y', -1e4, 1e4)
     hover_z: float = spec(1.0, 'm', 'hover point z', 0.0, 1e4)
@@ -269,6 +280,11 @@ class TrajectoryParams(ParamGroup):
     takeoff_blend: float = spec(0.0, 's', 'smooth take-off: blend from rest at the origin into '
                                 'the reference over this long (quintic), at least 0.001 s; '
                                 '0 = the paper (none)', 0.0, 1e3)
+
+    def __post_init__(self):
+        if isinstance(self.kind, str) and self.kind in PLUGIN_PROBLEMS:  # asked for by name
+            raise ParameterError(f'trajectory.kind: {PLUGIN_PROBLEMS[self.kind]}')
+        super().__post_init__()
 
     def check(self):
         # The blend's second derivative divides by its duration squared: a positive one

@@ -1,16 +1,21 @@
 """
 The paper's references (Table 3) and a hover point, with analytic derivatives.
 
-Contract (tested for every entry of :data:`TRAJECTORIES`): ``sample(t)`` returns a
-:class:`Reference` whose velocity and acceleration are the exact first and
-second time derivatives of its position, and likewise for the yaw. ``t`` is a
-float or a numpy array of times (then every field is an array of that shape).
+Contract (docs/plugins.md; the kit's ``check_trajectory`` tests it, every entry of
+:data:`TRAJECTORIES` passes it): a :class:`Trajectory` subclass, built with no
+arguments, whose ``sample(t)`` returns a :class:`Reference` whose velocity and
+acceleration are the exact first and second time derivatives of its position (world
+frame, m), and likewise for the yaw (rad). ``t`` is a float or a numpy array of times
+(then every field is an array of that shape). The registry is the entry-point group
+``quad_smc_nn.trajectories`` (this package's four in setup.py, as a plugin's).
 """
 
 import math
-from typing import Dict, NamedTuple, Tuple, Type
+from typing import Dict, NamedTuple, Optional, Tuple, Type
 
+import numpy as np
 from quad_smc_nn.core.ops import ops_of
+from quad_smc_nn.core.plugins import first_line, load as load_plugins
 
 
 class Reference(NamedTuple):
@@ -120,8 +125,39 @@ class Hover(Trajectory):
                          zero + self.yaw, zero, zero)
 
 
-TRAJECTORIES: Dict[str, Type[Trajectory]] = {
-    cls.name: cls for cls in (Circle, Spiral, Lemniscate, Hover)}
+TRAJECTORIES_GROUP = 'quad_smc_nn.trajectories'
+OWN = {cls.name: cls for cls in (Circle, Spiral, Lemniscate, Hover)}
+PROBE_TIMES = (0.0, 1.0, 10.0)  # s: where a registered trajectory must give a finite reference
+
+
+def contract_check(name: str, cls) -> Optional[str]:
+    """Return what breaks the trajectory contract in a registry entry, or None."""
+    if not (isinstance(cls, type) and issubclass(cls, Trajectory)):
+        return f'its object {cls!r} is not a Trajectory subclass'
+    if not (isinstance(cls.name, str) and cls.name):
+        return 'its class sets no name'
+    if cls.name != name:
+        return f'its name is {cls.name!r}, not {name!r} as its entry point says'
+    try:
+        reference = cls().sample(np.array(PROBE_TIMES))
+    except Exception as error:  # noqa: B902 - any failure of a plugin's code is its own
+        return f'built with no arguments and sampled, it raised {first_line(error)}'
+    if not isinstance(reference, Reference):
+        return f'sample(t) returned a {type(reference).__name__}, not a Reference'
+    values = [*reference.position, *reference.velocity, *reference.acceleration,
+              *reference[3:]]
+    shapes = {np.shape(v) for v in values}
+    if len(values) != 12 or shapes != {(len(PROBE_TIMES),)}:
+        return 'sample(t) of an array of times did not give three 3-vectors and three yaw ' \
+            'values, each an array of those times'
+    if not np.isfinite(np.asarray(values, dtype=float)).all():
+        return f'sample(t) is not finite at t = {", ".join(map(str, PROBE_TIMES))} s'
+    return None
+
+
+TRAJECTORIES: Dict[str, Type[Trajectory]]
+TRAJECTORIES, PLUGIN_PROBLEMS = load_plugins(TRAJECTORIES_GROUP, contract_check, OWN,
+                                             what='trajectory')
 
 
 class Shifted(Trajectory):

@@ -67,12 +67,18 @@ def test_broken_plugins_beside_the_others_break_nothing_but_themselves(tmp_path)
     left_out = [line for line in listed.stdout.splitlines() if line.startswith('left out: ')]
     assert len(left_out) == 4 and any('quad-fixture-clash and quad-smc-nn' in x for x in left_out)
     assert 'fixture_pd' in listed.stdout and 'smc_nn' in listed.stdout
-    asked = _run('quad_bringup', 'run', '--controller', 'pid', '--out', str(tmp_path / 'x'),
-                 env=env)
-    lines = [x for x in asked.stderr.splitlines() if x.strip()]
-    assert asked.returncode == 2 and len(lines) == 1, asked.stderr
-    assert "'pid' is claimed by quad-fixture-clash and quad-smc-nn" in lines[0]
-    assert not (tmp_path / 'x').exists()
+    assert "'pid' is claimed by quad-fixture-clash and quad-smc-nn: quad-smc-nn's is used" in (
+        listed.stdout)
+    for flag, name, cause in (('--controller', 'fixture_bad_default', 'is below the minimum'),
+                              ('--trajectory', 'fixture_not_finite', 'is not finite')):
+        asked = _run('quad_bringup', 'run', flag, name, '--out', str(tmp_path / 'x'), env=env)
+        lines = [x for x in asked.stderr.splitlines() if x.strip()]
+        assert asked.returncode == 2 and len(lines) == 1, asked.stderr
+        assert f"'{name}' (package quad-fixture-clash" in lines[0] and cause in lines[0]
+        assert not (tmp_path / 'x').exists()
+    trajectories = _run('quad_bringup', 'trajectories', env=env)
+    assert trajectories.returncode == 0 and 'fixture_line' in trajectories.stdout
+    assert trajectories.stdout.count('left out: ') == 5
     broken = _run('quad_study', '--offline', '--cases', 'fixture_broken:0', '--out',
                   str(tmp_path / 'y'), env=env)
     assert broken.returncode == 2 and 'cannot be loaded: ImportError' in broken.stderr
@@ -80,3 +86,34 @@ def test_broken_plugins_beside_the_others_break_nothing_but_themselves(tmp_path)
                   '--trajectories', 'circle', '--duration', '2', '--out', str(tmp_path / 'z'),
                   '--no-plots', env=env)
     assert others.returncode == 0, others.stderr[-3000:]
+
+
+def test_the_kit_flies_each_controller_through_the_graph_as_offline():
+    """check_graph_flight: the built-ins and a plugin, along a plugin's trajectory too."""
+    cases = [('smc_nn', 'circle'), ('smc', 'spiral'), ('pid', 'lemniscate'),
+             ('ismc_adaptive', 'circle'), ('fixture_pd', 'fixture_line')]
+    code = ('import json, sys; from quad_smc_nn.testing import check_graph_flight; '
+            f'print(json.dumps([check_graph_flight(k, t, duration=2.0) for k, t in {cases!r}]))')
+    kit = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         env=_env('good'), timeout=600)
+    assert kit.returncode == 0, kit.stderr[-3000:]
+    differences = json.loads(kit.stdout.strip().splitlines()[-1])
+    assert len(differences) == len(cases) and max(differences) <= 1e-6
+
+
+def test_a_plugin_that_raises_in_flight_fails_the_flight_in_one_line(tmp_path):
+    env = _env('good', 'broken')
+    said = ("controller 'fixture_raises' (package quad-fixture-clash) raised at t = 0.552 s: "
+            'ZeroDivisionError: fixture: a bug in compute')
+    offline = _run('quad_study', '--offline', '--cases', 'fixture_raises:0', '--trajectories',
+                   'circle', '--duration', '3', '--no-plots', '--out', str(tmp_path / 'o'),
+                   env=env)
+    assert offline.returncode == 1 and offline.stderr.strip().splitlines()[-1] == (
+        f'quad_study: {said}'), offline.stderr[-2000:]
+    graph = _run('quad_bringup', 'run', '--controller', 'fixture_raises', '--duration', '3',
+                 '--no-eval', '--quiet', '--out', str(tmp_path / 'g'), env=env)
+    assert graph.returncode == 1 and 'smc_nn_controller_node' in graph.stderr
+    log = (tmp_path / 'g' / 'logs' / 'smc_nn_controller_node.log').read_text()
+    assert [x for x in log.splitlines() if x.startswith(('[FATAL]', '[WARN]', '[ERROR]'))] == [
+        x for x in log.splitlines() if x.endswith(said)]  # that one line, no traceback
+    assert 'Traceback' not in graph.stderr + log

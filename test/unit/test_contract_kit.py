@@ -1,6 +1,8 @@
 """
 The contract kit (quad_smc_nn/testing.py): every built-in passes, each broken copy fails.
 
+Controllers and trajectories alike.
+
 Each broken copy below breaks one rule of the contract in the way a plugin could; the
 check of that rule must fail on it with one line, and the checks of the other rules
 must not mind it (so that a failure points at its cause).
@@ -13,8 +15,10 @@ import numpy as np
 import pytest
 from quad_smc_nn.core.cascade import Registered
 from quad_smc_nn.core.controllers import CONTROLLERS, PidController, PidParams
+from quad_smc_nn.core.ops import ops_of
 from quad_smc_nn.core.params import spec
-from quad_smc_nn.testing import check_controller, CHECKS, ContractError
+from quad_smc_nn.core.trajectories import Circle, Lemniscate, Spiral, TRAJECTORIES
+from quad_smc_nn.testing import check_controller, check_trajectory, CHECKS, ContractError
 
 
 @pytest.mark.parametrize('kind', list(CONTROLLERS))
@@ -137,3 +141,52 @@ def test_a_controller_without_the_batched_form_is_flown_world_by_world(monkeypat
         assert got.keys() == want.keys()
         assert got['rmse_3d'] == pytest.approx(want['rmse_3d'], rel=1e-9)
     assert 'batched' not in check_controller('pid', duration=0.5)
+
+
+@pytest.mark.parametrize('kind', list(TRAJECTORIES))
+def test_every_registered_trajectory_passes_the_kit(kind):
+    assert check_trajectory(kind) == ['contract', 'derivatives', 'scalar']
+
+
+class SlowYaw(Circle):
+    """Broken: its yaw rate is 1 % short of the derivative of its yaw."""
+
+    def sample(self, t):
+        ref = super().sample(t)
+        return ref._replace(yaw_rate=0.99 * ref.yaw_rate)
+
+
+class LaggingVelocity(Lemniscate):
+    """Broken: its velocity is the derivative of its position a millisecond earlier."""
+
+    def sample(self, t):
+        return super().sample(t)._replace(velocity=super().sample(t - 1e-3).velocity)
+
+
+class Kinked(Spiral):
+    """Broken: its acceleration misses a step of 0.01 m/s^2 after t = 20 s."""
+
+    def sample(self, t):
+        ref = super().sample(t)
+        ax, ay, az = ref.acceleration
+        return ref._replace(acceleration=(ax, ay, az + 0.01 * (ops_of(t).clip(t - 20.0, 0.0, 1e-9)
+                                                               * 1e9)))
+
+
+class FloatsOnly(Circle):
+    """Broken: a float time is read in degrees of its phase, an array in radians."""
+
+    def sample(self, t):
+        return super().sample(t * 1.001 if isinstance(t, float) else t)
+
+
+@pytest.mark.parametrize('cls, words', [
+    (SlowYaw, 'its yaw rate is not the derivative'),
+    (LaggingVelocity, 'its velocity is not the derivative'),
+    (Kinked, 'its acceleration is not the derivative'),
+    (FloatsOnly, 'sample(0.012) differs from the same time in an array of times'),
+    (type('Unnamed', (Circle,), {'name': ''}), 'its class sets no name')])
+def test_a_broken_trajectory_fails_the_kit_in_one_line(cls, words):
+    with pytest.raises(ContractError) as failure:
+        check_trajectory(cls)
+    assert words in str(failure.value) and '\n' not in str(failure.value)

@@ -14,7 +14,8 @@ from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
 from quad_smc_nn.core.controllers import (controller_params, ControllerParams, CONTROLLERS,
-                                          make_controller, TUNING_GROUPS)
+                                          IsmcParams, make_controller, PidParams, SmcParams,
+                                          TUNING_GROUPS)
 from quad_smc_nn.core.params import ParameterError, VehicleParams
 from quad_smc_nn.core.scenario import GROUPS, Scenario, SECTIONS
 from quad_smc_nn.core.trajectories import Circle
@@ -70,7 +71,8 @@ def test_the_old_names_are_every_field_of_the_house_controllers():
     expected = {'adaptation', 'k1', 'eps_z', 'pid_position_kp', 'pid_integral_limit',
                 'ismc_lambda_z', 'ismc_thrust_filter', 'ismc_error_limit_xy'}
     assert expected <= set(ControllerParams.RENAMED)
-    assert len(ControllerParams.RENAMED) == sum(len(fields(g)) for g in TUNING_GROUPS)
+    assert len(ControllerParams.RENAMED) == sum(len(fields(g)) for g in (SmcParams, PidParams,
+                                                                         IsmcParams))
 
 
 def test_a_scenario_flies_the_selected_controllers_group():

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from quad_smc_nn.core import offline
 from quad_smc_nn.core.offline import FlightDiverged, fly, fly_batch, LOG_KEYS
-from quad_smc_nn.core.params import ParameterError
+from quad_smc_nn.core.params import ControllerFailed, ParameterError
 from quad_smc_nn.core.scenario import Scenario
 from quad_smc_nn.core.trajectories import Circle
 
@@ -142,5 +142,7 @@ def test_a_controller_bug_on_a_finite_state_is_not_called_a_divergence(monkeypat
             raise ValueError('a bug, not a divergence')
 
     monkeypatch.setattr(offline, 'make_controller', Broken)
-    with pytest.raises(ValueError, match='^a bug, not a divergence$'):
+    with pytest.raises(ControllerFailed) as failed:  # a failure of the controller, said so
         fly(short())
+    assert str(failed.value) == ("controller 'smc_nn' (package quad-smc-nn) raised at t = "
+                                 '0.000 s: ValueError: a bug, not a divergence')

@@ -8,6 +8,8 @@ when the folder is on sys.path (PYTHONPATH), as an installed package would be.
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from quad_smc_nn.core.cascade import Registered
 from quad_smc_nn.core.controllers import PidController, PidParams
 from quad_smc_nn.core.params import ParamGroup, spec
@@ -47,3 +49,15 @@ class BadDefault(PidController):
 
 ENTRY = Registered(FixturePd, 'PD (fixture)', 'the PID baseline without its integral')
 BAD_DEFAULT = Registered(BadDefault, 'bad', 'a default out of range')
+
+
+class RaisesInFlight(FixturePd):
+    """Broken: its compute raises once the vehicle is above 0.5 m."""
+
+    def compute(self, x, ref):
+        if (np.asarray(x[10]) > 0.5).any():  # (a batch: any world above 0.5 m)
+            raise ZeroDivisionError('fixture: a bug in compute')
+        return super().compute(x, ref)
+
+
+RAISES = Registered(RaisesInFlight, 'raises', 'raises in flight')
