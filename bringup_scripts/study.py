@@ -20,8 +20,10 @@ import numpy as np
 from quad_smc_nn.analysis import beyond, campaign, plots, robustness
 from quad_smc_nn.analysis.flight_metrics import flight_metrics
 from quad_smc_nn.analysis.study import (evaluate_run, PAPER_CASES, paper_matrix,
-                                        PAPER_TRAJECTORIES, parse_case, parse_trajectory,
+                                        PAPER_TRAJECTORIES, parse_case, parse_controller,
+                                        parse_trajectory,
                                         run_name, text_table, write_report)
+from quad_smc_nn.core.controllers import CONTROLLERS
 from quad_smc_nn.core.offline import FlightDiverged, fly
 from quad_smc_nn.core.params import ControllerFailed, ParameterError
 from quad_smc_nn.core.scenario import Scenario
@@ -83,6 +85,9 @@ def parse_args(argv):
                         help='output folder (default: results/offline_study or '
                         'results/robustness)')
     add_scenario_options(parser, '60, robustness: 40')
+    parser.add_argument('--controllers', nargs='+', type=parse_controller, default=None,
+                        metavar='NAME', help='robustness: fly only these controllers (default: '
+                        'every registered one; smc_nn flies both of its adaptation laws)')
     parser.add_argument('--seeds', type=int, default=4,
                         help='robustness: seeds per controller, trajectory and condition '
                         '(default: %(default)s, giving 1,500 flights)')
@@ -125,9 +130,10 @@ def parse_args(argv):
 
 def campaign_arguments(args) -> dict:
     """Return the arguments that define a robustness campaign's flights (its store's key)."""
+    chosen = {'controllers': args.controllers} if args.controllers else {}  # (older stores)
     return {'seeds': args.seeds, 'duration': args.duration, 'trajectories': args.trajectories,
             'scenario': args.scenario, 'set': args.set, 'with': args.with_,
-            'physics_rate': args.physics_rate, 'control_rate': args.control_rate}
+            'physics_rate': args.physics_rate, 'control_rate': args.control_rate, **chosen}
 
 
 def main(argv=None, stops=None):
@@ -275,7 +281,9 @@ def robustness_main(args):
               f'the robustness metrics leave out, got {base.sim.duration:g}', file=sys.stderr)
         return 2
     args.duration = base.sim.duration
-    flights = robustness.matrix(seeds=args.seeds, base=base, trajectories=args.trajectories)
+    flights = robustness.matrix(seeds=args.seeds, base=base, trajectories=args.trajectories,
+                                controllers=robustness.labels_of(
+                                    args.controllers or list(CONTROLLERS)))
     where = (f'{args.jobs} process(es)' if args.engine == 'local' else
              f'Ray ({args.address or os.environ.get("RAY_ADDRESS") or "local instance"})')
     store = os.path.join(args.out, 'campaign')

@@ -26,6 +26,12 @@ for _kind, _entry in REGISTRY.items():
     if _kind == 'smc_nn':
         CONTROLLERS[f'{_entry.label} (continuous)'] = {'controller': {'kind': _kind},
                                                        'smc': {'adaptation': 'continuous'}}
+
+
+def labels_of(kinds: Sequence[str]) -> List[str]:
+    """Return the study's controller labels of registered controller names (smc_nn: both)."""
+    return [label for label, sections in CONTROLLERS.items()
+            if sections['controller']['kind'] in kinds]
 TRAJECTORIES = PAPER_TRAJECTORIES
 BEYOND = REGISTRY['ismc_adaptive'].label  # the controller beyond the paper (issue 16)
 

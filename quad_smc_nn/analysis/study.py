@@ -34,6 +34,16 @@ def parse_trajectory(text: str) -> str:
     return text
 
 
+def parse_controller(text: str) -> str:
+    """Parse the name of a registered controller (argparse type)."""
+    if text in PLUGIN_PROBLEMS:
+        raise argparse.ArgumentTypeError(PLUGIN_PROBLEMS[text])
+    if text not in CONTROLLERS:
+        raise argparse.ArgumentTypeError(f'{text!r}: the controller is one of '
+                                         f'{", ".join(CONTROLLERS)}')
+    return text
+
+
 def parse_case(text: str) -> Tuple[str, float]:
     """Parse ``CONTROLLER:GAIN`` (a case of the study; argparse type)."""
     controller, _, gain = text.partition(':')

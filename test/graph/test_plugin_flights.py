@@ -117,3 +117,21 @@ def test_a_plugin_that_raises_in_flight_fails_the_flight_in_one_line(tmp_path):
     assert [x for x in log.splitlines() if x.startswith(('[FATAL]', '[WARN]', '[ERROR]'))] == [
         x for x in log.splitlines() if x.endswith(said)]  # that one line, no traceback
     assert 'Traceback' not in graph.stderr + log
+
+
+def test_a_robustness_campaign_flies_only_the_controllers_asked_plugins_included(tmp_path):
+    env = _env('good')
+    out = tmp_path / 'rob'
+    proc = _run('quad_study', '--robustness', '--controllers', 'fixture_pd', 'smc_nn',
+                '--seeds', '1', '--trajectories', 'fixture_line', '--duration', '11',
+                '--no-plots', '--out', str(out), env=env)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    runs = json.loads((out / 'robustness.json').read_text())['runs']
+    flown = {r['controller'] for r in runs}
+    assert flown == {'PD (fixture)', 'SMC-NN', 'SMC-NN (continuous)'}  # smc_nn: both laws
+    assert {r['trajectory'] for r in runs} == {'fixture_line'} and len(runs) == 3 * 25
+    assert [r['success'] for r in runs if r['kind'] == 'nominal'] == [True] * 3
+    unknown = _run('quad_study', '--robustness', '--controllers', 'lqr', '--out',
+                   str(tmp_path / 'x'), env=env)
+    assert unknown.returncode == 2 and "'lqr': the controller is one of" in unknown.stderr
+    assert not (tmp_path / 'x').exists()
