@@ -32,6 +32,8 @@ def labels_of(kinds: Sequence[str]) -> List[str]:
     """Return the study's controller labels of registered controller names (smc_nn: both)."""
     return [label for label, sections in CONTROLLERS.items()
             if sections['controller']['kind'] in kinds]
+
+
 TRAJECTORIES = PAPER_TRAJECTORIES
 BEYOND = REGISTRY['ismc_adaptive'].label  # the controller beyond the paper (issue 16)
 
