@@ -11,6 +11,7 @@ from typing import Dict, Mapping, Sequence
 
 import numpy as np
 from quad_smc_nn.analysis.metrics import GAIN_NAMES, PAPER_TABLE4
+from quad_smc_nn.core.cascade import SURFACE_NAMES
 from quad_smc_nn.files import atomic_path
 
 
@@ -91,6 +92,13 @@ def flight_figure(log: Mapping[str, np.ndarray], title: str, path: str) -> str:
         ax.set_yscale('log')
         ax.legend(fontsize=8, ncol=4)
         ax.set_title('adaptive gains (eps solid, w dashed)')
+    elif np.any(log.get('surfaces', 0.0)):  # no adaptive gains: the controller's telemetry
+        s = log['surfaces']
+        for i, name in enumerate(SURFACE_NAMES):
+            ax.plot(t, s[:, i], lw=0.6, label=name)
+        ax.set_yscale('symlog', linthresh=1e-3)
+        ax.legend(fontsize=8, ncol=3)
+        ax.set_title('controller telemetry: surfaces (no adaptive gains)')
     else:
         ax.text(0.5, 0.5, 'no adaptive gains', ha='center', va='center')
         ax.set_axis_off()

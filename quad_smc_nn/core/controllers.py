@@ -287,6 +287,8 @@ def contract_check() -> Callable[[str, object], Optional[str]]:
         cls = entry.cls
         if not (isinstance(cls, type) and issubclass(cls, CascadedController)):
             return f'{cls!r} is not a CascadedController'
+        if not callable(getattr(cls, 'compute', None)):
+            return f'{cls.__name__} has no compute(state, reference)'
         group = getattr(cls, 'Params', None)
         if not (isinstance(group, type) and issubclass(group, ParamGroup) and group.GROUP):
             return f'{cls.__name__}.Params is not a ParamGroup with a GROUP name'

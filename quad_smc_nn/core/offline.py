@@ -15,7 +15,7 @@ from quad_smc_nn.core.params import ControllerFailed, FlightDiverged, ParameterE
 from quad_smc_nn.core.plant import Quadrotor
 from quad_smc_nn.core.scenario import Scenario
 from quad_smc_nn.core.state import PSI, X, Y, Z
-from quad_smc_nn.core.trajectories import make_trajectory
+from quad_smc_nn.core.trajectories import make_trajectory, Reference
 
 # Logged per control sample; the metrics read the keys they need.
 LOG_KEYS = ('t', 'state', 'position', 'position_ref', 'velocity_ref', 'yaw', 'yaw_ref',
@@ -125,7 +125,8 @@ def _reference_columns(trajectories, kinds, t, worlds):
         row = flat[0]
     else:
         row = list(np.asarray(flat)[kinds].T)
-    return (tuple(row[0:3]), tuple(row[3:6]), tuple(row[6:9]), row[9], row[10], row[11]), row
+    return Reference(tuple(row[0:3]), tuple(row[3:6]), tuple(row[6:9]), row[9], row[10],
+                     row[11]), row
 
 
 def _fly(scenarios: Sequence[Scenario], batched: bool,

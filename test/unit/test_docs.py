@@ -26,3 +26,14 @@ def test_config_files_equal_the_generated_yaml(relative, text):
 
 def test_the_recorder_offers_the_writers_compressions():
     assert set(RECORDER_COMPRESSIONS) == set(COMPRESSIONS)
+
+
+@pytest.mark.parametrize('relative', ['pyproject.toml', 'my_pd/controller.py',
+                                      'tests/test_my_pd.py'])
+def test_the_plugin_walkthrough_shows_the_example_package_as_it_is(relative):
+    """docs/plugins.md's files are examples/my_pd's, which CI installs and tests."""
+    with open(os.path.join(ROOT, 'examples', 'my_pd', relative)) as f:
+        text = f.read()
+    with open(os.path.join(ROOT, 'docs', 'plugins.md')) as f:
+        page = f.read()
+    assert f'\n{text}```\n' in page

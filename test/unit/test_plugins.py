@@ -15,7 +15,7 @@ import sys
 
 import pytest
 from quad_smc_nn.core import plugins
-from quad_smc_nn.core.cascade import Registered
+from quad_smc_nn.core.cascade import CascadedController, Registered
 from quad_smc_nn.core.controllers import (contract_check, CONTROLLERS, CONTROLLERS_GROUP, OWN,
                                           PidController, PidParams, SmcParams)
 from quad_smc_nn.core.trajectories import (contract_check as trajectory_check,
@@ -160,6 +160,8 @@ def test_without_its_metadata_this_package_registers_its_own_directly():
 
 @pytest.mark.parametrize('entry, reason', [
     (Registered(dict, 'x', 'y'), "<class 'dict'> is not a CascadedController"),
+    (Registered(type('NoCompute', (CascadedController,), {'Params': PidParams}), 'x', 'y'),
+     'NoCompute has no compute(state, reference)'),
     (Registered(type('NoGroup', (PidController,), {'Params': None}), 'x', 'y'),
      'NoGroup.Params is not a ParamGroup with a GROUP name'),
     (Registered(type('Vehicle', (PidController,), {'Params': type(

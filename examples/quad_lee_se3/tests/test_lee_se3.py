@@ -7,6 +7,7 @@ package installed (README.md): ``.venv/bin/python -m pytest examples/quad_lee_se
 """
 
 import math
+import random
 
 import numpy as np
 import pytest
@@ -14,12 +15,14 @@ from quad_lee_se3.controller import ENTRY, LeeParams, LeeSE3
 from quad_lee_se3.waypoints import POINTS, TIMES, Waypoints, YAWS
 from quad_smc_nn.analysis.flight_metrics import flight_metrics, SUCCESS_BOUND, TRANSIENT
 from quad_smc_nn.core import trajectories as registry
+from quad_smc_nn.core.cascade import Registered
 from quad_smc_nn.core.controllers import controller_params, CONTROLLERS, make_controller
 from quad_smc_nn.core.offline import fly
 from quad_smc_nn.core.params import DisturbanceParams, SimParams, VehicleParams
 from quad_smc_nn.core.plant import Quadrotor
 from quad_smc_nn.core.scenario import Scenario
-from quad_smc_nn.testing import check_controller, check_graph_flight, check_trajectory, CHECKS
+from quad_smc_nn.testing import (check_controller, check_graph_flight, check_trajectory, CHECKS,
+                                 ContractError)
 
 PAPER = ('circle', 'spiral', 'lemniscate')
 GAINS = (0.0, 0.8)  # the paper's disturbance A = B = C = D, off and on
@@ -120,3 +123,48 @@ def test_waypoints_flyable(kind):
 def test_the_graph_flies_it_as_the_offline_core_does():
     """Lockstep through the real graph, along its own waypoints: the offline flight (kit)."""
     assert check_graph_flight('lee_se3', 'waypoints', duration=4.0) <= 1e-6
+
+
+class _Noisy(LeeSE3):
+    """Broken: a rotor speed jitters by a random part per million (not deterministic)."""
+
+    def compute(self, x, ref):
+        speeds = super().compute(x, ref)
+        return (speeds[0] * (1.0 - 1e-6 * random.random()),) + tuple(speeds[1:])
+
+
+class _Sticky(LeeSE3):
+    """Broken: it keeps an integral of the z error that reset() forgets to clear."""
+
+    def reset(self):
+        super().reset()
+        self.memory = getattr(self, 'memory', 0.0)
+
+    def compute(self, x, ref):
+        self.memory = self.memory + 1e-3 * (ref.position[2] - x[10])
+        speeds = super().compute(x, ref)
+        return (self.ops.clip(speeds[0] - self.memory, 0.0, 1e9),) + tuple(speeds[1:])
+
+
+class _ScalarOnly(LeeSE3):
+    """Broken: says it has the batched form but scales world 0's thrust into every world."""
+
+    def compute(self, x, ref):
+        speeds = super().compute(x, ref)
+        if not self.batched:
+            return speeds
+        return tuple(s * (1.0 + 0.0 * s) + 1e-3 * (s - s[0]) for s in speeds)
+
+
+@pytest.mark.parametrize('cls, check, words', [
+    (_Noisy, 'determinism', 'the same flight twice gave other commands'),
+    (_Sticky, 'reset', 'after reset() its commands differ'),
+    (_ScalarOnly, 'batched', 'its batched form differs from world 1')])
+def test_the_kit_fails_a_broken_copy_on_what_it_breaks(cls, check, words):
+    """A deliberately broken copy of lee_se3 flies, and fails the kit's check of its flaw."""
+    entry = Registered(cls, 'broken Lee', 'a broken copy')
+    assert check_controller(entry, checks=['group', 'commands', 'hover'])
+    with pytest.raises(ContractError) as failure:
+        check_controller(entry, checks=[check])
+    message = str(failure.value)
+    assert '\n' not in message and message.startswith('broken Lee: ') and words in message
