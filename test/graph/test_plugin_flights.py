@@ -135,3 +135,37 @@ def test_a_robustness_campaign_flies_only_the_controllers_asked_plugins_included
                    str(tmp_path / 'x'), env=env)
     assert unknown.returncode == 2 and "'lqr': the controller is one of" in unknown.stderr
     assert not (tmp_path / 'x').exists()
+
+
+def test_a_plugins_group_is_ros_parameters_described_validated_and_settable_at_runtime():
+    """ros2 run ... --ros-args -p controller.kind:=fixture_pd: its group, as the built-ins'."""
+    env = _env('good')
+    domain = int(env['ROS_DOMAIN_ID'])
+    observer = gh.Observer(domain, [])
+    node = subprocess.Popen(
+        [os.path.join(BIN, 'smc_nn_controller_node'), '--ros-args', '-p',
+         'controller.kind:=fixture_pd', '-p', 'fixture_pd.position_kp:=6.0'], env=env,
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        from rclpy.parameter_client import AsyncParameterClient
+        client = AsyncParameterClient(observer.node, 'smc_nn_controller_node')
+        assert client.wait_for_services(timeout_sec=30)
+        described = client.describe_parameters(['fixture_pd.position_kp'])
+        gh.wait_for(described.done, 10, 'describe_parameters')
+        descriptor = described.result().descriptors[0]
+        assert '1/s^2' in descriptor.description and not descriptor.read_only
+        assert descriptor.floating_point_range[0].to_value == 1e3
+        got = client.get_parameters(['fixture_pd.position_kp'])
+        gh.wait_for(got.done, 10, 'get_parameters')
+        assert got.result().values[0].double_value == 6.0  # the value given at start
+        for values, words in (({'fixture_pd.position_kp': 2000.0}, 'fixture_pd.position_kp'),
+                              ({'pid.position_kp': 5.0}, 'undeclared')):
+            refused = observer.set_parameters('smc_nn_controller_node', values)[0]
+            assert not refused.successful and words in refused.reason, refused.reason
+        taken = observer.set_parameters('smc_nn_controller_node', {'fixture_pd.position_kp': 7.0})
+        assert taken[0].successful and node.poll() is None
+    finally:
+        node.terminate()
+        err = node.communicate(timeout=20)[1]
+        observer.close()
+    assert 'Traceback' not in err, err
