@@ -18,6 +18,14 @@ case ":${AMENT_PREFIX_PATH:-}:" in
 esac
 echo "run_tests.sh: ROS_DOMAIN_ID=$ROS_DOMAIN_ID ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST"
 
+# The live view's tests use Foxglove's own client and decoders (npm, pinned by the lock).
+CLIENT="$ROOT/test/live_client"
+if ! cmp -s "$CLIENT/package-lock.json" "$CLIENT/node_modules/.installed-lock" 2>/dev/null; then
+  echo 'run_tests.sh: installing the live view test client (npm ci in test/live_client)'
+  (cd "$CLIENT" && npm ci --no-audit --no-fund --loglevel=error >/dev/null)
+  cp "$CLIENT/package-lock.json" "$CLIENT/node_modules/.installed-lock"
+fi
+
 rc=0
 "$VENV/bin/python" -m pytest "$@" || rc=$?
 if [ "$rc" -eq 5 ]; then

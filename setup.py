@@ -39,6 +39,7 @@ setup(
             'smc_nn_controller_node = smc_nn_controller_node.node:main',
             'quad_study = bringup_scripts.entry:quad_study',
             'mcap_recorder_node = mcap_recorder_node.node:main',
+            'live_view_node = live_view_node.node:main',
             'quad_bag = bringup_scripts.bag:main',
             'quad_bringup = bringup_scripts.entry:quad_bringup',
             'quad_eval = bringup_scripts.entry:quad_eval',

@@ -73,5 +73,5 @@ fi
 # This package's bytecode, written once here: where PYTHONDONTWRITEBYTECODE is set (as on
 # this machine) every process would compile the modules again (60 ms of CPU per node start).
 "$VENV/bin/python" -m compileall -q quad_smc_nn bringup_scripts quad_sim_node \
-  smc_nn_controller_node trajectory_node mcap_recorder_node >/dev/null
+  smc_nn_controller_node trajectory_node mcap_recorder_node live_view_node >/dev/null
 say "ready: . .venv/bin/activate, or run .venv/bin/<tool> directly"

@@ -8,7 +8,9 @@ paper's matrix and writes the comparison report (Table 4 beside the paper's
 numbers, and the figures) into one folder.
 """
 
+import argparse
 import os
+import socket
 import sys
 from typing import Dict, List, Sequence
 
@@ -26,6 +28,7 @@ from quad_smc_nn.core.controllers import CONTROLLERS, PLUGIN_PROBLEMS
 from quad_smc_nn.core.params import ParameterError
 from quad_smc_nn.core.scenario import Scenario
 from quad_smc_nn.core.trajectories import PLUGIN_PROBLEMS as TRAJECTORY_PROBLEMS, TRAJECTORIES
+from quad_smc_nn.protocols.live import listen_address, NO_AUTHENTICATION
 from quad_smc_nn.protocols.outcome import Outcome
 from quad_smc_nn.protocols.stops import for_process, StopRequested
 from quad_smc_nn.ros import topics
@@ -35,6 +38,26 @@ from quad_smc_nn.supervisor import LaunchError
 def say(text: str):
     """Print one line of progress for the user."""
     print(f'quad_bringup: {text}', flush=True)
+
+
+def live_address(text: str):
+    """Parse ``--live [HOST:]PORT``: a free port there, else one line (argparse type)."""
+    try:
+        address = listen_address(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+    if address.port:
+        family = socket.AF_INET6 if ':' in address.host else socket.AF_INET
+        with socket.socket(family, socket.SOCK_STREAM) as probe:
+            try:
+                probe.bind((address.host, address.port))
+            except OSError as error:
+                raise argparse.ArgumentTypeError(
+                    f'{text!r}: cannot listen there: {error.strerror}') from None
+    if not address.loopback:
+        print(f'quad_bringup: warning: {NO_AUTHENTICATION.format(host=address.host)}',
+              file=sys.stderr, flush=True)
+    return address
 
 
 def run_scenario(args) -> Scenario:
@@ -58,9 +81,13 @@ def fly(scenario: Scenario, out_dir: str, args) -> Dict:
     """Fly one scenario through the graph; evaluate it unless told not to."""
     say(f'{scenario.name}: {args.time_mode}, {scenario.sim.duration:g} s sim, '
         f'domain {args.domain}, output {out_dir}')
+    live = getattr(args, 'live', None)
     result = Run(scenario, out_dir, time_mode=args.time_mode, domain=args.domain,
                  progress=not args.quiet, realtime_priority=args.realtime_priority,
-                 writer_history=args.writer_history, stops=args.stops).execute()
+                 writer_history=args.writer_history, stops=args.stops,
+                 live=live and (live.host, live.port),
+                 on_live=lambda url: say(f'{scenario.name}: live view at {url} (Foxglove: Open '
+                                         'connection, Foxglove WebSocket URL)')).execute()
     args.flown = result['bag']
     check, record = result['bag_check'], result['record']
     say(f'{scenario.name}: flew in {result["wall_time"]:.1f} s wall (real-time factor '
@@ -120,6 +147,9 @@ def parse_args(argv):
     run.add_argument('--writer-history', type=float, default=None, metavar='S',
                      help='graph.writer_history: realtime, how many seconds of each stream its '
                      'writer keeps for a recorder that falls behind (default 5)')
+    run.add_argument('--live', type=live_address, default=None, metavar='[HOST:]PORT',
+                     help='serve the running graph to Foxglove on this port (host 127.0.0.1 '
+                     'unless given; docs/live.md)')
     run.add_argument('--name', default=None, help='run name (default from the scenario)')
     run.add_argument('--out', default=None, help='output folder (default: results/runs/NAME)')
     sub.add_parser('controllers', help='list the controllers: built in and from other packages')

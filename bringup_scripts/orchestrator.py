@@ -15,7 +15,7 @@ import shutil
 import signal
 import sys
 import time
-from typing import Dict, List, Optional, Sequence
+from typing import Callable, Dict, List, Optional, Sequence
 
 from bringup_scripts.bag_check import judge_flight, missing_samples
 from quad_smc_nn import scenario_file
@@ -35,6 +35,8 @@ import yaml
 PACKAGE = 'quad_smc_nn'
 RECORDER, TRAJECTORY, CONTROLLER, SIM = ('mcap_recorder_node', 'trajectory_node',
                                          'smc_nn_controller_node', 'quad_sim_node')
+LIVE = 'live_view_node'  # an observer: started first, stopped last, its fate not the flight's
+SERVING = 'serving the graph to Foxglove at '  # the live view's line once it listens
 # Topics the recorder must have subscribed before the sim may start flying.
 EARLY_TOPICS = (topics.REFERENCE, topics.COMMAND, topics.TELEMETRY)
 # Streams for viewers, whose writers keep their newest only (topics.qos): a gap there is
@@ -190,7 +192,8 @@ class Run:
                  domain: Optional[int] = None, progress: bool = True,
                  connect_timeout: float = 60.0, realtime_priority: int = 0,
                  cpus: Optional[Sequence[int]] = None, writer_history: Optional[float] = None,
-                 stops: Optional[StopRule] = None):
+                 stops: Optional[StopRule] = None, live=None,
+                 on_live: Callable[[str], None] = lambda url: None):
         self.scenario, self.out_dir, self.time_mode = scenario, out_dir, time_mode
         self.cpus = sorted(cpus) if cpus else None  # the graph's processes run on these only
         self.realtime_priority, self.writer_history = realtime_priority, writer_history
@@ -202,6 +205,7 @@ class Run:
         # makes one and routes the signals to it while it runs.
         self.stops, self._own_stops = stops or StopRule(), stops is None
         self.wall_time = 0.0
+        self.live, self.on_live = live, on_live  # live: (host, port) of a live view, or None
 
     def _wall_limit(self) -> float:
         duration = self.scenario.sim.duration
@@ -225,6 +229,8 @@ class Run:
         for child in supervisor.dead():
             if child.name in allowed and child.returncode() == 0:
                 continue
+            if child.name == LIVE:  # an observer: the flight flies on without it
+                continue
             if child.name == RECORDER:
                 if self.time_mode == 'realtime':  # an observer: the flight flies on
                     continue
@@ -245,6 +251,26 @@ class Run:
                 raise RunError(f'timed out after {timeout:g} s waiting for {what}')
             time.sleep(0.02)
 
+    def _start_live(self, supervisor: Supervisor) -> None:
+        """Start the live view; once it listens, hand its URL on; LaunchError if it cannot."""
+        host, port = self.live
+        live = supervisor.start(LIVE, [executable(LIVE), '--ros-args', '-p',
+                                       f'live_view.host:={host}', '-p',
+                                       f'live_view.port:={port}'])
+        deadline = time.monotonic() + self.connect_timeout
+        while True:
+            said = [line for line in list(live.tail) if SERVING in line]
+            if said:
+                self.on_live(said[-1].split(SERVING, 1)[1].split()[0])
+                return
+            if live.returncode() is not None:
+                last = ([line for line in live.tail if line.strip()] or ['(nothing said)'])[-1]
+                raise LaunchError(f'the live view did not start: {last.split("]: ")[-1]}')
+            if time.monotonic() > deadline:
+                raise LaunchError(f'the live view did not listen within '
+                                  f'{self.connect_timeout:g} s')
+            time.sleep(0.02)
+
     def execute(self) -> Dict:
         """Fly; return a dict with the bag path, wall time and checks; raise on failure."""
         if os.path.exists(self.bag_dir):
@@ -263,6 +289,8 @@ class Run:
             if self.cpus:  # inherited by every process started from this thread from now on
                 os.sched_setaffinity(0, self.cpus)
             observer = Observer(self.domain)
+            if self.live is not None:
+                self._start_live(supervisor)
             supervisor.start(RECORDER, argv[RECORDER] + [
                 '--ros-args', '-p', f'output:={self.bag_dir}', '-p', 'discovery_period:=0.05',
                 '-p', f'on_write_error:={"stop" if self.time_mode == "lockstep" else "continue"}'])

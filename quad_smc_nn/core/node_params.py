@@ -151,5 +151,24 @@ class RecorderParams(ParamGroup):
                            'meanwhile)', 0.05, 10.0)
 
 
+@dataclass(frozen=True)
+class LiveViewParams(ParamGroup):
+    """live_view_node: the Foxglove WebSocket server it runs (docs/live.md)."""
+
+    GROUP = 'live_view'
+    host: str = spec('127.0.0.1', '', 'address to listen on: 127.0.0.1 (this machine only); '
+                     'another is served with a warning (the protocol has no authentication)')
+    port: int = spec(8765, '', 'TCP port (0: any free one; the URL printed says which)',
+                     0, 65535)
+    max_rate: float = spec(50.0, 'Hz (sim)', 'at most this many messages per second of sim '
+                           'time per topic go to the viewers (the bag gets every one); 0: '
+                           'all', 0.0, 1e5)
+    backlog: int = spec(1024, 'messages', 'per viewer: what waits to be sent to it; when '
+                        'full its oldest is dropped (a slow viewer loses messages, no one '
+                        'waits)', 16, 1 << 20)
+    discovery_period: float = spec(0.5, 's (wall)', 'how often to look for new topics and '
+                                   'nodes', 0.05, 60.0)
+
+
 NODE_GROUPS = (GraphParams, SimNodeParams, ControllerNodeParams, TrajectoryNodeParams, VizParams,
-               RecorderParams)
+               RecorderParams, LiveViewParams)

@@ -15,7 +15,8 @@ import math
 from typing import Any, Callable, Dict, Iterable, Mapping, NamedTuple, Optional, Sequence, Tuple
 
 from quad_smc_nn.core.controllers import ControllerParams, TUNING_GROUPS
-from quad_smc_nn.core.node_params import (ControllerNodeParams, GraphParams, RecorderParams,
+from quad_smc_nn.core.node_params import (ControllerNodeParams, GraphParams, LiveViewParams,
+                                          RecorderParams,
                                           SimNodeParams, TrajectoryNodeParams, VizParams)
 from quad_smc_nn.core.params import (check_value, DisturbanceParams, ParameterError, ParamGroup,
                                      SimParams, TrajectoryParams, VehicleParams)
@@ -77,6 +78,7 @@ NODE_PARAMETERS: Dict[str, Tuple[GroupSpec, ...]] = {
           for g in (ControllerParams, *TUNING_GROUPS)),
     ),
     'mcap_recorder_node': (GroupSpec(RecorderParams),),
+    'live_view_node': (GroupSpec(LiveViewParams),),
 }
 
 

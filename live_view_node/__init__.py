@@ -1,0 +1,1 @@
+"""live_view_node: the running graph in Foxglove (docs/live.md)."""
