@@ -175,6 +175,9 @@ def parse_args(argv):
                        'CPU count, %(default)s); with --engine ray, the CPUs of a local Ray '
                        'instance')
     cli.add_engine_options(study)
+    study.add_argument('--live', type=live_address, default=None, metavar='[HOST:]PORT',
+                       help='serve each graph to Foxglove on this port while it flies (the '
+                       'runs then fly one at a time; docs/live.md)')
     args = parser.parse_args(argv)
     if args.command in LISTINGS:
         return args
@@ -192,6 +195,10 @@ def parse_args(argv):
         parser.error(f'--writer-history must be 0.01-60 s, got {history}')
     if getattr(args, 'jobs', 1) < 1:
         parser.error(f'--jobs must be at least 1, got {args.jobs}')
+    if args.command == 'study' and args.live is not None:
+        if args.engine == 'ray':
+            parser.error('--live watches the graphs of this machine: not with --engine ray')
+        args.jobs = 1  # one graph at a time on the one port
     return args
 
 

@@ -179,9 +179,11 @@ def _flights(scenarios: List[Scenario], todo: List[int], args):
     for k, (scenario, out) in enumerate(flights):
         args.stops.check()
         say(f'[{todo[k] + 1}/{len(scenarios)}] {scenario.name}')
+        live = getattr(args, 'live', None)
         yield todo[k], Run(scenario, out, time_mode=args.time_mode, domain=args.domain,
                            progress=not args.quiet, realtime_priority=args.realtime_priority,
-                           stops=args.stops).execute()
+                           stops=args.stops, live=live and (live.host, live.port),
+                           on_live=lambda url: say(f'live view at {url}')).execute()
 
 
 def _code(progress, total: int, stops: Optional[object]) -> int:

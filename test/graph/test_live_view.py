@@ -146,3 +146,17 @@ def test_a_port_in_use_is_one_line_exit_2_and_nothing_flown(tmp_path):
                          env=gh.node_env(gh.next_domain()), capture_output=True, text=True,
                          timeout=60)
     assert bad.returncode == 2 and 'the host is an IP address' in bad.stderr
+
+
+def test_a_study_serves_each_graph_in_turn(tmp_path):
+    study = subprocess.run([os.path.join(BIN, 'quad_bringup'), 'study', '--paper', '--cases',
+                            'smc_nn:0', 'pid:0', '--trajectories', 'circle', '--duration', '2',
+                            '--jobs', '2', '--live', '0', '--no-plots', '--quiet', '--out',
+                            str(tmp_path / 's')], env=gh.node_env(gh.next_domain()),
+                           capture_output=True, text=True, timeout=300)
+    assert study.returncode == 0, study.stderr
+    assert study.stdout.count('live view at ws://127.0.0.1:') == 2  # one graph after the other
+    ray = subprocess.run([os.path.join(BIN, 'quad_bringup'), 'study', '--paper', '--live', '0',
+                          '--engine', 'ray'], env=gh.node_env(gh.next_domain()),
+                         capture_output=True, text=True, timeout=60)
+    assert ray.returncode == 2 and 'not with --engine ray' in ray.stderr
