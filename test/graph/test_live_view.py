@@ -112,7 +112,8 @@ def test_parameters_from_the_app_go_through_the_nodes_own_validation(tmp_path):
     proc, url, out = _start(tmp_path, duration=10.0)
     events = _events(_client(url, '--topics', '/none', '--set',
                              '/smc_nn_controller_node.smc.k1=-5.0', '--set',
-                             '/smc_nn_controller_node.smc.k2=7.5', '--get', seconds=4.0))
+                             '/smc_nn_controller_node.smc.k2=7.5', '--set',
+                             '/smc_nn_controller_node.smc.k3=8', '--get', seconds=4.0))
     rest, err = proc.communicate(timeout=180)
     assert proc.returncode == 0, err  # a refused value: the flight flew on
     status = [e['message'] for e in events if e['event'] == 'status']
@@ -121,6 +122,7 @@ def test_parameters_from_the_app_go_through_the_nodes_own_validation(tmp_path):
     values = {p['name']: p.get('value') for e in events if e['event'] == 'parameterValues'
               for p in e['parameters']}
     assert values['/smc_nn_controller_node.smc.k2'] == 7.5  # taken
+    assert values['/smc_nn_controller_node.smc.k3'] == 8.0  # the app's 8, a double here
     assert values['/smc_nn_controller_node.smc.k1'] == 10.0  # refused: unchanged
     assert values['/trajectory_node.trajectory.kind'] == 'circle'  # every node's
 
