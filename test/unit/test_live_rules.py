@@ -65,3 +65,12 @@ def test_parameter_names_are_node_dot_parameter():
     for bad in ('smc.k1', '/node', '/.x', '/node.'):
         with pytest.raises(ValueError, match='is not /NODE.PARAMETER'):
             split_parameter(bad)
+
+
+def test_quad_bringup_serves_another_host_only_when_named_and_says_so(capsys):
+    from bringup_scripts.bringup import live_address
+    assert live_address('0').host == '127.0.0.1' and capsys.readouterr().err == ''
+    assert live_address('0.0.0.0:0').host == '0.0.0.0'  # named: served, with one warning
+    said = capsys.readouterr().err.splitlines()
+    assert len(said) == 1 and 'which is not loopback' in said[0] and 'no authentication' in (
+        said[0])
