@@ -1,8 +1,9 @@
 """
 live_view_node: the running graph served to Foxglove over its WebSocket protocol.
 
-An observer (docs/graph.md, "Observers"): it reads every topic best effort, keep last
-10, so it never holds a writer nor, in lockstep, the flight, and it sends the viewers
+An observer (docs/graph.md, "Observers"): it reads a topic while a viewer subscribes to
+it (and /clock always), best effort, keep last 10, so it never holds a writer nor, in
+lockstep, the flight, and it sends the viewers
 at most ``live_view.max_rate`` messages per second of sim time per topic (the bag gets
 every one). Each topic is a channel: message encoding ``cdr`` (the bytes as they came),
 schema encoding ``ros2msg`` with the full definition (nested types after a line of
@@ -41,7 +42,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 VIEWER_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT,
                         history=HistoryPolicy.KEEP_LAST, durability=DurabilityPolicy.VOLATILE)
 STAMPED = 'std_msgs/Header header'  # a definition that begins so: its stamp is the log time
-STATUS_PERIOD = 0.05  # s (wall): how soon a refusal reaches the viewers
+STATUS_PERIOD = 0.05  # s (wall): how soon a refusal reaches the viewers, a topic is read
 REPLY_TIMEOUT = 2.0  # s: how long a viewer's parameter request waits for a node's answer
 
 
@@ -70,6 +71,12 @@ class Viewers(ServerListener):
 
     def on_subscribe(self, client, channel) -> None:  # noqa: D102 (the SDK's protocol)
         self.count += 1
+        with self.node.lock:
+            self.node.watching[channel.topic] = self.node.watching.get(channel.topic, 0) + 1
+
+    def on_unsubscribe(self, client, channel) -> None:  # noqa: D102
+        with self.node.lock:
+            self.node.watching[channel.topic] = self.node.watching.get(channel.topic, 1) - 1
 
     def on_get_parameters(self, client, param_names, request_id=None):  # noqa: D102
         return self.node.parameters_of(param_names)
@@ -105,9 +112,13 @@ class LiveViewNode(Node):
         self.param_clients: Dict[str, AsyncParameterClient] = {}
         self.lock = threading.Lock()  # the nodes known, read by the server's threads
         self.status: collections.deque = collections.deque()  # lines for the viewers
+        self.classes: Dict[str, type] = {}  # topic -> its message class
+        self.readers: Dict[str, object] = {}  # topic -> its subscription, while watched
+        self.watching: Dict[str, int] = {}  # topic -> the viewers subscribed to it
+        self.read_ever: set = set()  # the topics read at some time (the final line)
         self.discover()
         self.create_timer(options.discovery_period, self.discover)
-        self.create_timer(STATUS_PERIOD, self._publish_status)
+        self.create_timer(STATUS_PERIOD, self._tick)
         self.get_logger().info(f'serving the graph to Foxglove at '
                                f'{address.url(self.server.port)} (open it in the app: Open '
                                'connection, Foxglove WebSocket)')
@@ -131,14 +142,31 @@ class LiveViewNode(Node):
                                                     message_encoding='cdr')
             if first_field(definition) == STAMPED:
                 self.stamped.add(topic)
-            self.create_subscription(cls, topic, lambda data, t=topic: self.forward(t, data),
-                                     VIEWER_QOS, raw=True)
+            self.classes[topic] = cls
+            if topic == topics.CLOCK:  # always read: the server's time
+                self._read(topic)
         own = self.get_fully_qualified_name()
         with self.lock:
             for name, namespace in self.get_node_names_and_namespaces():
                 full = f'{namespace.rstrip("/")}/{name}'
                 if full != own and not name.startswith('_') and full not in self.param_clients:
                     self.param_clients[full] = AsyncParameterClient(self, full)
+
+    def _read(self, topic: str) -> None:
+        self.read_ever.add(topic)
+        self.readers[topic] = self.create_subscription(
+            self.classes[topic], topic, lambda data, t=topic: self.forward(t, data), VIEWER_QOS,
+            raw=True)
+
+    def _follow_viewers(self) -> None:
+        """Read a topic while a viewer subscribes to it, not otherwise (foxglove_bridge's way)."""
+        with self.lock:
+            wanted = {t for t, n in self.watching.items() if n > 0} | {topics.CLOCK}
+        for topic in wanted - set(self.readers):
+            if topic in self.classes:
+                self._read(topic)
+        for topic in set(self.readers) - wanted:
+            self.destroy_subscription(self.readers.pop(topic))
 
     def forward(self, topic: str, data: bytes) -> None:
         """Send one message to the viewers, logged at the sim time (if it is due)."""
@@ -224,7 +252,8 @@ class LiveViewNode(Node):
         self.status.append(line)
         self.get_logger().warning(line)
 
-    def _publish_status(self) -> None:
+    def _tick(self) -> None:
+        self._follow_viewers()
         while self.status:
             self.server.publish_status(self.status.popleft(), StatusLevel.Warning)
 
@@ -233,7 +262,9 @@ class LiveViewNode(Node):
         self.server.stop()
         dropped = sum(self.decimator.dropped.values())
         self.get_logger().info(f'served {len(self.channels)} topics to {self.viewers.count} '
-                               f'subscriptions; {dropped} messages thinned out by max_rate')
+                               f'subscriptions, read {len(self.read_ever)} of them '
+                               f'({", ".join(sorted(self.read_ever))}); {dropped} messages '
+                               'thinned out by max_rate')
 
 
 def main(args=None):

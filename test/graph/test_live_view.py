@@ -11,6 +11,7 @@ import os
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 
 import graph_harness as gh
@@ -43,13 +44,19 @@ def _start(tmp_path, *flags, duration=12.0):
 
 
 def _client(url, *args, seconds=4.0):
-    return subprocess.Popen(['node', CLIENT, url, '--seconds', str(seconds), *args],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    """Start a client printing into a file of its own (a pipe left unread would stall it)."""
+    log = tempfile.TemporaryFile(mode='w+')
+    client = subprocess.Popen(['node', CLIENT, url, '--seconds', str(seconds), *args],
+                              stdout=log, stderr=subprocess.STDOUT, text=True)
+    client.log = log
+    return client
 
 
 def _events(client):
-    out, err = client.communicate(timeout=60)
-    assert client.returncode == 0, err
+    client.wait(timeout=120)
+    client.log.seek(0)
+    out = client.log.read()
+    assert client.returncode == 0, out[-2000:]
     return [json.loads(line) for line in out.splitlines()]
 
 
@@ -79,7 +86,8 @@ def test_a_viewer_sees_every_topic_decoded_at_sim_time_as_the_bag_has_it(tmp_pat
         assert np.allclose([p['x'], p['y'], p['z']], log['position'][k], atol=1e-12)
     times = [int(e['timestamp']) for e in events if e['event'] == 'time']
     assert times == sorted(times) and times[-1] - times[0] > 10**9  # the app follows sim time
-    assert 'served' in (out / 'logs' / 'live_view_node.log').read_text()
+    said = (out / 'logs' / 'live_view_node.log').read_text()
+    assert 'subscriptions, read 2 of them (/clock, /quad/odom);' in said  # what was watched
 
 
 def test_viewers_that_stall_or_crowd_never_slow_the_flight(tmp_path):
@@ -100,7 +108,8 @@ def test_viewers_that_stall_or_crowd_never_slow_the_flight(tmp_path):
         client.kill()
         client.wait()
     assert proc.returncode == 0, err
-    assert all(any(e['event'] == 'message' for e in _events(r)) for r in readers)
+    decoded = [sum(e['event'] == 'message' for e in _events(r)) for r in readers]
+    assert min(decoded) >= 100, decoded  # 8 s at up to 50 Hz of sim time, each
     log, info = flight_log(str(out / 'bag'))
     assert len(log['t']) == 5000 and not info['gaps']  # every sample recorded
     # Five viewers, two never reading: the lockstep flight is not held (generous for a
