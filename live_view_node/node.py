@@ -2,7 +2,7 @@
 live_view_node: the running graph served to Foxglove over its WebSocket protocol.
 
 An observer (docs/graph.md, "Observers"): it reads a topic while a viewer subscribes to
-it (and /clock always), best effort, keep last 10, so it never holds a writer nor, in
+it (and /clock while anyone watches), best effort, keep last 10, so it never holds a writer nor, in
 lockstep, the flight, and it sends the viewers
 at most ``live_view.max_rate`` messages per second of sim time per topic (the bag gets
 every one). Each topic is a channel: message encoding ``cdr`` (the bytes as they came),
@@ -143,8 +143,6 @@ class LiveViewNode(Node):
             if first_field(definition) == STAMPED:
                 self.stamped.add(topic)
             self.classes[topic] = cls
-            if topic == topics.CLOCK:  # always read: the server's time
-                self._read(topic)
         own = self.get_fully_qualified_name()
         with self.lock:
             for name, namespace in self.get_node_names_and_namespaces():
@@ -161,7 +159,9 @@ class LiveViewNode(Node):
     def _follow_viewers(self) -> None:
         """Read a topic while a viewer subscribes to it, not otherwise (foxglove_bridge's way)."""
         with self.lock:
-            wanted = {t for t, n in self.watching.items() if n > 0} | {topics.CLOCK}
+            wanted = {t for t, n in self.watching.items() if n > 0}
+        if wanted:  # and /clock while anyone watches: the server's time
+            wanted.add(topics.CLOCK)
         for topic in wanted - set(self.readers):
             if topic in self.classes:
                 self._read(topic)
