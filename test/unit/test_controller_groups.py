@@ -183,3 +183,26 @@ def test_a_bag_recorded_before_the_groups_is_read_with_each_old_name_in_its_grou
         scenario_file.load(str(path))
     with pytest.raises(Exception, match='is now'):
         flight_log.bag_scenario(str(tmp_path / 'bag_0.mcap'), override=str(path))
+
+
+def test_a_bag_read_where_a_plugin_is_not_installed_any_more(tmp_path):
+    """Its group ignored when another controller flew; one line when the plugin flew."""
+    from quad_smc_nn.bag import flight_log
+    import yaml
+    written = {'conventions': 2, **Scenario().as_dict(),
+               'lee_se3': {'kx_x': 10.0}}  # a plugin's group, recorded, uninstalled since
+    path = tmp_path / 'scenario.yaml'
+    path.write_text(yaml.safe_dump(written))
+    scenario, _ = flight_log.bag_scenario(str(tmp_path / 'bag_0.mcap'))
+    assert scenario == Scenario().with_(name=written['name'])  # smc_nn flew: read as it was
+    written['controller']['kind'] = 'lee_se3'
+    path.write_text(yaml.safe_dump(written))
+    with pytest.raises(flight_log.EvaluationError) as error:
+        flight_log.bag_scenario(str(tmp_path / 'bag_0.mcap'))
+    assert str(error.value) == (f"{path}: flown by controller 'lee_se3', which is not "
+                                'registered here (install the package that registers it; '
+                                'quad_bringup controllers lists those that are)')
+    written['controller']['kind'], written['trajectory']['kind'] = 'smc_nn', 'waypoints'
+    path.write_text(yaml.safe_dump(written))
+    with pytest.raises(flight_log.EvaluationError, match="flown by trajectory 'waypoints'"):
+        flight_log.bag_scenario(str(tmp_path / 'bag_0.mcap'))
