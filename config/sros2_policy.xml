@@ -10,7 +10,7 @@
 
   In a full Jazzy install with DDS Security:
     ros2 security create_keystore keystore
-    for e in /quad/sim /quad/trajectory /quad/controller /quad/recorder; do
+    for e in /quad/sim /quad/trajectory /quad/controller /quad/recorder /quad/live_view; do
       ros2 security create_enclave keystore $e; done
     ros2 security create_permission keystore /quad/sim config/sros2_policy.xml  (each enclave)
 -->
@@ -155,6 +155,53 @@
             <service>~/list_parameters</service>
             <service>~/set_parameters</service>
             <service>~/set_parameters_atomically</service>
+          </services>
+        </profile>
+      </profiles>
+    </enclave>
+    <enclave path="/quad/live_view">
+      <profiles>
+        <profile ns="/" node="live_view_node">
+          <topics subscribe="ALLOW">
+            <topic>clock</topic>
+            <topic>quad/odom</topic>
+            <topic>quad/reference</topic>
+            <topic>quad/rotor_command</topic>
+            <topic>quad/control_inputs</topic>
+            <topic>quad/disturbance</topic>
+            <topic>quad/controller/telemetry</topic>
+            <topic>quad/path</topic>
+            <topic>quad/markers</topic>
+            <topic>diagnostics</topic>
+            <topic>rosout</topic>
+            <topic>parameter_events</topic>
+          </topics>
+          <topics publish="ALLOW">
+            <topic>rosout</topic>
+            <topic>parameter_events</topic>
+          </topics>
+          <services reply="ALLOW">
+            <service>~/describe_parameters</service>
+            <service>~/get_parameter_types</service>
+            <service>~/get_parameters</service>
+            <service>~/get_type_description</service>
+            <service>~/list_parameters</service>
+            <service>~/set_parameters</service>
+            <service>~/set_parameters_atomically</service>
+          </services>
+          <services request="ALLOW">
+            <service>quad_sim_node/list_parameters</service>
+            <service>quad_sim_node/get_parameters</service>
+            <service>quad_sim_node/set_parameters</service>
+            <service>trajectory_node/list_parameters</service>
+            <service>trajectory_node/get_parameters</service>
+            <service>trajectory_node/set_parameters</service>
+            <service>smc_nn_controller_node/list_parameters</service>
+            <service>smc_nn_controller_node/get_parameters</service>
+            <service>smc_nn_controller_node/set_parameters</service>
+            <service>mcap_recorder_node/list_parameters</service>
+            <service>mcap_recorder_node/get_parameters</service>
+            <service>mcap_recorder_node/set_parameters</service>
           </services>
         </profile>
       </profiles>

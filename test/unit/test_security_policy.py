@@ -28,7 +28,8 @@ def test_the_policy_is_sros2_0_2_0_with_an_enclave_per_node():
     root, _ = _grants()
     assert root.tag == 'policy' and root.get('version') == '0.2.0'
     assert {e.get('path') for e in root.iter('enclave')} == {
-        '/quad/sim', '/quad/trajectory', '/quad/controller', '/quad/recorder'}
+        '/quad/sim', '/quad/trajectory', '/quad/controller', '/quad/recorder',
+        '/quad/live_view'}
 
 
 def test_every_graph_topic_has_its_publisher_and_the_recorder_records_it():
@@ -36,6 +37,8 @@ def test_every_graph_topic_has_its_publisher_and_the_recorder_records_it():
     published = set().union(*(v for (node, mode), v in grants.items() if mode == 'publish'))
     assert GRAPH_TOPICS <= published
     assert GRAPH_TOPICS <= grants[('mcap_recorder_node', 'subscribe')]
+    assert GRAPH_TOPICS <= grants[('live_view_node', 'subscribe')]  # it may watch them all
+    assert not GRAPH_TOPICS & grants[('live_view_node', 'publish')]  # and command none
     # The command path: only the controller may command the sim.
     commanders = {node for (node, mode), v in grants.items()
                   if mode == 'publish' and topics.COMMAND in v}
