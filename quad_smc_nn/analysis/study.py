@@ -24,24 +24,24 @@ PAPER_CASES = (('smc', 0.8), ('smc_nn', 0.0), ('smc_nn', 0.8), ('smc', 0.0))
 CONTROLLER_LABELS = {kind: entry.label for kind, entry in CONTROLLERS.items()}
 
 
+def _registered(text: str, registry, problems, what: str) -> str:
+    """Return ``text`` if it names an entry of ``registry``; else its one line (argparse)."""
+    if text in problems:
+        raise argparse.ArgumentTypeError(problems[text])
+    if text not in registry:
+        raise argparse.ArgumentTypeError(f'{text!r}: the {what} is one of '
+                                         f'{", ".join(registry)}')
+    return text
+
+
 def parse_trajectory(text: str) -> str:
     """Parse the name of a registered trajectory (argparse type)."""
-    if text in TRAJECTORY_PROBLEMS:
-        raise argparse.ArgumentTypeError(TRAJECTORY_PROBLEMS[text])
-    if text not in TRAJECTORIES:
-        raise argparse.ArgumentTypeError(f'{text!r}: the trajectory is one of '
-                                         f'{", ".join(TRAJECTORIES)}')
-    return text
+    return _registered(text, TRAJECTORIES, TRAJECTORY_PROBLEMS, 'trajectory')
 
 
 def parse_controller(text: str) -> str:
     """Parse the name of a registered controller (argparse type)."""
-    if text in PLUGIN_PROBLEMS:
-        raise argparse.ArgumentTypeError(PLUGIN_PROBLEMS[text])
-    if text not in CONTROLLERS:
-        raise argparse.ArgumentTypeError(f'{text!r}: the controller is one of '
-                                         f'{", ".join(CONTROLLERS)}')
-    return text
+    return _registered(text, CONTROLLERS, PLUGIN_PROBLEMS, 'controller')
 
 
 def parse_case(text: str) -> Tuple[str, float]:
