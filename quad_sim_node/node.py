@@ -1,42 +1,37 @@
 """
 quad_sim_node: the plant (:class:`quad_smc_nn.core.plant.Quadrotor`) as a ROS 2 node.
 
-It owns sim time. Topics, QoS, time modes and the lockstep protocol: docs/graph.md. In
-short, lockstep publishes /quad/odom then /clock for t_k, waits for the command stamped
-t_k (republishing both every 0.1 s wall meanwhile, so a lost message cannot hang the
-graph), applies it and steps one control period; realtime steps the physics on a thread
-of its own against absolute wall-clock deadlines, with the latest valid command. Both
-start once a controller is matched and, by default, /quad/reference has a publisher.
+It owns sim time: lockstep publishes the state of t_k and waits for the command stamped
+t_k; realtime steps on a thread against wall-clock deadlines with the latest command.
+Topics, QoS and the rules (quad_smc_nn/protocols/lockstep.py, flight.py): docs/graph.md.
 """
 
 import collections
-import threading
 import time
-import traceback
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
-from nav_msgs.msg import Odometry, Path
+from nav_msgs.msg import Odometry
 from quad_smc_nn.core.params import DisturbanceParams, FlightDiverged, SimParams, VehicleParams
 from quad_smc_nn.core.plant import Quadrotor
 from quad_smc_nn.core.trajectories import make_trajectory
-from quad_smc_nn.protocols.flight import Flight, ready_to_start, ViewerPacer
-from quad_smc_nn.protocols.lockstep import BACK, CommandWatch, Handshake, IGNORED, Pacer
-from quad_smc_nn.protocols.observers import ObserverGate, StallWatch
+from quad_smc_nn.protocols import Say
+from quad_smc_nn.protocols.flight import Flight, ready_to_start, Stepper
+from quad_smc_nn.protocols.lockstep import BACK, Handshake, IGNORED, Pacer
+from quad_smc_nn.protocols.observers import ReaderGate
 from quad_smc_nn.ros import messages, topics, wire
 from quad_smc_nn.ros.arbitration import ArbitratedSubscription
 from quad_smc_nn.ros.latency import LatencyMeter
-from quad_smc_nn.ros.markers import vehicle_markers
+from quad_smc_nn.ros.markers import VehicleView
 from quad_smc_nn.ros.parameters import LiveParameters, NODE_PARAMETERS
-from quad_smc_nn.ros.peers import SingleClock, TimeModes
-from quad_smc_nn.ros.runtime import run_node
+from quad_smc_nn.ros.peers import reads_all, SingleClock, TimeModes
+from quad_smc_nn.ros.runtime import NodeThread, run_node, say
 from quad_smc_nn.ros.writers import GraphWriter, writer_depth
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMessage
 from sensor_msgs.msg import JointState
-from visualization_msgs.msg import MarkerArray
 
 PARAMETERS = NODE_PARAMETERS['quad_sim_node']
 RECORDER = 'mcap_recorder_node'  # sim_node.wait_for_recorder waits for this node by name
@@ -50,8 +45,9 @@ class QuadSimNode(Node):
 
     def __init__(self):
         super().__init__('quad_sim_node')
-        self.params = LiveParameters(self, PARAMETERS, {'disturbance': self._retune,
-                                                        'viz': self._set_viz})
+        self.params = LiveParameters(self, PARAMETERS, {  # the runtime-settable groups
+            'disturbance': lambda group: self.plant.retune(group),
+            'viz': lambda group: self.view.retune(group)})
         self.realtime_priority = self.params['graph'].realtime_priority  # run_node applies it
         self.sim: SimParams = self.params['sim']
         self.vehicle: VehicleParams = self.params['vehicle']
@@ -60,9 +56,6 @@ class QuadSimNode(Node):
         self.plant = Quadrotor(self.vehicle, self.sim, disturbance)
         if self.sim.start == 'on_path':
             self.plant.start_on(make_trajectory(self.params['trajectory']).sample(0.0))
-        plant_vehicle = self.vehicle.scaled(1.0 + disturbance.mass_mismatch,
-                                            1.0 + disturbance.inertia_mismatch)
-        self.inertia = (plant_vehicle.ixx, plant_vehicle.iyy, plant_vehicle.izz)
         self.arm = self.vehicle.arm_length  # U2, U3 -> moments d U2, d U3 (N m)
         self.speed_max = max(self.vehicle.rotor_speed_max,
                              self.plant.coefficients.rotor_speed_max) * (1.0 + 1e-9)
@@ -77,13 +70,11 @@ class QuadSimNode(Node):
         self.disturbance_pub = pub(WrenchStamped, topics.DISTURBANCE)
         self.streams = (self.odom_pub, self.clock_pub, self.inputs_pub, self.disturbance_pub)
         self.diagnostics_pub = pub(DiagnosticArray, topics.DIAGNOSTICS, 1.0)
-        self.path_pub, self.markers_pub = (self.create_publisher(kind, topic, topics.qos(topic))
-                                           for kind, topic in ((Path, topics.PATH),
-                                                               (MarkerArray, topics.MARKERS)))
+        options = self.params['sim_node']
+        self.view = VehicleView(self, self.vehicle, self.speed_max, self.params['viz'].marker_rate,
+                                options.path_rate, options.path_length)
         # Lockstep: the readers of the sim's streams catch up every so many samples.
-        self.gate, self.gated = ObserverGate(self.params['sim_node'].observer_gate), None
-        self.gate_watch = StallWatch('lockstep: the flight waits for the readers of its '
-                                     'streams to take what they were sent', 1.0)
+        self.gate = ReaderGate(self.params['sim_node'].observer_gate)
         # CDR bytes (ros/wire.py); one command source at a time (ros/arbitration.py); the
         # newest command wins: a few queued at most (realtime applies the latest).
         self.command_sub = ArbitratedSubscription(
@@ -93,20 +84,17 @@ class QuadSimNode(Node):
 
         # The rules (quad_smc_nn/protocols/lockstep.py, flight.py), one counter for them all.
         self.counters = collections.Counter()
-        self.handshake, self.command_watch = (Handshake(self.counters),
-                                              CommandWatch(self.counters))
+        self.handshake = Handshake(self.counters)
         self.flight = Flight(int(round(self.sim.duration * self.sim.control_rate)),
                              self.counters)  # 0 samples: unbounded
-        self.path = wire.PathEncoder(self.params['sim_node'].path_length)
-        self.viewers = ViewerPacer(self.params['viz'].marker_rate,
-                                   self.params['sim_node'].path_rate)
+        self.stepper = Stepper(self.plant, self.flight, self.sim.steps_per_control)
         self.latency = LatencyMeter()  # state publish to command arrival, wall
-        self.cached = None  # (clock, odom) serialized messages of the awaited state, resends
-        self.latest, self.thread = collections.deque(maxlen=1), None  # realtime
-        self.stop = threading.Event()
+        self.cached = ()  # (publisher, bytes) of the awaited state's /clock and odom: resends
+        self.latest = collections.deque(maxlen=1)  # realtime: the newest command
+        self.physics = NodeThread('physics', self._run_realtime, lambda line: self._end(1, line),
+                                  (FlightDiverged,), lambda: f' at t = {self.plant.time:.3f} s')
         self.time_modes = TimeModes(self, topics.COMMAND, self.params['graph'].time_mode,
                                     'quad_sim_node')
-        self.weight = self.vehicle.mass * self.vehicle.gravity
 
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         # (Not cancelled once started: cancelling a timer in its callback hangs the
@@ -120,37 +108,29 @@ class QuadSimNode(Node):
             f'{self.sim.control_rate:g} Hz control, duration {self.sim.duration:g} s; '
             'waiting for a controller')
 
-    # Start, stop ------------------------------------------------------------------------
-
     def _try_start(self):
         if self.flight.running:
             return
         self.clock_pub.publish(wire.clock_cdr(self.plant.time))
-        readers = lambda t: {i.node_name for i in self.get_subscriptions_info_by_topic(t)}  # noqa
         if not ready_to_start(
                 self.params['sim_node'], self.odom_pub.get_subscription_count(),
                 self.inputs_pub.get_subscription_count(),
                 self.disturbance_pub.get_subscription_count(),
                 self.command_sub.get_publisher_count(), self.count_publishers(topics.REFERENCE),
-                lambda: all(RECORDER in readers(t) for t in (
-                    topics.ODOM, topics.CONTROL_INPUTS, topics.DISTURBANCE))):
+                lambda: reads_all(self, RECORDER, (topics.ODOM, topics.CONTROL_INPUTS,
+                                                   topics.DISTURBANCE))):
             return
-        if not self._time_modes_agree():
+        verdict = self.time_modes.check()  # None: not yet, '': all agree, else a mismatch
+        if verdict:
+            return self._end(2, verdict)
+        if verdict is None:
             return
         self.flight.start(time.monotonic())
         self.get_logger().info('controller matched: flight starts')
         if self.lockstep:
             self._publish_sample()
         else:
-            self.thread = threading.Thread(target=self._physics, daemon=True)
-            self.thread.start()
-
-    def _time_modes_agree(self) -> bool:
-        """Return whether every command publisher has our graph.time_mode; else end (2)."""
-        verdict = self.time_modes.check()
-        if verdict:
-            self._end(2, verdict)
-        return verdict == ''
+            self.physics.start()
 
     def _finish(self):
         self.get_logger().info(self.flight.finish(
@@ -165,24 +145,16 @@ class QuadSimNode(Node):
 
     def destroy_node(self):
         """Stop the physics thread, then destroy the node."""
-        self.stop.set()
-        if self.thread is not None:
-            self.thread.join(timeout=2.0)
+        self.physics.close()
         self.command_sub.destroy()
         return super().destroy_node()
-
-    # Commands -----------------------------------------------------------------------------
 
     def _on_command(self, data: bytes, source: bytes):
         try:
             ns, speeds = wire.joint_state_cdr_to_rotor_speeds(data, self.speed_max, JointState)
         except ValueError as error:
-            self.counters['rejected'] += 1
-            self.flight.last_rejection = str(error)
-            self.get_logger().warning(f'rotor command rejected ({self.counters["rejected"]} so '
-                                      f'far): {error}; holding the last valid one',
-                                      throttle_duration_sec=1.0)
-            return
+            return self.get_logger().warning(self.flight.rejected(error),
+                                             throttle_duration_sec=1.0)
         if not self.command_sub.admit(source):
             return  # another publisher than the followed one: refused and counted
         self.latency.answered(ns, time.monotonic())
@@ -195,35 +167,19 @@ class QuadSimNode(Node):
             return
         if verdict == BACK:
             self.get_logger().info(f'lockstep: commands are back at t = {self.plant.time:.3f} s')
-        self._apply(speeds)
+        say(self.get_logger(), self.stepper.apply(speeds))
         self._advance()
 
-    def _apply(self, speeds):
-        """Apply a valid command (sim time of arrival restarts the command timeout)."""
-        self.plant.command(speeds)
-        if self.command_watch.applied(self.plant.time):
-            self.get_logger().info(f'commands resumed at t = {self.plant.time:.3f} s')
-
     def _check_command_timeout(self):
-        timeout = self.params['sim_node'].command_timeout
-        if self.command_watch.look(self.plant.time, timeout):
-            self.plant.command((0.0, 0.0, 0.0, 0.0))
-            self.get_logger().warning(
-                f'no valid command for {timeout:g} s (sim) at t = {self.plant.time:.3f} s: '
-                'motors idle (0 rad/s)')
-
-    # Lockstep -------------------------------------------------------------------------------
+        say(self.get_logger(), self.stepper.idle_check(self.params['sim_node'].command_timeout))
 
     def _advance(self):
         """Step one control period with the command in force and publish the next state."""
-        inputs, t = self.plant.inputs, self.plant.time
         try:
-            self.plant.step_finite(self.sim.steps_per_control)
+            inputs, t = self.stepper.control_period()
         except FlightDiverged as error:
             return self._end(1, str(error))
-        self.flight.stepped()
-        if self.gate.due(self.flight.sample):
-            self.gated = (inputs, t)
+        if self.gate.hold(self.flight.sample, (inputs, t)):
             return self._open_gate(GATE_WAIT)
         self._publish_sample(inputs, t)
 
@@ -231,26 +187,17 @@ class QuadSimNode(Node):
         """Lockstep: return whether every reader acknowledged the streams; say a long wait."""
         deadline = time.monotonic() + wait
         acked = all(w.acknowledged(max(0.0, deadline - time.monotonic())) for w in self.streams)
-        line = (self.gate_watch.ended(time.monotonic()) if acked else
-                self.gate_watch.waiting(time.monotonic(), self.odom_pub.readers()))
-        if line and acked:  # (one severity per call site: rclpy refuses a change)
-            self.get_logger().info(line)
-        elif line:
-            self.get_logger().warning(line)
+        say(self.get_logger(), self.gate.looked(acked, time.monotonic(), self.odom_pub.readers))
         return acked
 
     def _open_gate(self, wait=0.0):
-        """Lockstep: publish the gated sample once the readers caught up."""
+        """Lockstep: publish the held sample once the readers caught up."""
         if self._caught_up(wait):
-            (inputs, t), self.gated = self.gated, None
-            self._publish_sample(inputs, t)
+            self._publish_sample(*self.gate.release())
 
     def _end(self, code, message):
         """End the node: 2 (time modes differ: one ERROR line), 1 (the flight failed: FATAL)."""
-        if code == 1:  # (one severity per call site: rclpy refuses a change)
-            self.get_logger().fatal(message)
-        else:
-            self.get_logger().error(message)
+        say(self.get_logger(), Say('fatal' if code == 1 else 'error', message))
         self.flight.end(code)
         self.done.set_result(True)
 
@@ -259,16 +206,11 @@ class QuadSimNode(Node):
         ns, odom, clock = self._publish_state(self.plant.time, inputs, inputs_time)
         if self.flight.over:
             return self._finish()
-        self.cached = (clock, odom)
+        self.cached = ((self.clock_pub, clock), (self.odom_pub, odom))
         self.handshake.sent(ns, time.monotonic())
 
     def _publish_state(self, t, inputs, inputs_time):
-        """
-        Publish the state of sample t (and its /clock, in lockstep), the inputs, the rest.
-
-        The state first: the controller answers it at once (realtime sent its /clock
-        already: a state ahead of /clock is not answered).
-        """
+        """Publish the state of t first (the controller answers it at once), then the rest."""
         odom, ns = wire.state_to_odometry_cdr(self.plant.measure(), t)
         self.odom_pub.publish(odom)
         clock = wire.clock_cdr(t) if self.lockstep else None
@@ -277,22 +219,11 @@ class QuadSimNode(Node):
         self.latency.sent(ns, time.monotonic())  # thread-safe: _on_command answers it
         if inputs is not None:
             self.inputs_pub.publish(wire.inputs_to_wrench_cdr(inputs, self.arm, inputs_time))
-        self._publish_extras(t)
-        return ns, odom, clock
-
-    def _publish_extras(self, t):
+        plant = self.plant
         self.disturbance_pub.publish(wire.disturbance_to_wrench_cdr(
-            self.plant.disturbance(), self.plant.mass_at(t), self.inertia, self.plant.state, t))
-        now = time.monotonic()
-        if self.viewers.markers_due(now):
-            self.markers_pub.publish(vehicle_markers(
-                self.plant.state, self.plant.rotor_speeds, self.speed_max,
-                self.plant.inputs[0], self.weight, self.arm, t))
-        append, publish = self.viewers.path_due(t, now, self.flight.over)
-        if append:
-            self.path.append(self.plant.state, t)
-        if publish:
-            self.path_pub.publish(self.path.encode(t))
+            plant.disturbance(), plant.mass_at(t), plant.inertia, plant.state, t))
+        self.view.publish(plant, t, time.monotonic(), self.flight.over)
+        return ns, odom, clock
 
     def _watchdog(self):
         if self.flight.finished:
@@ -302,58 +233,39 @@ class QuadSimNode(Node):
             return
         if not (self.lockstep and self.flight.running):
             return
-        if self.gated is not None:
+        if self.gate.held is not None:
             return self._open_gate()
         now = time.monotonic()
         if self.handshake.should_take(now) and self.command_sub.take_pending():
             return  # a command that came without its doorbell
         options = self.params['sim_node']
-        look = self.handshake.look(now, options.lockstep_timeout)
+        look = self.handshake.look(now, options.lockstep_timeout, options.lockstep_on_timeout)
         if look.resend:
-            for publisher, msg in zip((self.clock_pub, self.odom_pub), self.cached):
+            for publisher, msg in self.cached:
                 publisher.publish(msg)
-        if not look.timed_out:
-            return
-        if look.stall_began:
-            action = ('holding the last command and stepping on'
-                      if options.lockstep_on_timeout == 'hold' else 'still waiting')
-            self.get_logger().warning(
-                f'lockstep: no command for t = {self.plant.time:.3f} s after {look.waited:.2f} '
-                f's wall ({action})')
-        if options.lockstep_on_timeout == 'hold':
+        say(self.get_logger(), look.say)
+        if look.advance:
             self._check_command_timeout()
             self._advance()
 
-    # Realtime --------------------------------------------------------------------------------
-
-    def _physics(self):
-        """Run the realtime physics thread: a failure in it ends the node (exit 1), no hang."""
-        try:
-            self._run_realtime()
-        except Exception as error:  # noqa: B902 - reported, and the node exits 1
-            self._end(1, f'the physics thread stopped: {error}'
-                      if isinstance(error, FlightDiverged) else
-                      f'the physics thread failed at t = {self.plant.time:.3f} s: {error!r}\n'
-                      f'{traceback.format_exc()}')
-
     def _run_realtime(self):
+        """Realtime, on the physics thread (a failure in it ends the node, exit 1)."""
         # Time starts with the first command: discovery (seconds without this package's DDS
         # profile) must not leave the motors idle at t = 0. The state of t = 0 is resent.
         self._publish_realtime(True)
-        while not self.stop.wait(FIRST_COMMAND_RESEND) and not self.latest:
+        stop = self.physics.stop
+        while not stop.wait(FIRST_COMMAND_RESEND) and not self.latest:
             self._publish_realtime(True)
         self.flight.wall_start = time.monotonic()  # (sim time starts now)
         pacer = Pacer(self.plant.dt, self.flight.wall_start, self.counters)
-        while not self.stop.is_set():
+        while not stop.is_set():
             delay = pacer.delay(time.monotonic())
             if delay > 0.0:
                 time.sleep(delay)
             if self.latest:
-                self._apply(self.latest.popleft())
+                say(self.get_logger(), self.stepper.apply(self.latest.popleft()))
             self._check_command_timeout()
-            self.plant.step_finite(1)
-            control_instant = self.plant.steps % self.sim.steps_per_control == 0
-            last = control_instant and self.flight.stepped()
+            control_instant, last = self.stepper.physics_step()
             self._publish_realtime(control_instant)
             if last:
                 return self._finish()
@@ -364,28 +276,17 @@ class QuadSimNode(Node):
         if control_instant:
             self._publish_state(t, self.plant.inputs, t)
 
-    # Parameters, diagnostics -------------------------------------------------------------------
-
-    def _set_viz(self, viz):
-        self.viewers.marker_rate = viz.marker_rate
-
-    def _retune(self, disturbance: DisturbanceParams):
-        self.plant.retune(disturbance)  # the runtime-settable disturbance parameters
-
     def _publish_diagnostics(self):
-        c, idle, arbiter = self.counters, self.command_watch.idle, self.command_sub.arbiter
-        values = self.flight.diagnostics(self.params['graph'].time_mode, self.plant.time,
-                                         time.monotonic(), {
-            'motors_idle': str(idle),
-            'observer_waits': str(self.gate_watch.stalls),  # lockstep: the gate held so long
-            'publishes_dropped': str(sum(w.refused for w in self.streams)),
-            **self.latency.diagnostics(), 'command_source': arbiter.followed_name(),
-            'commands_refused': str(arbiter.refused_total), 'refused_sources': arbiter.summary()})
-        warn = (idle or c['rejected'] or (self.lockstep and self.handshake.timed_out)
-                or arbiter.refused)
+        arbiter = self.command_sub.arbiter
+        line, warn, values = self.flight.status(
+            self.params['graph'].time_mode, self.plant.time, time.monotonic(),
+            self.stepper.watch.idle, self.lockstep and self.handshake.timed_out,
+            arbiter.refused, {
+                'observer_waits': str(self.gate.watch.stalls),  # lockstep: the gate held long
+                'publishes_dropped': str(sum(w.refused for w in self.streams)),
+                **self.latency.diagnostics(), **arbiter.diagnostics()})
         self.diagnostics_pub.publish(messages.diagnostics(
-            'quad_sim_node: simulation', values['state'] + (', motors idle' if idle else ''),
-            warn, values, messages.stamp(self.plant.time)))
+            'quad_sim_node: simulation', line, warn, values, messages.stamp(self.plant.time)))
 
 
 def main(args=None):

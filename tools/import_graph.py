@@ -16,7 +16,8 @@ import sys
 from typing import Dict, List, Set, Tuple
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-NODES = ('quad_sim_node', 'trajectory_node', 'smc_nn_controller_node', 'mcap_recorder_node')
+NODES = ('quad_sim_node', 'trajectory_node', 'smc_nn_controller_node', 'mcap_recorder_node',
+         'live_view_node')
 SOURCES = NODES + ('bringup_scripts', 'quad_smc_nn')
 CORE_ALLOWED = {'numpy', 'quad_smc_nn.core'}
 

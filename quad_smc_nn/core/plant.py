@@ -71,6 +71,7 @@ class Quadrotor:
         self.coefficients = Coefficients.stack(plants) if self.batched else Coefficients.of(
             plants[0])
         col = self.ops.column
+        self.inertia = tuple(col([getattr(p, k) for p in plants]) for k in ('ixx', 'iyy', 'izz'))
         self._mass = col([p.mass for p in plants])
         self._payload_mass = col([d.payload_mass for d in disturbances])
         self._payload_time = col([d.payload_time for d in disturbances])

@@ -21,10 +21,11 @@ the node passes in); sample indices count control periods (``topics.sample_index
 """
 
 import collections
-from typing import Callable, Counter, Dict, Iterable, NamedTuple, Optional, Tuple
+from typing import Callable, Counter, Dict, Iterable, Optional, Tuple
 
 from quad_smc_nn.core.state import PSI, X, Y, Z
 from quad_smc_nn.core.trajectories import Hover
+from quad_smc_nn.protocols import Say
 
 # A node that did not look at /clock for STALL s (wall: it was frozen or starved) reads it
 # again for FRESH_CLOCK s (ros/clock_reader.py ``ClockReader.fresh``): the ticks queued in
@@ -236,13 +237,6 @@ class ReferenceWait:
         (index, state, _), self.pending = self.pending, None
         self.counts['reference_timeouts'] += 1
         return index, state
-
-
-class Say(NamedTuple):
-    """A line for the node's log: its level ('warning' or 'info') and its text."""
-
-    level: str
-    line: str
 
 
 class PositionHold:

@@ -7,12 +7,17 @@ Pure rules, fed counts and times (the node reads them from the graph and its clo
   (``sim_node.wait_for_*``, docs/graph.md "Start");
 - :class:`Flight`: its course (waiting, running, finished), the samples flown, the
   exit code, when a finished node may exit, and the lines and diagnostics it reports;
+- :class:`Stepper`: the plant stepped by the rules: a valid command applied, the motors
+  idled after the command timeout, the control samples counted;
 - :class:`ViewerPacer`: /quad/markers at ``viz.marker_rate`` in wall time, /quad/path
   at ``sim_node.path_rate`` in sim time and at most as often in wall time.
 """
 
 import collections
 from typing import Callable, Dict, Mapping, Optional, Tuple
+
+from quad_smc_nn.protocols import Say
+from quad_smc_nn.protocols.lockstep import CommandWatch
 
 WAITING, RUNNING, FINISHED = 'waiting for a controller', 'running', 'finished'
 
@@ -66,6 +71,13 @@ class Flight:
         """Return whether every sample of a bounded flight is flown."""
         return bool(self.samples) and self.sample >= self.samples
 
+    def rejected(self, error) -> str:
+        """Count a command rejected for ``error``; return the line that says so."""
+        self.counters['rejected'] += 1
+        self.last_rejection = str(error)
+        return (f'rotor command rejected ({self.counters["rejected"]} so far): {error}; '
+                'holding the last valid one')
+
     def end(self, code: int) -> None:
         """End the flight early with exit ``code`` (1: it failed, 2: refused)."""
         self.exit_code, self.finished = code, True
@@ -95,6 +107,18 @@ class Flight:
                 f'{c["command_timeouts"]}, lockstep waits {c["lockstep_waits"]}, overruns '
                 f'{c["overruns"]}; {latency}; command source {source or "none"}, {refused}')
 
+    def status(self, time_mode: str, sim_time: float, now: float, idle: bool, stalled: bool,
+               refused: int, extra: Mapping[str, str]) -> Tuple[str, bool, Dict[str, str]]:
+        """
+        Return the sim's /diagnostics status: its message, whether it warns, its values.
+
+        It warns while the motors idle (``idle``), a lockstep wait timed out (``stalled``)
+        or another command source was refused (``refused``), and once a command was rejected.
+        """
+        values = self.diagnostics(time_mode, sim_time, now, {'motors_idle': str(idle), **extra})
+        warn = bool(idle or self.counters['rejected'] or stalled or refused)
+        return values['state'] + (', motors idle' if idle else ''), warn, values
+
     def diagnostics(self, time_mode: str, sim_time: float, now: float,
                     extra: Mapping[str, str]) -> Dict[str, str]:
         """Return the values of the sim's /diagnostics status (``extra`` appended)."""
@@ -109,6 +133,45 @@ class Flight:
             'command_timeouts': str(c['command_timeouts']),
             **{k: str(c[k]) for k in ('lockstep_waits', 'lockstep_resends', 'overruns')},
             **extra}
+
+
+class Stepper:
+    """
+    The plant (a one-world :class:`quad_smc_nn.core.plant.Quadrotor`) as the rules step it.
+
+    :meth:`apply` a valid command, :meth:`idle_check` before a step; lockstep steps a
+    :meth:`control_period` at a time, realtime a :meth:`physics_step`; either counts the
+    control samples flown in ``flight``. A state no longer finite raises FlightDiverged.
+    """
+
+    def __init__(self, plant, flight: Flight, steps_per_control: int):
+        self.plant, self.flight, self.steps_per_control = plant, flight, steps_per_control
+        self.watch = CommandWatch(flight.counters)  # the command timeout
+
+    def apply(self, speeds) -> Optional[Say]:
+        """Command rotor speeds (rad/s); return the line to say if the motors resume."""
+        self.plant.command(speeds)
+        return self.watch.applied(self.plant.time)
+
+    def idle_check(self, command_timeout: float) -> Optional[Say]:
+        """Idle the motors (0 rad/s) once no command came for ``command_timeout`` s (sim)."""
+        line = self.watch.look(self.plant.time, command_timeout)
+        if line is not None:
+            self.plant.command((0.0, 0.0, 0.0, 0.0))
+        return line
+
+    def control_period(self) -> Tuple[tuple, float]:
+        """Step one control period; return the inputs flown in it and its start time."""
+        inputs, t = self.plant.inputs, self.plant.time
+        self.plant.step_finite(self.steps_per_control)
+        self.flight.stepped()
+        return inputs, t
+
+    def physics_step(self) -> Tuple[bool, bool]:
+        """Step once; return (a control instant now, the flight's last sample flown)."""
+        self.plant.step_finite(1)
+        control = self.plant.steps % self.steps_per_control == 0
+        return control, control and self.flight.stepped()
 
 
 class ViewerPacer:

@@ -16,6 +16,8 @@ Times: wall seconds from a monotonic clock the node passes in; sim seconds from 
 import collections
 from typing import Counter, NamedTuple, Optional
 
+from quad_smc_nn.protocols import Say
+
 RESEND_PERIOD = 0.1  # s wall: lockstep republishes the awaited state this often
 HOLD_GRACE = 0.01  # s wall: lockstep 'hold', once timed out, waits this long per sample
 MAX_LAG = 0.2  # s wall: realtime re-anchors its clock when this far behind
@@ -30,6 +32,8 @@ class Look(NamedTuple):
     timed_out: bool  # the wait for this sample's command timed out now
     stall_began: bool  # ... and it is the first sample of a stall (say it)
     waited: float  # s wall since the state went out
+    advance: bool = False  # timed out, 'hold': step on with the command in force
+    say: Optional[Say] = None  # the line of a stall that began
 
 
 class Handshake:
@@ -47,12 +51,14 @@ class Handshake:
         self.counts = collections.Counter() if counts is None else counts
         self.resend_period, self.hold_grace = resend_period, hold_grace
         self.awaiting: Optional[int] = None  # stamp (ns) of the state whose command we wait for
+        self.sent_stamp = 0  # stamp (ns) of the state sent last
         self.wait_start = self.last_send = 0.0
         self.timed_out = self.stalled = False
 
     def sent(self, stamp_ns: int, now: float) -> None:
         """Await the command of the state stamped ``stamp_ns``, sent at ``now``."""
-        self.awaiting, self.wait_start, self.last_send = stamp_ns, now, now
+        self.awaiting, self.sent_stamp = stamp_ns, stamp_ns
+        self.wait_start = self.last_send = now
         self.timed_out = False
 
     def command(self, stamp_ns: int, running: bool = True) -> str:
@@ -71,8 +77,13 @@ class Handshake:
         """Return whether to look for a command that came without its doorbell."""
         return now - self.last_send > self.resend_period / 2
 
-    def look(self, now: float, lockstep_timeout: float) -> Look:
-        """Return what to do at ``now`` while the awaited command has not come."""
+    def look(self, now: float, lockstep_timeout: float, on_timeout: str = 'hold') -> Look:
+        """
+        Return what to do at ``now`` while the awaited command has not come.
+
+        ``on_timeout`` (``lockstep_on_timeout``): 'hold' steps on once timed out, 'wait'
+        waits on; either way the first sample of a stall says so.
+        """
         resend = now - self.last_send > self.resend_period
         if resend:
             self.last_send = now
@@ -82,19 +93,22 @@ class Handshake:
         if waited <= limit or self.timed_out:
             return Look(resend, False, False, waited)
         self.timed_out = True
-        began = not self.stalled
+        began, hold, line = not self.stalled, on_timeout == 'hold', None
         if began:
             self.stalled = True
             self.counts['lockstep_waits'] += 1
-        return Look(resend, True, began, waited)
+            action = 'holding the last command and stepping on' if hold else 'still waiting'
+            line = Say('warning', f'lockstep: no command for t = {self.sent_stamp * 1e-9:.3f} '
+                       f's after {waited:.2f} s wall ({action})')
+        return Look(resend, True, began, waited, hold, line)
 
 
 class CommandWatch:
     """
     The motors idle once no valid command came for ``command_timeout`` s of sim time.
 
-    :meth:`applied` at each valid command (True when it ends an idle spell: say so),
-    :meth:`look` before each step (True once when the motors go idle: command 0 rad/s).
+    :meth:`applied` at each valid command (a line when it ends an idle spell), :meth:`look`
+    before each step (a line once when the motors go idle: command 0 rad/s).
     """
 
     def __init__(self, counts: Optional[Counter] = None):
@@ -102,19 +116,20 @@ class CommandWatch:
         self.idle = False
         self.last_command_time = 0.0
 
-    def applied(self, t: float) -> bool:
-        """Record a valid command applied at sim time ``t``; return whether the motors resume."""
+    def applied(self, t: float) -> Optional[Say]:
+        """Record a valid command applied at sim time ``t``; say whether the motors resume."""
         self.last_command_time = t
         resumed, self.idle = self.idle, False
-        return resumed
+        return Say('info', f'commands resumed at t = {t:.3f} s') if resumed else None
 
-    def look(self, t: float, command_timeout: float) -> bool:
-        """Return whether the motors go idle now, at sim time ``t``."""
+    def look(self, t: float, command_timeout: float) -> Optional[Say]:
+        """Return the line to say if the motors go idle now, at sim time ``t``; else None."""
         if self.idle or t - self.last_command_time <= command_timeout:
-            return False
+            return None
         self.idle = True
         self.counts['command_timeouts'] += 1
-        return True
+        return Say('warning', f'no valid command for {command_timeout:g} s (sim) at '
+                   f't = {t:.3f} s: motors idle (0 rad/s)')
 
 
 class Pacer:

@@ -6,9 +6,13 @@ What the graph's writers do about their readers (SPEC 9: no observer holds the c
   (where the middleware would refuse a publish); docs/graph.md, "Observers".
 - :class:`StallWatch`: when a wait (a publish the middleware holds, a gate that stays
   shut) is said: once per stall, after a delay, and once more when it ends.
+- :class:`ReaderGate`: the two together, as the sim node uses them: the sample held at
+  the gate, and the lines of a wait for the readers.
 """
 
-from typing import Optional
+from typing import Callable, Optional
+
+from quad_smc_nn.protocols import Say
 
 
 class ObserverGate:
@@ -63,3 +67,40 @@ class StallWatch:
                 if self.said and self.since is not None else None)
         self.since, self.said = None, False
         return line
+
+
+class ReaderGate:
+    """
+    Lockstep: the sample due at the gate is held until the readers acknowledged all.
+
+    :meth:`hold` after each step (True: the sample waits, held as given); :meth:`looked`
+    with each answer of the writers (acknowledged or not: the line to say, if any);
+    :meth:`release` hands the held sample back once they have.
+    """
+
+    WHAT = 'lockstep: the flight waits for the readers of its streams to take what they were sent'
+
+    def __init__(self, every: int, after: float = 1.0):
+        self.gate, self.watch = ObserverGate(every), StallWatch(self.WHAT, after)
+        self.held = None
+
+    def hold(self, sample: int, held) -> bool:
+        """Return whether sample ``sample`` waits at the gate (then ``held`` is kept)."""
+        if not self.gate.due(sample):
+            return False
+        self.held = held
+        return True
+
+    def looked(self, acknowledged: bool, now: float,
+               readers: Callable[[], str] = str) -> Optional[Say]:
+        """Return the line to say now that the readers have (or have not) acknowledged all."""
+        if acknowledged:
+            line = self.watch.ended(now)
+            return None if line is None else Say('info', line)
+        line = self.watch.waiting(now, readers())
+        return None if line is None else Say('warning', line)
+
+    def release(self):
+        """Return the held sample and hold none."""
+        held, self.held = self.held, None
+        return held

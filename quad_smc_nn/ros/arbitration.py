@@ -117,6 +117,11 @@ class Arbiter:
         """Return the followed source's description ('' while none)."""
         return self.describe(self.followed) if self.followed is not None else ''
 
+    def diagnostics(self) -> dict:
+        """Return the /diagnostics values of the arbitration (the source, what was refused)."""
+        return {'command_source': self.followed_name(),
+                'commands_refused': str(self.refused_total), 'refused_sources': self.summary()}
+
     def summary(self) -> str:
         """Return 'refused N from A, M from B' or 'none refused'."""
         if not self.refused:

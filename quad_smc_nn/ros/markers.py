@@ -14,6 +14,9 @@ Rotor positions follow from the mixer's signs (eq. 7): U2 = Kp (w3^2 - w1^2) rol
 about +x, so rotor 3 is at +y and rotor 1 at -y; U3 = Kp (w4^2 - w2^2) pitches about
 +y, so rotor 4 is at -x and rotor 2 at +x (a moment about +y comes from thrust at -x).
 
+:class:`VehicleView` publishes the vehicle's markers and its path (nav_msgs/Path in
+``world``) at the rates of :class:`quad_smc_nn.protocols.flight.ViewerPacer`.
+
 The arrays are written as CDR bytes (:class:`quad_smc_nn.ros.wire.CdrLayout`): building
 the seven Marker objects and having rclpy convert them took 0.34 ms here, 20 times a
 wall second in the thread of the sim's 1 kHz loop; the bytes take 32 us.
@@ -22,11 +25,13 @@ wall second in the thread of the sim's 1 kHz loop; the bytes take 32 us.
 import math
 from typing import Sequence
 
+from nav_msgs.msg import Path
 from quad_smc_nn.core.attitude import body_to_world, euler_to_quaternion
 from quad_smc_nn.core.state import PHI, PSI, THETA, X, Y, Z
-from quad_smc_nn.ros import wire
+from quad_smc_nn.protocols.flight import ViewerPacer
+from quad_smc_nn.ros import topics, wire
 from quad_smc_nn.ros.topics import WORLD_FRAME
-from visualization_msgs.msg import Marker
+from visualization_msgs.msg import Marker, MarkerArray
 
 VEHICLE, REFERENCE = 'vehicle', 'reference'
 BODY, ARMS, ROTORS, THRUST = 0, 1, 2, 6  # ids; the rotors are 2..5
@@ -119,3 +124,37 @@ def reference_markers(position, yaw: float, t: float) -> bytes:
     return _REFERENCE.pack(
         stamp, (*position, *UNIT, 0.1, 0.1, 0.1, 0.1, 0.8, 0.1, 0.9),
         stamp, (0.0, 0.0, 0.0, *UNIT, 0.015, 0.04, 0.06, 0.1, 0.8, 0.1, 0.9), (*position, *tip))
+
+
+class VehicleView:
+    """
+    /quad/markers (the vehicle) and /quad/path (its last ``path_length`` poses) of a node.
+
+    ``vehicle``: the VehicleParams drawn (arm, weight); ``speed_max``: the rotor speed
+    drawn red; the rates: ``viz.marker_rate`` (wall) and ``sim_node.path_rate`` (sim).
+    """
+
+    def __init__(self, node, vehicle, speed_max: float, marker_rate: float, path_rate: float,
+                 path_length: int):
+        self.markers, self.path = (node.create_publisher(kind, topic, topics.qos(topic))
+                                   for kind, topic in ((MarkerArray, topics.MARKERS),
+                                                       (Path, topics.PATH)))
+        self.pacer, self.poses = ViewerPacer(marker_rate, path_rate), wire.PathEncoder(path_length)
+        self.arm, self.weight = vehicle.arm_length, vehicle.mass * vehicle.gravity
+        self.speed_max = speed_max
+
+    def retune(self, viz) -> None:
+        """Take a new ``viz.marker_rate``."""
+        self.pacer.marker_rate = viz.marker_rate
+
+    def publish(self, plant, t: float, now: float, last: bool) -> None:
+        """Publish what is due of the plant's state at sim time ``t``, wall time ``now``."""
+        if self.pacer.markers_due(now):
+            self.markers.publish(vehicle_markers(
+                plant.state, plant.rotor_speeds, self.speed_max, plant.inputs[0], self.weight,
+                self.arm, t))
+        append, publish = self.pacer.path_due(t, now, last)
+        if append:
+            self.poses.append(plant.state, t)
+        if publish:
+            self.path.publish(self.poses.encode(t))

@@ -37,6 +37,12 @@ def named_peers(infos, now: float, unnamed_since: float,
     return names, unnamed_since
 
 
+def reads_all(node, name: str, topic_names) -> bool:
+    """Return whether a node named ``name`` reads every topic of ``topic_names``."""
+    return all(name in {i.node_name for i in node.get_subscriptions_info_by_topic(topic)}
+               for topic in topic_names)
+
+
 class PeerParameter:
     """
     One parameter of another node, asked through its parameter service (non-blocking).

@@ -3,9 +3,12 @@
 import gc
 import os
 import signal
+import threading
+import traceback
 from typing import Any, Callable, Optional
 
 from quad_smc_nn.core.params import ParameterError
+from quad_smc_nn.protocols import Say
 from quad_smc_nn.ros.parameters import default_args
 
 SPIN_TIMEOUT = 0.05  # s: how often the spin loop looks at the stop flag of the signal handlers
@@ -21,6 +24,57 @@ def stopping() -> bool:
 def hurried() -> bool:
     """Return whether a second signal asked to stop at once (no waiting for readers)."""
     return len(_STOP) > 1
+
+
+def say(logger, line: Optional[Say]) -> None:
+    """
+    Log a rule's line (:class:`quad_smc_nn.protocols.Say`) at its level; None: nothing.
+
+    One call per level: rclpy refuses a second severity at one call site of a node.
+    """
+    if line is None:
+        return
+    if line.level == 'fatal':
+        logger.fatal(line.line)
+    elif line.level == 'error':
+        logger.error(line.line)
+    elif line.level == 'warning':
+        logger.warning(line.line)
+    else:
+        logger.info(line.line)
+
+
+class NodeThread(threading.Thread):
+    """
+    A node's own loop on a daemon thread (the realtime physics): it ends the node, never hangs it.
+
+    ``target`` runs once :meth:`start` is called and should return when :attr:`stop` is
+    set (:meth:`close` sets it and joins). An exception in it is handed to ``failed`` as
+    one line: its message for one of ``plain`` (an expected failure, such as a diverged
+    flight), else its repr, ``where()`` (when it happened) and the traceback.
+    """
+
+    def __init__(self, name: str, target: Callable[[], None], failed: Callable[[str], None],
+                 plain=(), where: Callable[[], str] = str):
+        super().__init__(name=name, daemon=True)
+        self.stop = threading.Event()
+        self._loop, self._failed, self._plain, self._where = target, failed, plain, where
+
+    def run(self) -> None:
+        """Run the loop; report how it failed, if it did."""
+        try:
+            self._loop()
+        except self._plain as error:
+            self._failed(f'the {self.name} thread stopped: {error}')
+        except Exception as error:  # noqa: B902 - reported in one line, then the node ends
+            self._failed(f'the {self.name} thread failed{self._where()}: {error!r}\n'
+                         f'{traceback.format_exc()}')
+
+    def close(self, timeout: float = 2.0) -> None:
+        """Ask the loop to stop and wait for it (up to ``timeout`` s) if it started."""
+        self.stop.set()
+        if self.is_alive():
+            self.join(timeout)
 
 
 def make_executor(context=None, kind: str = 'events'):

@@ -33,6 +33,9 @@ def test_an_intruder_is_refused_counted_and_reported_once():
     assert arbiter.due_reports(now=2.1) == []  # once
     assert arbiter.followed_name() == f'smc_nn_controller_node (GID {"01" * 16})'
     assert arbiter.summary() == f'refused 500 from rogue (GID {"02" * 16})'
+    assert arbiter.diagnostics() == {'command_source': arbiter.followed_name(),
+                                     'commands_refused': '500',
+                                     'refused_sources': arbiter.summary()}
 
 
 def test_the_named_source_wins_even_when_another_speaks_first():

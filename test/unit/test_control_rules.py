@@ -4,9 +4,10 @@ import collections
 
 from hypothesis import given, strategies as st
 from quad_smc_nn.core.state import PSI, STATE_SIZE, X, Y, Z
+from quad_smc_nn.protocols import Say
 from quad_smc_nn.protocols.control import (
     ANSWER, diagnostics, FUTURE, OLD, PositionHold, REFERENCE_POLL, ReferenceBook,
-    ReferenceWait, REPEAT, Say, STALE, StallClock, StateAdmission, StateWatch, summary)
+    ReferenceWait, REPEAT, STALE, StallClock, StateAdmission, StateWatch, summary)
 
 # Binary fractions, so that the boundaries are exact: a period of 1/4 s, a timeout of 1/2 s.
 PERIOD, TIMEOUT = 0.25, 0.5

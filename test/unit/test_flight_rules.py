@@ -11,8 +11,10 @@ import math
 from hypothesis import given, strategies as st
 import pytest
 from quad_smc_nn.core.node_params import SimNodeParams
-from quad_smc_nn.protocols.flight import (FINISHED, Flight, ready_to_start, RUNNING, ViewerPacer,
-                                          WAITING)
+from quad_smc_nn.core.params import DisturbanceParams, SimParams, VehicleParams
+from quad_smc_nn.core.plant import Quadrotor
+from quad_smc_nn.protocols.flight import (FINISHED, Flight, ready_to_start, RUNNING, Stepper,
+                                          ViewerPacer, WAITING)
 
 COUNTS = st.integers(0, 4)
 
@@ -88,6 +90,60 @@ def test_a_finished_node_exits_when_asked_and_lockstep_once_its_readers_have_all
     asked = []
     assert flight.may_exit(on_finish, lockstep, lambda: asked.append(1) or caught_up) == exits
     assert not asked or (on_finish == 'exit' and lockstep and not code)  # asked only then
+
+
+def test_a_rejected_command_is_counted_and_said_with_its_cause():
+    flight = Flight(0)
+    assert flight.rejected('NaN speed') == ('rotor command rejected (1 so far): NaN speed; '
+                                            'holding the last valid one')
+    assert flight.rejected('4 speeds').startswith('rotor command rejected (2 so far): 4 speeds')
+    assert flight.counters['rejected'] == 2 and flight.last_rejection == '4 speeds'
+
+
+@given(st.booleans(), st.booleans(), st.integers(0, 2), st.integers(0, 2))
+def test_the_status_warns_exactly_while_something_is_wrong(idle, stalled, refused, rejected):
+    flight = Flight(0, collections.Counter(rejected=rejected))
+    line, warn, values = flight.status('lockstep', 0.0, 0.0, idle, stalled, refused, {'x': '1'})
+    assert warn == (idle or stalled or refused > 0 or rejected > 0)
+    assert line == WAITING + (', motors idle' if idle else '')
+    assert values['motors_idle'] == str(idle) and values['x'] == '1'
+
+
+def _stepper(samples=3, rates=(1000.0, 250.0)):
+    sim = SimParams(physics_rate=rates[0], control_rate=rates[1])
+    plant = Quadrotor(VehicleParams(), sim, DisturbanceParams())
+    return Stepper(plant, Flight(samples), sim.steps_per_control), plant
+
+
+def test_lockstep_steps_a_control_period_and_returns_the_inputs_flown_in_it():
+    stepper, plant = _stepper()
+    stepper.apply((400.0,) * 4)
+    before = plant.inputs
+    inputs, t = stepper.control_period()
+    assert (inputs, t) == (before, 0.0) and plant.steps == 4 and stepper.flight.sample == 1
+    assert stepper.control_period()[1] == plant.dt * 4
+
+
+def test_realtime_steps_once_and_says_the_control_instants_and_the_last_sample():
+    stepper, plant = _stepper(samples=3, rates=(1000.0, 250.0))
+    marks = [stepper.physics_step() for _ in range(12)]
+    assert [k + 1 for k, (control, _) in enumerate(marks) if control] == [4, 8, 12]
+    assert [k + 1 for k, (_, last) in enumerate(marks) if last] == [12]
+
+
+def test_the_motors_idle_after_the_command_timeout_and_resume_with_the_next_command():
+    stepper, plant = _stepper(samples=0)
+    stepper.apply((400.0,) * 4)
+    said = []
+    for _ in range(150):
+        line = stepper.idle_check(0.1)
+        if line is not None:
+            said.append(plant.time)
+        stepper.physics_step()
+    assert len(said) == 1 and 0.1 < said[0] <= 0.1 + plant.dt * 1.0001  # once, on time
+    assert stepper.watch.idle and plant.rotor_command == (0.0,) * 4
+    assert stepper.apply((300.0,) * 4).line == 'commands resumed at t = 0.150 s'
+    assert plant.rotor_command == (300.0,) * 4 and not stepper.watch.idle
 
 
 def test_the_diagnostics_say_the_course_and_the_counters():

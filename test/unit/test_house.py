@@ -28,6 +28,18 @@ def test_a_node_folder_holds_only_its_ros_adapter(node):
     assert files <= {'__init__.py', '__main__.py', 'node.py'}, files
 
 
+# A node is an adapter (issue 28): its rules live in quad_smc_nn/protocols/.
+NODE_LINES = {'quad_sim_node': 300, 'smc_nn_controller_node': 250, 'trajectory_node': 200,
+              'mcap_recorder_node': 250, 'live_view_node': 300}
+
+
+@pytest.mark.parametrize('node', sorted(NODE_LINES))
+def test_a_node_stays_an_adapter_in_size(node):
+    with open(os.path.join(ROOT, node, 'node.py')) as stream:
+        lines = sum(1 for _ in stream)
+    assert lines <= NODE_LINES[node], f'{node}/node.py: {lines} lines, at most {NODE_LINES[node]}'
+
+
 def test_no_source_file_is_over_450_lines():
     tracked = subprocess.run(['git', 'ls-files', '*.py'], cwd=ROOT, capture_output=True,
                              text=True, check=True).stdout.split()

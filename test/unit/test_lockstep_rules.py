@@ -96,3 +96,30 @@ def test_the_pacer_keeps_absolute_deadlines_and_re_anchors_when_far_behind():
     assert pacer.delay(102.0) == 0.0  # step 4 at 101.0: 1 s behind
     assert pacer.counts['overruns'] == 1
     assert pacer.delay(102.0) == 0.25  # re-anchored: step 5 a period after step 4's now
+
+
+def test_a_stall_says_once_what_follows_and_hold_steps_on_at_each_timeout():
+    shake = Handshake(resend_period=RESEND, hold_grace=GRACE)
+    shake.sent(1_250_000_000, 0.0)  # the state of t = 1.25 s
+    assert shake.look(TIMEOUT, TIMEOUT, 'hold')[1:] == (False, False, TIMEOUT, False, None)
+    look = shake.look(0.75, TIMEOUT, 'hold')
+    assert look.advance and look.say == (
+        'warning', 'lockstep: no command for t = 1.250 s after 0.75 s wall (holding the last '
+        'command and stepping on)')
+    shake.sent(1_260_000_000, 1.0)
+    look = shake.look(1.0 + 2 * GRACE, TIMEOUT, 'hold')
+    assert look.advance and look.say is None  # the stall goes on: stepped on, not said again
+    waiting = Handshake(resend_period=RESEND)
+    waiting.sent(2_000_000_000, 0.0)
+    look = waiting.look(0.75, TIMEOUT, 'wait')
+    assert not look.advance and look.say.line.endswith('t = 2.000 s after 0.75 s wall '
+                                                       '(still waiting)')
+    assert waiting.look(5.0, TIMEOUT, 'wait').say is None  # said once
+
+
+def test_the_command_watch_says_when_the_motors_idle_and_when_they_resume():
+    watch = CommandWatch()
+    assert watch.look(0.75, 0.5) == ('warning', 'no valid command for 0.5 s (sim) at '
+                                     't = 0.750 s: motors idle (0 rad/s)')
+    assert watch.applied(1.5) == ('info', 'commands resumed at t = 1.500 s')
+    assert watch.applied(1.75) is None and watch.look(2.0, 0.5) is None

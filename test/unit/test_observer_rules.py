@@ -4,7 +4,7 @@ import signal
 
 from hypothesis import given, settings, strategies as st
 import pytest
-from quad_smc_nn.protocols.observers import ObserverGate, StallWatch
+from quad_smc_nn.protocols.observers import ObserverGate, ReaderGate, StallWatch
 from quad_smc_nn.protocols.outcome import (BAD_INPUT, COMPLETE, FLIGHT_FAILED, Outcome,
                                            RECORD_INCOMPLETE, signal_code)
 from quad_smc_nn.protocols.recording import Gap, GapCounter, summary_line
@@ -111,6 +111,21 @@ def test_a_stall_is_said_once_after_its_delay_and_its_end_once():
     assert watch.ended(17.5) == 'lockstep: waiting: went on after 7.5 s'
     assert watch.stalls == 1
     assert watch.waiting(20.0) is None and watch.ended(20.5) is None  # a short one: nothing
+
+
+def test_the_reader_gate_holds_the_due_sample_until_the_readers_have_all():
+    gate = ReaderGate(4, after=1.0)
+    assert [k for k in range(1, 13) if gate.hold(k, ('inputs', k))] == [4, 8, 12]
+    assert gate.held == ('inputs', 12)
+    readers = []
+    assert gate.looked(False, 10.0, lambda: readers.append(1) or 'rec') is None
+    line = gate.looked(False, 11.25, lambda: 'mcap_recorder_node')
+    assert line == ('warning', f'{ReaderGate.WHAT} for 1.2 s (mcap_recorder_node)')
+    assert gate.looked(False, 20.0) is None  # said once per stall
+    assert gate.looked(True, 21.5) == ('info', f'{ReaderGate.WHAT}: went on after 11.5 s')
+    assert gate.looked(True, 22.0) is None and gate.watch.stalls == 1
+    assert gate.release() == ('inputs', 12) and gate.held is None
+    assert gate.looked(False, 30.0) is None and gate.looked(True, 30.5) is None  # short
 
 
 def test_exit_codes_follow_one_precedence():
