@@ -37,11 +37,22 @@ PR_SET_PDEATHSIG = 1
 
 
 def die_with_parent(signum: int = signal.SIGKILL) -> bool:
-    """Have the kernel send ``signum`` to this process when its parent dies; return if set."""
+    """
+    Have the kernel send ``signum`` to this process when its parent dies; return if set.
+
+    A parent that died before this call (a worker starts in about a second) is seen in
+    the parent pid: the process that started this one (multiprocessing's) is not it any
+    more, so ``signum`` comes now.
+    """
+    import multiprocessing
     try:
-        return ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signum)) == 0
+        done = ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signum)) == 0
     except (AttributeError, OSError):
         return False
+    parent = multiprocessing.parent_process()
+    if done and parent is not None and os.getppid() != parent.pid:
+        os.kill(os.getpid(), signum)
+    return done
 
 
 class _Child(subprocess.Popen):

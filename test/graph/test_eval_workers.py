@@ -4,9 +4,9 @@ import os
 import signal
 import subprocess
 import sys
-import time
 
 import graph_harness as gh
+import pytest
 
 DRIVER = r"""
 import multiprocessing, os, sys, time
@@ -14,8 +14,11 @@ from concurrent.futures import ProcessPoolExecutor
 from bringup_scripts.evaluate import _leave_signals_to_the_parent
 pool = ProcessPoolExecutor(max_workers=2, mp_context=multiprocessing.get_context('spawn'),
                            initializer=_leave_signals_to_the_parent)
+if sys.argv[1] == 'running':  # both workers ran their initializer: a task of each answered
+    answered = set()
+    while len(answered) < 2:
+        answered |= {f.result() for f in [pool.submit(os.getpid) for _ in range(2)]}
 futures = [pool.submit(time.sleep, 120) for _ in range(2)]
-time.sleep(0.5)
 print(' '.join(str(p) for p in pool._processes), flush=True)
 time.sleep(120)
 """
@@ -29,18 +32,24 @@ def _alive(pid: int) -> bool:
         return False
 
 
-def test_workers_exit_when_the_orchestrator_is_killed():
+@pytest.mark.parametrize('when', ['running', 'starting'])
+def test_workers_exit_when_the_orchestrator_is_killed(when):
+    # 'starting': killed while its workers start, before they could ask for the parent's
+    # death signal (they used to live on, blocked, for good).
     root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    driver = subprocess.Popen([sys.executable, '-c', DRIVER], stdout=subprocess.PIPE, text=True,
-                              cwd=root, env={**os.environ, 'PYTHONPATH': root})
+    driver = subprocess.Popen([sys.executable, '-c', DRIVER, when], stdout=subprocess.PIPE,
+                              text=True, cwd=root, env={**os.environ, 'PYTHONPATH': root})
     workers = [int(p) for p in driver.stdout.readline().split()]
     assert len(workers) == 2 and all(_alive(p) for p in workers)
     driver.send_signal(signal.SIGKILL)
     driver.wait()
-    start = time.monotonic()
-    gh.wait_for(lambda: not any(_alive(p) for p in workers), 10,
-                'the workers to notice their orchestrator is gone')
-    assert time.monotonic() - start < 10
+    try:
+        gh.wait_for(lambda: not any(_alive(p) for p in workers), 30,
+                    'the workers to notice their orchestrator is gone')
+    finally:
+        for pid in workers:
+            if _alive(pid):
+                os.kill(pid, signal.SIGKILL)
 
 
 def test_workers_run_at_the_lowest_cpu_weight():

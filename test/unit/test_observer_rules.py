@@ -80,7 +80,9 @@ def test_a_writer_numbering_from_one_again_is_a_new_writer_not_a_gap():
     counter = GapCounter(_stamp)
     _feed(counter, topics.COMMAND, None, ['ok'] * 30)  # a controller, then its restart
     _feed(counter, topics.COMMAND, None, ['ok'] * 30)
-    assert counter.gaps() == []
+    _feed(counter, topics.REFERENCE, None, ['ok'])  # restarted after its first message
+    _feed(counter, topics.REFERENCE, None, ['ok'] * 3)
+    assert counter.gaps() == [] and counter.missing() == {}
 
 
 def test_the_summary_line_names_the_worst_topics_and_the_span():
