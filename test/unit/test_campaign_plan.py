@@ -96,7 +96,8 @@ def test_a_store_resumes_and_ignores_a_cut_line(tmp_path):
         calls.append(len(chunk))
         return fm.fly_metrics(chunk, batched)
 
-    first = campaign.run(scenarios, counting, jobs=1, chunk=4, progress=None,
+    # (Flown world by world, min_batch above their number: a batch of four is slower here.)
+    first = campaign.run(scenarios, counting, jobs=1, chunk=4, progress=None, min_batch=99,
                          store=campaign.Store(folder, scenarios, {'seeds': 1}))
     assert sum(calls) == len(scenarios)
     results = os.path.join(folder, campaign.RESULTS)
@@ -104,7 +105,7 @@ def test_a_store_resumes_and_ignores_a_cut_line(tmp_path):
     with open(results, 'w') as f:  # as a kill leaves it: some lines, the last one cut
         f.writelines(lines[:5] + [lines[5][:20]])
     calls.clear()
-    again = campaign.run(scenarios, counting, jobs=1, chunk=4, progress=None,
+    again = campaign.run(scenarios, counting, jobs=1, chunk=4, progress=None, min_batch=99,
                          store=campaign.Store(folder, scenarios, {'seeds': 1}))
     assert again == first and sum(calls) == len(scenarios) - 5
 
