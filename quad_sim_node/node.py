@@ -211,6 +211,7 @@ class QuadSimNode(Node):
 
     def _publish_state(self, t, inputs, inputs_time):
         """Publish the state of t first (the controller answers it at once), then the rest."""
+        # (Lockstep: /clock just after it; realtime sent it already: a state ahead is dropped.)
         odom, ns = wire.state_to_odometry_cdr(self.plant.measure(), t)
         self.odom_pub.publish(odom)
         clock = wire.clock_cdr(t) if self.lockstep else None
