@@ -31,7 +31,7 @@ from quad_smc_nn.ros.arbitration import ArbitratedSubscription
 from quad_smc_nn.ros.clock_reader import ClockReader, NodeClockFeed
 from quad_smc_nn.ros.parameters import LiveParameters, NODE_PARAMETERS
 from quad_smc_nn.ros.peers import SingleClock
-from quad_smc_nn.ros.runtime import run_node
+from quad_smc_nn.ros.runtime import run_node, say
 from quad_smc_nn.ros.writers import GraphWriter, writer_depth
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -161,11 +161,8 @@ class ControllerNode(Node):
         """Compute and publish the command of (stamp ns, state); no reference: hold position."""
         ns, state = odom
         t = ns * 1e-9
-        reference, say = self.hold.reference(t, state, reference)
-        if say is not None and say.level == 'warning':  # (rclpy: one severity per call site)
-            self.get_logger().warning(say.line)
-        elif say is not None:
-            self.get_logger().info(say.line)
+        reference, line = self.hold.reference(t, state, reference)
+        say(self.get_logger(), line)
         try:
             speeds = self.controller.compute(state, reference)
         except Exception as error:  # noqa: B902 - the node ends with this one line (exit 1)
