@@ -50,13 +50,8 @@ def log(text: str):
 
 def setup() -> int:
     """Create the numba venv and install the pinned requirements; return the exit code."""
-    log(f'creating {VENV}')
-    code = subprocess.call([sys.executable, '-m', 'venv', str(VENV)])
-    if code == 0:
-        code = subprocess.call([str(VENV / 'bin' / 'pip'), 'install', '-q', '-r',
-                                str(REQUIREMENTS)])
-    log('done' if code == 0 else f'failed (exit {code})')
-    return code
+    from common import make_venv  # (here: the child in the numba venv needs none of it)
+    return make_venv(VENV, REQUIREMENTS, log)
 
 
 def child(periods: int, repeat: int) -> None:

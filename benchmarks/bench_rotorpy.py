@@ -41,13 +41,8 @@ def log(text: str):
 
 def setup(venv: Path) -> int:
     """Create the RotorPy venv and install the pinned requirements; return the exit code."""
-    log(f'creating {venv}')
-    code = subprocess.call(['python3', '-m', 'venv', str(venv)])
-    if code == 0:
-        code = subprocess.call([str(venv / 'bin' / 'pip'), 'install', '-r',
-                                str(REQUIREMENTS)])
-    log('done' if code == 0 else f'failed (exit {code})')
-    return code
+    from common import make_venv  # (here: the RotorPy child has no use for common)
+    return make_venv(venv, REQUIREMENTS, log)
 
 
 def rotorpy_child(seconds: float, rate: float) -> None:

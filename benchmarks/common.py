@@ -24,3 +24,19 @@ def stop(processes, timeout: float = 10.0):
         except subprocess.TimeoutExpired:
             p.kill()
             p.wait()
+
+
+def make_venv(venv, requirements, log) -> int:
+    """
+    Create the venv of an optional benchmark and install its pinned requirements.
+
+    ``python3 -m venv venv``, then ``pip install -r requirements``; ``log`` gets the
+    progress lines. Return the exit code.
+    """
+    log(f'creating {venv}')
+    code = subprocess.call(['python3', '-m', 'venv', str(venv)])
+    if code == 0:
+        code = subprocess.call([os.path.join(str(venv), 'bin', 'pip'), 'install', '-q', '-r',
+                                str(requirements)])
+    log('done' if code == 0 else f'failed (exit {code})')
+    return code
