@@ -43,6 +43,7 @@ setup(
             'quad_bag = bringup_scripts.bag:main',
             'quad_bringup = bringup_scripts.entry:quad_bringup',
             'quad_eval = bringup_scripts.entry:quad_eval',
+            'quad_tune = bringup_scripts.entry:quad_tune',
         ],
         # The controllers, registered as another package's are (docs/plugins.md).
         'quad_smc_nn.controllers': [

@@ -42,3 +42,10 @@ def quad_eval():
     stops = for_process()
     from bringup_scripts import evaluate
     return _finished(evaluate.main(stops=stops))
+
+
+def quad_tune():
+    """Run quad_tune."""
+    stops = for_process()
+    from bringup_scripts import tune
+    return _finished(tune.main(stops=stops))

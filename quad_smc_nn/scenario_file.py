@@ -3,7 +3,9 @@ Scenario files: YAML with one optional section per parameter group, and a name.
 
 ``vehicle``, ``sim``, ``disturbance``, ``controller``, one per controller's group
 (``smc``, ``pid``, ``ismc``), ``trajectory``, ``check`` (each a mapping of field: value)
-and ``name``, as :meth:`Scenario.as_dict` writes them. A bag's
+and ``name``, as :meth:`Scenario.as_dict` writes them, at the top or inside one node
+entry of a ROS 2 parameters file (``/**: ros__parameters: ...``, as ``quad_tune``
+writes its gains, so that one file feeds the nodes and the commands). A bag's
 ``scenario.yaml`` also says which ``conventions`` its streams follow
 (:data:`quad_smc_nn.ros.topics.CONVENTIONS`). Errors are one line that names the file.
 """
@@ -35,7 +37,7 @@ def read_sections(path: str, record: bool = False) -> Dict[str, Any]:
         raise ParameterError(f'{path}: cannot read the scenario ({err})'.splitlines()[0])
     if values is None:
         return {}
-    values = dict(_mapping(values))
+    values = dict(unwrapped(_mapping(values)))
     values.pop(CONVENTIONS_KEY, None)
     if record:
         values = installed(regrouped(values), path)
@@ -57,6 +59,18 @@ def conventions(path: str, default: int = 1) -> int:
     if found not in (1, 2):
         raise ParameterError(f'{path}: conventions {found!r} are not known (1 or 2)')
     return found
+
+
+ROS_KEY = 'ros__parameters'
+
+
+def unwrapped(values: Dict[str, Any]) -> Dict[str, Any]:
+    """Return the sections of a ROS 2 parameters file's one node entry, else ``values``."""
+    if len(values) == 1:
+        inner = next(iter(values.values()))
+        if isinstance(inner, dict) and list(inner) == [ROS_KEY]:
+            return _mapping(inner[ROS_KEY] or {})
+    return values
 
 
 def _mapping(values: Any) -> Dict[str, Any]:

@@ -274,3 +274,38 @@ def adaptation_figure(logs: Dict[str, Mapping[str, np.ndarray]], rotor_speed_max
     _save(fig, path)
     plt.close(fig)
     return path
+
+
+def tuned_against_hand(rows: Sequence[Mapping], path: str) -> str:
+    """
+    Write hand-set against tuned per cell on the hold-out seeds; return the path.
+
+    Left: median RMSE of each cell (below the diagonal: tuned is better); right: the
+    success rates. ``rows`` are :func:`quad_smc_nn.analysis.tuning.compare`'s.
+    """
+    plt = _pyplot()
+    fig, (left, right) = plt.subplots(1, 2, figsize=(12, 5.5))
+    kinds = list(dict.fromkeys(r['kind'] for r in rows))
+    colors = {k: plt.cm.tab10(i % 10) for i, k in enumerate(kinds)}
+    top = 1e-3
+    for r in rows:
+        a, b = r['hand']['rmse_3d'], r['tuned']['rmse_3d']
+        a, b = (x if math.isfinite(x) else 10.0 for x in (a, b))  # diverged: drawn at 10 m
+        top = max(top, a, b)
+        left.scatter(a, b, color=colors[r['kind']], s=25)
+        right.scatter(100 * r['hand']['success_rate'], 100 * r['tuned']['success_rate'],
+                      color=colors[r['kind']], s=25)
+    low = min([min(r['hand']['rmse_3d'], r['tuned']['rmse_3d']) for r in rows] + [top]) / 2
+    left.plot([low, top * 2], [low, top * 2], 'k--', lw=0.8)
+    left.set(xscale='log', yscale='log', xlabel='hand-set median RMSE [m]',
+             ylabel='tuned median RMSE [m]', title='RMSE per cell (hold-out seeds)')
+    right.plot([0, 100], [0, 100], 'k--', lw=0.8)
+    right.set(xlim=(-5, 105), ylim=(-5, 105), xlabel='hand-set success [%]',
+              ylabel='tuned success [%]', title='success per cell (hold-out seeds)')
+    for k in kinds:
+        left.scatter([], [], color=colors[k], label=k)
+    left.legend(fontsize=8)
+    fig.tight_layout()
+    _save(fig, path)
+    plt.close(fig)
+    return path

@@ -9,7 +9,7 @@ trajectories, then summarised per controller and condition.
 """
 
 import math
-from typing import Any, Dict, List, NamedTuple, Optional, Sequence, Tuple
+from typing import Any, Dict, List, NamedTuple, Optional, Sequence, Tuple, Union
 
 import numpy as np
 from quad_smc_nn.analysis import beyond, campaign
@@ -60,9 +60,10 @@ KINDS: Dict[str, Tuple[str, Tuple[float, ...]]] = {
 }
 
 
-def conditions() -> List[Condition]:
-    """Return every (kind, magnitude) of the study."""
-    return [Condition(k, m, unit) for k, (unit, mags) in KINDS.items() for m in mags]
+def conditions(kinds: Sequence[str] = tuple(KINDS)) -> List[Condition]:
+    """Return every (kind, magnitude) of the study (of ``kinds`` only, in KINDS' order)."""
+    return [Condition(k, m, unit) for k, (unit, mags) in KINDS.items() if k in kinds
+            for m in mags]
 
 
 def apply_condition(base: Scenario, condition: Condition, seed: int, duration: float) -> Scenario:
@@ -101,15 +102,19 @@ class Flight(NamedTuple):
     scenario: Scenario
 
 
-def matrix(seeds: int = 4, duration: Optional[float] = None, base: Optional[Scenario] = None,
-           controllers: Sequence[str] = tuple(CONTROLLERS),
-           trajectories: Sequence[str] = TRAJECTORIES) -> List[Flight]:
+def matrix(seeds: Union[int, Sequence[int]] = 4, duration: Optional[float] = None,
+           base: Optional[Scenario] = None, controllers: Sequence[str] = tuple(CONTROLLERS),
+           trajectories: Sequence[str] = TRAJECTORIES,
+           kinds: Sequence[str] = tuple(KINDS)) -> List[Flight]:
     """
     Return every flight: controllers x trajectories x conditions x seeds.
 
     Each flight is ``base`` (default: the defaults with 40 s flights; ``duration``
     overrides its sim.duration) with the controller, the trajectory and the condition set.
+    ``seeds``: a count (seeds 0 .. n-1) or the seeds themselves; ``kinds``: the
+    disturbance kinds of :data:`KINDS` to fly.
     """
+    seed_list = range(seeds) if isinstance(seeds, int) else list(seeds)
     base = base or Scenario().with_(sim={'duration': 40.0})
     if duration is not None:
         base = base.with_(sim={'duration': duration})
@@ -119,8 +124,8 @@ def matrix(seeds: int = 4, duration: Optional[float] = None, base: Optional[Scen
         for trajectory in trajectories:
             cell = base.with_(**CONTROLLERS[controller],
                               trajectory={'kind': trajectory})
-            for condition in conditions():
-                for seed in range(seeds):
+            for condition in conditions(kinds):
+                for seed in seed_list:
                     scenario = apply_condition(cell, condition, seed, duration)
                     label = f'{condition.kind}={condition.magnitude:g}'
                     scenario = scenario.with_(

@@ -30,6 +30,9 @@ SHORT = {
     ('quad_study', '--offline'): ['--duration', '2', '--trajectories', 'circle', '--no-plots'],
     ('quad_study', '--robustness'): ['--seeds', '1', '--replay', '1', '--duration', '11',
                                      '--trajectories', 'circle', '--no-plots'],
+    ('quad_tune', '--controller'): ['--trials', '2', '--duration', '11', '--trajectories',
+                                    'circle', '--kinds', 'nominal', '--train-seeds', '1',
+                                    '--holdout-seeds', '1', '--no-plots'],
 }
 SCENARIO = 'sim:\n  duration: 2\ncontroller:\n  kind: pid\n'
 
@@ -43,13 +46,14 @@ def readme_commands():
 def test_the_readme_has_the_command_table():
     commands = readme_commands()
     programs = {shlex.split(c)[0] for c in commands}
-    assert {'quad_bringup', 'quad_study', 'quad_eval', 'quad_bag', 'ros2'} <= programs
+    assert {'quad_bringup', 'quad_study', 'quad_tune', 'quad_eval', 'quad_bag',
+            'ros2'} <= programs
 
 
 def _short_form(argv, tmp_path, n):
     program, first = argv[0], argv[1]
     extra = list(SHORT.get((program, first), []))
-    if program in ('quad_bringup', 'quad_study'):
+    if program in ('quad_bringup', 'quad_study', 'quad_tune'):
         extra += ['--out', str(tmp_path / f'out{n}')]
     return argv + extra
 
