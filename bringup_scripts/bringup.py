@@ -154,6 +154,7 @@ def parse_args(argv):
     run.add_argument('--out', default=None, help='output folder (default: results/runs/NAME)')
     sub.add_parser('controllers', help='list the controllers: built in and from other packages')
     sub.add_parser('trajectories', help='list the trajectories: built in and from other packages')
+    sub.add_parser('vehicles', help='list the vehicle presets (--vehicle NAME) and their sources')
     study = sub.add_parser('study', help='fly a study matrix through the graph')
     add_flight_options(study)
     study.add_argument('--paper', action='store_true', required=True,
@@ -257,7 +258,18 @@ def list_trajectories() -> int:
     return 0
 
 
-LISTINGS = {'controllers': list_controllers, 'trajectories': list_trajectories}
+def list_vehicles() -> int:
+    """Print every vehicle preset, what it sets and where each value comes from; return 0."""
+    from quad_smc_nn.core.vehicles import PRESETS
+    for name, preset in PRESETS.items():
+        print(f'{name:12} {preset.doc}')
+        for what, source in preset.sources:
+            print(f'{"":12}   {what}: {source}')
+    return 0
+
+
+LISTINGS = {'controllers': list_controllers, 'trajectories': list_trajectories,
+            'vehicles': list_vehicles}
 
 
 def main(argv=None, stops=None) -> int:

@@ -2,8 +2,8 @@
 The scenario of a command line, one precedence for every command.
 
 Built-in defaults (the parameter tables, and a command's own defaults such as the
-robustness study's 40 s flights) < the ``--scenario`` file < the flags given
-explicitly on the command line. A flag left out never overrides the file.
+robustness study's 40 s flights) < the ``--vehicle`` preset < the ``--scenario`` file <
+the flags given explicitly on the command line. A flag left out never overrides the file.
 ``quad_bringup run``, ``quad_bringup study`` and ``quad_study`` all build their
 scenario here; a bad value anywhere is a :class:`ParameterError` with one line.
 """
@@ -62,6 +62,9 @@ def add_scenario_options(parser: argparse.ArgumentParser, duration_default: str)
     parser.add_argument('--scenario', default=None, metavar='FILE',
                         help='YAML scenario (sections vehicle, sim, disturbance, controller, '
                         'trajectory); flags given on the command line override it')
+    parser.add_argument('--vehicle', default=None, metavar='NAME',
+                        help='a vehicle preset (quad_bringup vehicles lists them): its values '
+                        'under the --scenario file and the flags')
     parser.add_argument('--set', action='append', metavar='SECTION.FIELD=VALUE',
                         help='set any scenario parameter, e.g. smc.eps_z=2 (repeatable)')
     parser.add_argument('--with', dest='with_', action='append', metavar='KIND=VALUE',
@@ -102,8 +105,15 @@ def flag_sections(args) -> Dict[str, Dict[str, Any]]:
 
 
 def scenario_from_args(args, builtin: Optional[Mapping[str, Mapping]] = None) -> Scenario:
-    """Return defaults < ``builtin`` (the command's own) < --scenario file < explicit flags."""
+    """
+    Return defaults < ``builtin`` (the command's own) < --vehicle < --scenario file < flags.
+
+    The preset of ``--vehicle`` sets what it carries (the airframe, its rotor lag, its
+    shipped gains); the file and the flags given override it.
+    """
     scenario = Scenario().with_(**dict(builtin or {}))
+    if getattr(args, 'vehicle', None) is not None:
+        scenario = scenario.with_(vehicle={'preset': args.vehicle})
     if getattr(args, 'scenario', None):
         scenario = scenario.with_(**scenario_file.read_sections(args.scenario))
     scenario = scenario.with_(**flag_sections(args))

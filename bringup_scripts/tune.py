@@ -71,7 +71,8 @@ def parse_args(argv):
                         help="the study's SQLAlchemy URL (default: sqlite:///OUT/study.db; "
                         'postgresql:// or mysql:// for many machines)')
     parser.add_argument('--study-name', default=None,
-                        help="the study in the storage (default: the controller's name)")
+                        help="the study in the storage (default: the controller's name, "
+                        "and the vehicle preset unless the paper's: smc_nn_crazyflie)")
     parser.add_argument('--seed', type=int, default=0, help="the sampler's seed (default: 0)")
     parser.add_argument('--heartbeat', type=int, default=tuning_study.HEARTBEAT,
                         metavar='SECONDS', help='a running trial heartbeats this often; one '
@@ -97,8 +98,6 @@ def parse_args(argv):
                          f'{getattr(args, name)}')
     if args.chunk is not None and args.chunk < 1:
         parser.error(f'--chunk must be at least 1, got {args.chunk}')
-    args.study_name = args.study_name or args.controller
-    args.out = args.out or os.path.join('results', 'tune', args.study_name)
     return args
 
 
@@ -125,6 +124,9 @@ def tune(args, stops) -> int:
     if not base.sim.duration > TRANSIENT:
         raise ParameterError(f'--duration must exceed the {TRANSIENT:g} s transient the '
                              f'metrics leave out, got {base.sim.duration:g}')
+    preset = base.vehicle.preset
+    args.study_name = args.study_name or kind + ('' if preset == 'paper' else f'_{preset}')
+    args.out = args.out or os.path.join('results', 'tune', args.study_name)
     group = CONTROLLERS[kind].group
     ranges = [tuning.parse_range(t) for t in args.range]
     frozen = [tuning.parse_freeze(t) for t in args.freeze]

@@ -25,7 +25,8 @@
       initial_z: 0.0  # initial height (0 = resting on the ground) [m]; range [0.0, 10000.0]
       start: 'ground'  # ground: at rest at (0, 0, initial_z), rotors stopped (the paper); on_path: at the reference's initial state, hovering; one of ground, on_path
     vehicle:
-      mass: 2.0  # vehicle mass m [kg]; range [0.05, 100.0]
+      preset: 'paper'  # the airframe whose values (vehicle group, rotor lag, shipped smc gains) are the defaults; values given override them: paper (the paper's vehicle (Table 1; SPEC 5): 2 kg, 0.45 m arms), crazyflie (Bitcraze Crazyflie 2.x: 30 g, 43 mm arms), hummingbird (AscTec Hummingbird (as in RotorS): 0.5 kg, 0.17 m arms); one of paper, crazyflie, hummingbird
+      mass: 2.0  # vehicle mass m [kg]; range [0.01, 100.0]
       arm_length: 0.45  # arm length d [m]; range [0.01, 5.0]
       thrust_coefficient: 7.73e-06  # rotor lift coefficient Kp = b [N s^2]; range [1e-09, 0.01]
       drag_coefficient: 1.275e-07  # rotor drag coefficient Kd [N m s^2]; range [1e-11, 0.001]
@@ -40,7 +41,7 @@
       kftz: 0.0006354  # translational drag along z [N s/m]; range [0.0, 10.0]
       rotor_inertia: 0.00085  # rotor inertia Jr [kg m^2]; range [0.0, 1.0]
       gravity: 9.81  # gravitational acceleration g [m/s^2]; range [1.0, 30.0]
-      thrust_to_weight: 2.0  # maximum thrust over weight; sets w_max; range [1.05, 10.0]
+      thrust_to_weight: 2.0  # maximum thrust over weight; sets w_max; range [1.05, 20.0]
     disturbance:
       gain_a: 0.0  # A in fs1 = A x1 sin t (z channel) [1/s^2]; range [-100.0, 100.0]; settable at runtime
       gain_b: 0.0  # B in fs2 = B x1 cos t (roll channel) [1/s^2]; range [-100.0, 100.0]; settable at runtime

@@ -13,7 +13,8 @@
       physics_rate: 1000.0  # RK4 physics rate [Hz]; range [10.0, 20000.0]
       control_rate: 250.0  # control rate; must divide the physics rate [Hz]; range [1.0, 20000.0]
     vehicle:
-      mass: 2.0  # vehicle mass m [kg]; range [0.05, 100.0]
+      preset: 'paper'  # the airframe whose values (vehicle group, rotor lag, shipped smc gains) are the defaults; values given override them: paper (the paper's vehicle (Table 1; SPEC 5): 2 kg, 0.45 m arms), crazyflie (Bitcraze Crazyflie 2.x: 30 g, 43 mm arms), hummingbird (AscTec Hummingbird (as in RotorS): 0.5 kg, 0.17 m arms); one of paper, crazyflie, hummingbird
+      mass: 2.0  # vehicle mass m [kg]; range [0.01, 100.0]
       arm_length: 0.45  # arm length d [m]; range [0.01, 5.0]
       thrust_coefficient: 7.73e-06  # rotor lift coefficient Kp = b [N s^2]; range [1e-09, 0.01]
       drag_coefficient: 1.275e-07  # rotor drag coefficient Kd [N m s^2]; range [1e-11, 0.001]
@@ -28,7 +29,7 @@
       kftz: 0.0006354  # translational drag along z [N s/m]; range [0.0, 10.0]
       rotor_inertia: 0.00085  # rotor inertia Jr [kg m^2]; range [0.0, 1.0]
       gravity: 9.81  # gravitational acceleration g [m/s^2]; range [1.0, 30.0]
-      thrust_to_weight: 2.0  # maximum thrust over weight; sets w_max; range [1.05, 10.0]
+      thrust_to_weight: 2.0  # maximum thrust over weight; sets w_max; range [1.05, 20.0]
     controller:
       kind: 'smc_nn'  # controller: smc (sign, frozen gains), smc_nn (tanh, adaptive gains), pid (cascaded PID baseline), ismc_adaptive (beyond the paper: integral SMC, boundary layer, adaptive disturbance estimates and gains that do not wind up); one of smc, smc_nn, pid, ismc_adaptive
       tilt_limit: 35.0  # limit of the desired roll and pitch [deg]; range [1.0, 89.0]; settable at runtime

@@ -104,6 +104,7 @@ def settle(study, heartbeat: int = HEARTBEAT, say: Callable[[str], None] = print
     process died (kill -9) moments ago: once its heartbeat is ``2 * heartbeat`` old it is
     failed and queued again with its values (first in line). At most that long.
     """
+    optuna = quiet_optuna()
     from optuna.trial import TrialState
     running = {t.number for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))}
     if not running:
@@ -112,11 +113,10 @@ def settle(study, heartbeat: int = HEARTBEAT, say: Callable[[str], None] = print
         f'{2 * heartbeat} s for a heartbeat (a process killed flies them again)')
     deadline = clock() + 2 * heartbeat + 1.0
     while True:
-        import optuna
         optuna.storages.fail_stale_trials(study)
         states = {t.number: t.state for t in study.get_trials(deepcopy=False)}
         dead = sorted(n for n in running if states[n] == TrialState.FAIL)
-        if len(dead) == len(running) or clock() >= deadline:
+        if all(states[n] != TrialState.RUNNING for n in running) or clock() >= deadline:
             return dead
         sleep(min(0.25, heartbeat / 4))
 

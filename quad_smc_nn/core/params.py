@@ -15,6 +15,7 @@ from typing import Any, Dict, Mapping, Optional, Tuple
 
 from quad_smc_nn.core.plugins import CONTROLLERS_GROUP, first_line, origin
 from quad_smc_nn.core.trajectories import PLUGIN_PROBLEMS, TRAJECTORIES
+from quad_smc_nn.core.vehicles import PRESET, PRESETS
 
 
 def spec(default, unit: str, doc: str, minimum: Optional[float] = None,
@@ -151,7 +152,11 @@ class VehicleParams(ParamGroup):
     """Airframe of the paper's Table 1, plus the chosen Kd and rotor limit (SPEC 5)."""
 
     GROUP = 'vehicle'
-    mass: float = spec(2.0, 'kg', 'vehicle mass m', 0.05, 100.0)
+    preset: str = spec(PRESET, '', 'the airframe whose values (vehicle group, rotor lag, '
+                       'shipped smc gains) are the defaults; values given override them: '
+                       + ', '.join(f'{k} ({p.doc})' for k, p in PRESETS.items()),
+                       choices=tuple(PRESETS))
+    mass: float = spec(2.0, 'kg', 'vehicle mass m', 0.01, 100.0)
     arm_length: float = spec(0.45, 'm', 'arm length d', 0.01, 5.0)
     thrust_coefficient: float = spec(7.73e-6, 'N s^2', 'rotor lift coefficient Kp = b', 1e-9, 1e-2)
     drag_coefficient: float = spec(1.275e-7, 'N m s^2', 'rotor drag coefficient Kd', 1e-11, 1e-3)
@@ -166,7 +171,7 @@ class VehicleParams(ParamGroup):
     kftz: float = spec(6.354e-4, 'N s/m', 'translational drag along z', 0.0, 10.0)
     rotor_inertia: float = spec(8.5e-4, 'kg m^2', 'rotor inertia Jr', 0.0, 1.0)
     gravity: float = spec(9.81, 'm/s^2', 'gravitational acceleration g', 1.0, 30.0)
-    thrust_to_weight: float = spec(2.0, '', 'maximum thrust over weight; sets w_max', 1.05, 10.0)
+    thrust_to_weight: float = spec(2.0, '', 'maximum thrust over weight; sets w_max', 1.05, 20.0)
 
     @property
     def hover_speed(self) -> float:

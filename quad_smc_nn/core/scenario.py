@@ -15,6 +15,7 @@ from typing import Any, Dict, Mapping, Tuple
 from quad_smc_nn.core.controllers import ControllerParams, TUNING_GROUPS
 from quad_smc_nn.core.params import (CheckParams, DisturbanceParams, ParameterError, ParamGroup,
                                      short, SimParams, TrajectoryParams, VehicleParams)
+from quad_smc_nn.core.vehicles import carried, PRESETS
 
 _OWN = {'vehicle': VehicleParams, 'sim': SimParams, 'disturbance': DisturbanceParams,
         'controller': ControllerParams}
@@ -64,10 +65,23 @@ class Scenario:
         return cls().with_(**_checked_sections(values))
 
     def with_(self, **sections) -> 'Scenario':
-        """Return a copy with some sections updated from mappings; ParameterError if bad."""
+        """
+        Return a copy with some sections updated from mappings; ParameterError if bad.
+
+        A ``vehicle.preset`` given applies first (:func:`preset_sections`), whatever
+        the order: the other values given override it.
+        """
+        checked = _checked_sections(sections)
+        preset = (checked.get('vehicle') or {}).get('preset')
+        if preset is not None:
+            VehicleParams().updated(preset=preset)  # an unknown preset: one line
+            return self.with_(**preset_sections(preset))._with(checked)
+        return self._with(checked)
+
+    def _with(self, checked: Dict[str, Any]) -> 'Scenario':
         changes: Dict[str, Any] = {}
         groups = {g.GROUP: g for g in self.groups}
-        for key, update in _checked_sections(sections).items():
+        for key, update in checked.items():
             if key == 'name':
                 changes['name'] = str(update)
             elif key in groups:
@@ -81,6 +95,13 @@ class Scenario:
         out: Dict[str, Any] = {'name': self.name}
         out.update({k: self.section(k).as_dict() for k in SECTIONS})
         return out
+
+
+def preset_sections(name: str) -> Dict[str, Dict[str, Any]]:
+    """Return what preset ``name`` sets: each field any preset carries, its value or default."""
+    own = PRESETS[name].sections
+    return {section: {field: own.get(section, {}).get(field, getattr(SECTIONS[section](), field))
+                      for field in names} for section, names in carried().items()}
 
 
 def _checked_sections(values: Any) -> Dict[str, Any]:

@@ -20,6 +20,7 @@ from quad_smc_nn.core.node_params import (ControllerNodeParams, GraphParams, Liv
                                           SimNodeParams, TrajectoryNodeParams, VizParams)
 from quad_smc_nn.core.params import (check_value, DisturbanceParams, ParameterError, ParamGroup,
                                      SimParams, TrajectoryParams, VehicleParams)
+from quad_smc_nn.core.scenario import preset_sections
 
 
 class GroupSpec(NamedTuple):
@@ -109,29 +110,51 @@ def describe(spec_: GroupSpec, f) -> 'ParameterDescriptor':  # noqa: F821
     return descriptor
 
 
-def _declare(node, spec_: GroupSpec, f) -> Any:
-    """Declare one parameter and return its value; a bad override raises ParameterError."""
+def _declare(node, spec_: GroupSpec, f, default: Any = None) -> Any:
+    """
+    Declare one parameter and return its value; a bad override raises ParameterError.
+
+    ``default``: the value when none is given (None: the field's; a preset's otherwise).
+    """
     from rcl_interfaces.msg import ParameterDescriptor
     from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                                   ParameterUninitializedException)
     from rclpy.parameter import Parameter
     name = spec_.name_of(f.name)
+    if node.has_parameter(name):  # declared before the others (vehicle.preset)
+        return node.get_parameter(name).value
     descriptor = describe(spec_, f)
+    given = f.default if default is None else default
     # rclpy types an empty list as a byte array: a string list is declared by its type.
-    default = Parameter.Type.STRING_ARRAY if f.default == () else f.default
+    default = Parameter.Type.STRING_ARRAY if given == () else given
     try:
         value = node.declare_parameter(name, default, descriptor).value
-        return f.default if value is None else value  # a list not given stays uninitialized
+        return given if value is None else value  # a list not given stays uninitialized
     except ParameterUninitializedException:
         return f.default
     except (InvalidParameterTypeException, InvalidParameterValueException):
         pass
     # rclpy refused the override (type or range): read it untyped, so the dataclass gives
     # the reason (and an integer for a float field is simply taken as that float).
-    raw = node.declare_parameter(name, f.default, ParameterDescriptor(dynamic_typing=True)).value
+    raw = node.declare_parameter(name, given, ParameterDescriptor(dynamic_typing=True)).value
     node.undeclare_parameter(name)
     value = check_value(spec_.group, f.name, f.metadata, f.default, raw)
     return node.declare_parameter(name, value, descriptor, ignore_override=True).value
+
+
+def preset_defaults(node, specs: Sequence[GroupSpec]) -> Dict[str, Dict[str, Any]]:
+    """
+    Return the defaults ``vehicle.preset`` sets, declaring it first (when the node has it).
+
+    The preset's values (:func:`quad_smc_nn.core.scenario.preset_sections`) become the
+    declared defaults of its groups, so a value given at start still overrides them.
+    """
+    vehicle = next((s for s in specs if s.cls is VehicleParams), None)
+    if vehicle is None or 'preset' not in VehicleParams.__dataclass_fields__:
+        return {}
+    name = _declare(node, vehicle, VehicleParams.__dataclass_fields__['preset'])
+    VehicleParams().updated(preset=name)  # an unknown preset: one line
+    return preset_sections(name)
 
 
 def overridden(node) -> frozenset:
@@ -159,6 +182,7 @@ class LiveParameters:
         self.on_change = dict(on_change or {})
         self.values: Dict[str, ParamGroup] = {}
         self._fields: Dict[str, Tuple[str, Any]] = {}  # ROS name -> (group, field)
+        self.defaults = preset_defaults(node, specs)
         for s in specs:
             self.declare(s)
         self._pending: Dict[str, ParamGroup] = {}
@@ -173,7 +197,8 @@ class LiveParameters:
             if s.name_of(old) in given:
                 raise ParameterError(f'{s.name_of(old)} is now {new} (a group of parameters '
                                      'per controller)')
-        declared = {f.name: _declare(self.node, s, f) for f in s.fields()}
+        own = self.defaults.get(s.group, {})
+        declared = {f.name: _declare(self.node, s, f, own.get(f.name)) for f in s.fields()}
         # Known to the set callbacks from now on (declaring calls them, for their own checks).
         self._fields.update({s.name_of(f.name): (s.group, f) for f in s.fields()})
         self.specs[s.group] = s

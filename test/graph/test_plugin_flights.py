@@ -169,3 +169,22 @@ def test_a_plugins_group_is_ros_parameters_described_validated_and_settable_at_r
         err = node.communicate(timeout=20)[1]
         observer.close()
     assert 'Traceback' not in err, err
+
+
+def test_a_plugins_group_is_tuned_as_the_built_ins_are(tmp_path):
+    """quad_tune reads the plugin's search space from its own spec() ranges."""
+    out = tmp_path / 'tune'
+    proc = _run('quad_tune', '--controller', 'fixture_pd', '--trials', '2', '--kinds',
+                'nominal', '--trajectories', 'fixture_line', '--duration', '11',
+                '--train-seeds', '1', '--holdout-seeds', '1', '--jobs', '1', '--no-plots',
+                '--out', str(out), env=_env('good'))
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    report = json.loads((out / 'tune.json').read_text())
+    assert report['group'] == 'fixture_pd' and report['trials']['complete'] == 2
+    dims = {name: (low, high) for name, low, high, _ in report['space']['dims']}
+    assert dims == {'position_kp': (2.0, 32.0), 'position_kd': (1.25, 20.0),
+                    'attitude_kp': (100.0, 1600.0), 'attitude_kd': (10.0, 160.0)}
+    assert 'fixture_pd:' in (out / 'tuned.yaml').read_text()
+    wide = _run('quad_tune', '--controller', 'fixture_pd', '--range', 'position_kp=1:2000',
+                '--out', str(tmp_path / 'x'), env=_env('good'))
+    assert wide.returncode == 2 and "outside the parameter's range [0, 1000]" in wide.stderr

@@ -180,3 +180,17 @@ def test_a_trial_found_running_is_waited_for_at_most_twice_the_heartbeat(tmp_pat
     assert said == [f'quad_tune: trial(s) {alive.number} running: waiting up to 10 s for a '
                     'heartbeat (a process killed flies them again)']
     assert 11.0 <= now[0] <= 11.25
+
+
+def test_the_wait_ends_as_soon_as_the_running_trial_finishes(tmp_path):
+    study, *_ = _setup(tmp_path)
+    now = [0.0]
+    with pytest.warns(UserWarning, match='Heartbeat'):
+        alive = study.ask()
+
+    def sleep(seconds):
+        now[0] += seconds
+        study.tell(alive, 1.0)  # its worker finished it meanwhile
+
+    assert tuning_study.settle(study, 5, lambda line: None, lambda: now[0], sleep) == []
+    assert now[0] == 0.25
