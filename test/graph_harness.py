@@ -248,6 +248,16 @@ class Observer:
         from quad_smc_nn.ros import topics
         return self.node.create_publisher(kind, topic, topics.qos(topic))
 
+    def get_parameters(self, node: str, names, timeout: float = 30.0) -> list:
+        """Return the values (string or double) of parameters of a node, through its service."""
+        from rclpy.parameter_client import AsyncParameterClient
+        client = AsyncParameterClient(self.node, node)
+        if not client.wait_for_services(timeout_sec=timeout):
+            raise AssertionError(f'{node}: parameter services not available')
+        got = client.get_parameters(list(names))
+        wait_for(got.done, 10, f'get_parameters on {node}')
+        return [v.string_value or v.double_value for v in got.result().values]
+
     def set_parameters(self, node: str, values: dict, timeout: float = 10.0):
         """Set parameters of a node through its service; return the SetParametersResults."""
         from rclpy.parameter import Parameter

@@ -178,7 +178,14 @@ def run(study, space: tuning.Space, base_values: Mapping[str, Any], trials: int,
             raise
 
     try:
-        study.optimize(flown, callbacks=callbacks, gc_after_trial=False, n_jobs=parallel)
+        # The queued trials (the hand-set, a retry) one by one: two threads could take the
+        # same one from SQLite, and the second then cannot report it ("Cannot tell a
+        # COMPLETE trial"); the sampler's trials then ``parallel`` at once.
+        waiting = len(study.get_trials(deepcopy=False, states=(TrialState.WAITING,)))
+        if waiting and parallel > 1:
+            study.optimize(flown, n_trials=waiting, callbacks=callbacks, gc_after_trial=False)
+        if finished(study) < trials:
+            study.optimize(flown, callbacks=callbacks, gc_after_trial=False, n_jobs=parallel)
     except StopRequested:
         for trial in stopped:  # stopped while it flew: not lost
             study.enqueue_trial(trial.params, user_attrs={**trial.user_attrs,

@@ -59,14 +59,9 @@ def test_a_tuning_run_writes_gains_that_the_commands_and_the_nodes_read(tmp_path
                              '--params-file', str(out / 'tuned.yaml')], env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
-        from rclpy.parameter_client import AsyncParameterClient
-        client = AsyncParameterClient(observer.node, 'smc_nn_controller_node')
-        assert client.wait_for_services(timeout_sec=30)
-        got = client.get_parameters(['smc.k4', 'smc.k5', 'controller.kind'])
-        gh.wait_for(got.done, 10, 'get_parameters')
-        k4, k5, kind = got.result().values
-        assert (k4.double_value, k5.double_value) == (tuned['k4'], tuned['k5'])
-        assert kind.string_value == 'smc_nn'
+        got = observer.get_parameters('smc_nn_controller_node',
+                                      ['smc.k4', 'smc.k5', 'controller.kind'])
+        assert got == [tuned['k4'], tuned['k5'], 'smc_nn']
     finally:
         node.terminate()
         err = node.communicate(timeout=20)[1]

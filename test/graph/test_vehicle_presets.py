@@ -18,15 +18,6 @@ from quad_smc_nn.core.vehicles import PRESETS
 BIN = os.path.dirname(sys.executable)
 
 
-def _get(observer, node, names):
-    from rclpy.parameter_client import AsyncParameterClient
-    client = AsyncParameterClient(observer.node, node)
-    assert client.wait_for_services(timeout_sec=30), node
-    got = client.get_parameters(names)
-    gh.wait_for(got.done, 10, f'get_parameters on {node}')
-    return [v.string_value or v.double_value for v in got.result().values]
-
-
 def test_the_preset_parameter_sets_the_nodes_defaults_under_the_values_given():
     env = gh.node_env(gh.next_domain())
     observer = gh.Observer(int(env['ROS_DOMAIN_ID']), [])
@@ -39,11 +30,11 @@ def test_the_preset_parameter_sets_the_nodes_defaults_under_the_values_given():
     try:
         names = ['vehicle.preset', 'vehicle.mass', 'vehicle.ixx', 'vehicle.thrust_to_weight']
         want = ['crazyflie', 0.04, 1.43e-5, preset['vehicle']['thrust_to_weight']]
-        assert _get(observer, 'quad_sim_node', names + ['sim.motor_time_constant']) == (
+        assert observer.get_parameters('quad_sim_node', names + ['sim.motor_time_constant']) == (
             want + [0.072])
         smc = sorted(PRESETS['crazyflie'].sections['smc'])
-        assert _get(observer, 'smc_nn_controller_node', names) == want
-        shipped = _get(observer, 'smc_nn_controller_node', [f'smc.{k}' for k in smc])
+        assert observer.get_parameters('smc_nn_controller_node', names) == want
+        shipped = observer.get_parameters('smc_nn_controller_node', [f'smc.{k}' for k in smc])
         assert shipped == [preset['smc'][k] for k in smc]
         assert shipped != [getattr(SmcParams(), k) for k in smc]  # not Table 2's
     finally:
