@@ -309,3 +309,32 @@ def tuned_against_hand(rows: Sequence[Mapping], path: str) -> str:
     _save(fig, path)
     plt.close(fig)
     return path
+
+
+def tuning_figures(study, rows: Sequence[Mapping], folder: str) -> list:
+    """
+    Write a tuning study's history, its parameter importances and hand-set vs tuned.
+
+    Return the paths written (Optuna's two are left out when the study has too few
+    trials to draw them); ``rows``: :func:`quad_smc_nn.analysis.tuning.compare`'s.
+    """
+    import os
+    import optuna
+    from optuna.visualization import matplotlib as optuna_plots
+    plt = _pyplot()
+    os.makedirs(folder, exist_ok=True)
+    paths = []
+    for name, draw in (('history', optuna_plots.plot_optimization_history),
+                       ('importances', lambda s: optuna_plots.plot_param_importances(
+                           s, evaluator=optuna.importance.PedAnovaImportanceEvaluator()))):
+        try:
+            axes = draw(study)
+        except (ValueError, RuntimeError, ZeroDivisionError):  # too few trials to say
+            continue
+        path = os.path.join(folder, f'{name}.png')
+        axes.figure.set_size_inches(8, 5)
+        axes.figure.tight_layout()
+        _save(axes.figure, path)
+        plt.close(axes.figure)
+        paths.append(path)
+    return paths + [tuned_against_hand(rows, os.path.join(folder, 'holdout.png'))]

@@ -275,7 +275,7 @@ def tuned_file(kind: str, values: Mapping[str, Any], provenance: Sequence[str]) 
     ``provenance`` lines head it as comments.
     """
     group = CONTROLLERS[kind].group
-    own = {k: float(v) if isinstance(v, float) else v for k, v in values.items()}
-    body = {'/**': {'ros__parameters': {'controller': {'kind': kind}, group.GROUP: own}}}
+    body = {'/**': {'ros__parameters': {'controller': {'kind': kind},
+                                        group.GROUP: dict(values)}}}
     head = ''.join(f'# {line}\n' for line in provenance)
     return head + yaml.safe_dump(body, sort_keys=False, default_flow_style=False)

@@ -24,7 +24,7 @@ from quad_smc_nn.core.controllers import CONTROLLERS
 from quad_smc_nn.core.params import ParameterError
 from quad_smc_nn.core.plugins import first_line
 from quad_smc_nn.core.scenario import Scenario
-from quad_smc_nn.files import atomic_path, atomic_write
+from quad_smc_nn.files import atomic_write
 from quad_smc_nn.protocols.stops import StopRequested
 
 HEARTBEAT = 10  # s between a running trial's heartbeats; stale after twice that
@@ -246,7 +246,12 @@ def write_report(out: str, study, space: tuning.Space, kind: str, values: Mappin
     trials = study.get_trials(deepcopy=False)
     counts = {s.name.lower(): sum(t.state == s for t in trials) for s in TrialState}
     hand = [t for t in trials if t.user_attrs.get('hand_set') and t.state == TrialState.COMPLETE]
-    figure_names = plots(out, study, rows) if figures else []
+    figure_names = []
+    if figures:
+        from quad_smc_nn.analysis.plots import tuning_figures
+        quiet_optuna()
+        figure_names = [os.path.relpath(p, out) for p in tuning_figures(
+            study, rows, os.path.join(out, 'figures'))]
     best_trial = study.best_trial
     summary = {'study': study.study_name, 'controller': kind, 'group': space.group.GROUP,
                'provenance': list(lines), 'trials': counts, 'space': space.definition(),
@@ -264,33 +269,3 @@ def write_report(out: str, study, space: tuning.Space, kind: str, values: Mappin
                  + tuning.compare_markdown(rows) + '\n'
                  + ''.join(f'![{n}]({n})\n' for n in figure_names))
     return paths
-
-
-def plots(out: str, study, rows: Sequence[Mapping]) -> List[str]:
-    """Write the history, the parameter importances and hand-set vs tuned; return their paths."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-    optuna = quiet_optuna()
-    from optuna.visualization import matplotlib as optuna_plots
-    from quad_smc_nn.analysis.plots import tuned_against_hand
-    folder = os.path.join(out, 'figures')
-    os.makedirs(folder, exist_ok=True)
-    names = []
-    for name, draw in (('history', optuna_plots.plot_optimization_history),
-                       ('importances', lambda s: optuna_plots.plot_param_importances(
-                           s, evaluator=optuna.importance.PedAnovaImportanceEvaluator()))):
-        try:
-            axes = draw(study)
-        except (ValueError, RuntimeError, ZeroDivisionError):  # too few trials to say
-            continue
-        path = os.path.join(folder, f'{name}.png')
-        axes.figure.set_size_inches(8, 5)
-        axes.figure.tight_layout()
-        with atomic_path(path) as temporary:  # whole or not at all
-            axes.figure.savefig(temporary, dpi=90)
-        plt.close(axes.figure)
-        names.append(os.path.relpath(path, out))
-    path = tuned_against_hand(rows, os.path.join(folder, 'holdout.png'))
-    names.append(os.path.relpath(path, out))
-    return names

@@ -99,9 +99,11 @@ class Scenario:
 
 def preset_sections(name: str) -> Dict[str, Dict[str, Any]]:
     """Return what preset ``name`` sets: each field any preset carries, its value or default."""
-    own = PRESETS[name].sections
-    return {section: {field: own.get(section, {}).get(field, getattr(SECTIONS[section](), field))
-                      for field in names} for section, names in carried().items()}
+    out = {}
+    for section, names in carried().items():
+        defaults, own = SECTIONS[section]().as_dict(), PRESETS[name].sections.get(section, {})
+        out[section] = {field: own.get(field, defaults[field]) for field in names}
+    return out
 
 
 def _checked_sections(values: Any) -> Dict[str, Any]:

@@ -150,7 +150,7 @@ def preset_defaults(node, specs: Sequence[GroupSpec]) -> Dict[str, Dict[str, Any
     declared defaults of its groups, so a value given at start still overrides them.
     """
     vehicle = next((s for s in specs if s.cls is VehicleParams), None)
-    if vehicle is None or 'preset' not in VehicleParams.__dataclass_fields__:
+    if vehicle is None:
         return {}
     name = _declare(node, vehicle, VehicleParams.__dataclass_fields__['preset'])
     VehicleParams().updated(preset=name)  # an unknown preset: one line
