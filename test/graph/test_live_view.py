@@ -118,16 +118,21 @@ def test_viewers_that_stall_or_crowd_never_slow_the_flight(tmp_path):
 
 
 def test_parameters_from_the_app_go_through_the_nodes_own_validation(tmp_path):
-    proc, url, out = _start(tmp_path, duration=10.0)
-    events = _events(_client(url, '--topics', '/none', '--set',
+    proc, url, out = _start(tmp_path, duration=15.0)
+    # The URL comes before the other nodes start: the client waits until the live view has
+    # discovered them (on a loaded machine that took over the server's 2 s reply timeout).
+    events = _events(_client(url, '--topics', '/none',
+                             '--wait-for', '/smc_nn_controller_node.smc.k1',
+                             '--wait-for', '/trajectory_node.trajectory.kind', '--set',
                              '/smc_nn_controller_node.smc.k1=-5.0', '--set',
                              '/smc_nn_controller_node.smc.k2=7.5', '--set',
-                             '/smc_nn_controller_node.smc.k3=8', '--get', seconds=4.0))
+                             '/smc_nn_controller_node.smc.k3=8', '--get', seconds=60.0))
     rest, err = proc.communicate(timeout=180)
     assert proc.returncode == 0, err  # a refused value: the flight flew on
     status = [e['message'] for e in events if e['event'] == 'status']
     assert any(s.startswith('/smc_nn_controller_node.smc.k1: refused: ') and 'out of range'
                in s for s in status), status
+    assert [e['id'] for e in events if e['event'] == 'parameterValues'] == ['set'] * 3 + ['get']
     values = {p['name']: p.get('value') for e in events if e['event'] == 'parameterValues'
               for p in e['parameters']}
     assert values['/smc_nn_controller_node.smc.k2'] == 7.5  # taken

@@ -100,6 +100,25 @@ def _usable(ref_msg):
     return math.isfinite(ref_msg.points[0].transforms[0].translation.x)
 
 
+def _send_round(observer, commands, references, states, sent):
+    """Publish one copy of each bad message, paced, counting them into ``sent``."""
+    now = _sim_time(observer)
+    period = 1.0 / 250.0
+    for _, speeds, names in BAD_COMMANDS:
+        _paced(observer, commands, _command(speeds, now, names))
+        sent['rejected'] += 1
+    for t in (1000.0, 0.0, now - 1.0, now):  # well formed, from another source
+        _paced(observer, commands, _command((HOVER,) * 4, t))
+        sent['refused'] += 1
+    for k in (1, 2, 3):
+        for msg in _references(now + k * period):
+            _paced(observer, references, msg)
+            sent['references'] += 1
+    _paced(observer, states, oracles.state_to_odometry([0.0] * 12, 1000.0))  # future
+    _paced(observer, states, oracles.state_to_odometry([0.0] * 12, 0.0))  # past
+    sent['future'] += 1
+
+
 @pytest.mark.parametrize('mode', ['lockstep', 'realtime'])
 def test_bad_messages_are_counted_and_the_flight_goes_on(mode):
     domain = gh.next_domain()
@@ -115,36 +134,26 @@ def test_bad_messages_are_counted_and_the_flight_goes_on(mode):
                     and states.get_subscription_count() > 0, 30, 'the sim and controller')
         gh.wait_for(lambda: _sim_time(observer) > 3.0, 90, 'the flight to reach t = 3 s')
         start = _sim_time(observer)
-        period = 1.0 / 250.0
         sent = {'rejected': 0, 'refused': 0, 'references': 0, 'future': 0}
-        for _ in range(REPEAT):
-            now = _sim_time(observer)
-            for _, speeds, names in BAD_COMMANDS:
-                _paced(observer, commands, _command(speeds, now, names))
-                sent['rejected'] += 1
-            for t in (1000.0, 0.0, now - 1.0, now):  # well formed, from another source
-                _paced(observer, commands, _command((HOVER,) * 4, t))
-                sent['refused'] += 1
-            for k in (1, 2, 3):
-                for msg in _references(now + k * period):
-                    _paced(observer, references, msg)
-                    sent['references'] += 1
-            _paced(observer, states, oracles.state_to_odometry([0.0] * 12, 1000.0))  # future
-            _paced(observer, states, oracles.state_to_odometry([0.0] * 12, 0.0))  # past
-            sent['future'] += 1
+        _send_round(observer, commands, references, states, sent)
         # A fake state from the future is answered by no command; the sim's next state may
         # supersede it before the controller takes it (keep-last 1 in both modes: the
         # newest state wins), so at least one of them is seen.
-        need = dict(sent, future=1)
-        if mode == 'realtime':
+        need = {k: REPEAT * v for k, v in sent.items()}
+        need['future'] = 1
+        if mode == 'lockstep':  # every bad message of REPEAT rounds is counted
+            for _ in range(REPEAT - 1):
+                _send_round(observer, commands, references, states, sent)
+        else:
             # Realtime: the sim and controller read keep-last (the newest wins), and the
-            # controller's own commands and the trajectory's references keep coming; on a
-            # loaded hour one bad command of 24 was superseded before the sim took it
-            # (a fresh-clone suite: 23 counted). At most one in ten may be.
-            need.update({k: sent[k] - sent[k] // 10 for k in ('rejected', 'refused',
-                                                              'references')})
+            # controller's own commands and the trajectory's references keep coming, so a
+            # bad message may be superseded before it is taken (more so on a loaded hour).
+            # Rounds go on until REPEAT rounds' worth is counted, at most 4 x REPEAT.
+            while (not all(v >= need[k] for k, v in _counts(observer).items())
+                   and sent['rejected'] < 4 * need['rejected']):
+                _send_round(observer, commands, references, states, sent)
         gh.wait_for(lambda: all(v >= need[k] for k, v in _counts(observer).items()), 30,
-                    lambda: f'the counters to reach {need}: {_counts(observer)}')
+                    lambda: f'the counters to reach {need} ({sent} sent): {_counts(observer)}')
         injected = _sim_time(observer)
         gh.wait_for(lambda: _sim_time(observer) > injected + 2.0, 60, 'the flight to go on')
         assert graph.alive()
