@@ -319,3 +319,19 @@ def tracking_error(odoms, references, after: float) -> float:
             p = m.pose.pose.position
             worst = max(worst, math.dist((p.x, p.y, p.z), refs[key].position))
     return worst
+
+
+def assert_metrics_close(a, b, path=''):
+    """Assert that two metric trees are equal, floats to 1e-9 relative or absolute."""
+    if isinstance(a, dict):
+        assert set(a) == set(b), path
+        for key in a:
+            assert_metrics_close(a[key], b[key], f'{path}/{key}')
+    elif isinstance(a, list):
+        assert len(a) == len(b), path
+        for i, (x, y) in enumerate(zip(a, b)):
+            assert_metrics_close(x, y, f'{path}[{i}]')
+    elif isinstance(a, float):
+        assert abs(a - b) <= 1e-9 * max(1.0, abs(b)), (path, a, b)
+    else:
+        assert a == b, (path, a, b)

@@ -14,7 +14,8 @@ import math
 from typing import Any, Dict, List, Mapping, Optional, Sequence
 
 import numpy as np
-from quad_smc_nn.analysis.metrics import oscillation_time, U1_THRESHOLD_PER_WEIGHT
+from quad_smc_nn.analysis.metrics import (commanded_speeds, oscillation_time,
+                                          U1_THRESHOLD_PER_WEIGHT)
 
 BAND = 0.01  # m: the band of the settling and error-time metrics
 HIGH_PASS_WINDOW = 0.2  # s: U1 minus its centred moving average over this (about 5 Hz up)
@@ -101,8 +102,8 @@ def alternative_metrics(log: Mapping[str, np.ndarray], mass: float, gravity: flo
 
 
 def saturated_samples(log: Mapping[str, np.ndarray], rotor_speed_max: float) -> np.ndarray:
-    """Return a boolean per sample: some rotor at zero or at w_max (as metrics.saturation_time)."""
-    w = np.asarray(log['rotor_speeds'], float)
+    """Return a boolean per sample: some rotor command at 0 or w_max (as saturation_time)."""
+    w = commanded_speeds(log)
     return np.any((w >= rotor_speed_max * (1 - 1e-6)) | (w <= rotor_speed_max * 1e-6), axis=1)
 
 

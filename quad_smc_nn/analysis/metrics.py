@@ -26,7 +26,10 @@ LOG_SHAPES = {
     'thrust_torques': (None, len(CHANNEL_NAMES)),
     'rotor_speeds': (None, 4),
 }
-OPTIONAL_LOG_SHAPES = {'gains': (None, len(GAIN_NAMES))}
+# 'rotor_command': the clipped commands; the saturation time reads them when the log has
+# them (with a motor lag the applied 'rotor_speeds' trail the command and rarely reach
+# w_max), so a bag (which records the command) and fly() give the same figure.
+OPTIONAL_LOG_SHAPES = {'gains': (None, len(GAIN_NAMES)), 'rotor_command': (None, 4)}
 
 # Seconds of oscillation in the paper's Table 4 (disturbances A = B = C = D = 0.8).
 PAPER_TABLE4 = {
@@ -210,6 +213,12 @@ def control_effort(t, thrust_torques):
             for name, r, i in zip(CHANNEL_NAMES, rms, integral_abs)}
 
 
+def commanded_speeds(log) -> np.ndarray:
+    """Return the log's rotor commands: 'rotor_command', else 'rotor_speeds' (no lag)."""
+    return np.asarray(log['rotor_command'] if 'rotor_command' in log else log['rotor_speeds'],
+                      dtype=float)
+
+
 def saturation_time(t, rotor_speeds, rotor_speed_max, rel_tol=1e-6):
     """
     Return the seconds during which rotors are saturated, high or at zero.
@@ -314,7 +323,8 @@ def evaluate(log, mass, gravity=9.81, rotor_speed_max=None, transient=10.0):
     ``mass`` (kg) and ``gravity`` (m/s^2) set the U1 oscillation threshold. The
     result has 'duration' (s), 'samples', 'tracking', 'oscillation' (U1 and the
     z error ``position_ref[:, 2] - position[:, 2]``), 'chattering',
-    'control_effort', 'saturation' (None unless ``rotor_speed_max`` is given)
+    'control_effort', 'saturation' (of the rotor commands; None unless
+    ``rotor_speed_max`` is given)
     and 'gains' (None when the log has none), holding only plain floats, ints,
     None, lists and dicts. Raises ValueError naming the key of a bad log.
     """
@@ -326,7 +336,7 @@ def evaluate(log, mass, gravity=9.81, rotor_speed_max=None, transient=10.0):
     saturation = None
     if rotor_speed_max is not None:
         saturation = saturation_time(
-            t, arrays['rotor_speeds'], _positive('rotor_speed_max', rotor_speed_max))
+            t, commanded_speeds(arrays), _positive('rotor_speed_max', rotor_speed_max))
     z_error = arrays['position_ref'][:, 2] - arrays['position'][:, 2]
     return {
         'duration': float(t[-1] - t[0]),

@@ -301,6 +301,7 @@ def flight_log(bag_path: str, scenario: Optional[Scenario] = None,
                 rows[name].append([values[label] for label in names])
     log = {key: np.asarray(value, dtype=float) for key, value in rows.items()}
     state = log['state']
+    log['rotor_command'] = log['rotor_speeds']  # the applied speeds only without a lag
     log['t'] = np.asarray(stamps, dtype=np.int64) * 1e-9
     log['position'] = state[:, list(POSITION)]
     # Decoding wraps yaw to (-pi, pi]; unwrap both (the metrics wrap the error anyway).

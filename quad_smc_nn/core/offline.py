@@ -19,8 +19,8 @@ from quad_smc_nn.core.trajectories import make_trajectory, Reference
 
 # Logged per control sample; the metrics read the keys they need.
 LOG_KEYS = ('t', 'state', 'position', 'position_ref', 'velocity_ref', 'yaw', 'yaw_ref',
-            'thrust_torques', 'rotor_speeds', 'gains', 'surfaces', 'errors', 'demand',
-            'disturbance', 'adaptive')
+            'thrust_torques', 'rotor_speeds', 'rotor_command', 'gains', 'surfaces', 'errors',
+            'demand', 'disturbance', 'adaptive')
 
 
 def shared_sim(sim: SimParams) -> SimParams:
@@ -46,7 +46,8 @@ _COLUMNS = {
     'yaw': lambda t, x, r, p, c: (x[PSI],),
     'yaw_ref': lambda t, x, r, p, c: (r[9],),
     'thrust_torques': lambda t, x, r, p, c: p.inputs[:4],
-    'rotor_speeds': lambda t, x, r, p, c: p.rotor_speeds,
+    'rotor_speeds': lambda t, x, r, p, c: p.rotor_speeds,  # applied (behind it with a lag)
+    'rotor_command': lambda t, x, r, p, c: p.rotor_command,  # clipped to [0, w_max]
     'gains': lambda t, x, r, p, c: c.gains(),
     'gain_ends': lambda t, x, r, p, c: c.gains(),
     'surfaces': lambda t, x, r, p, c: c.surfaces,

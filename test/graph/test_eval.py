@@ -95,22 +95,6 @@ def _quad_eval(*args, timeout=120.0):
                           text=True, timeout=timeout)
 
 
-def _close(a, b, path=''):
-    """Assert that two metric trees are equal, floats to 1e-9 relative or absolute."""
-    if isinstance(a, dict):
-        assert set(a) == set(b), path
-        for key in a:
-            _close(a[key], b[key], f'{path}/{key}')
-    elif isinstance(a, list):
-        assert len(a) == len(b), path
-        for i, (x, y) in enumerate(zip(a, b)):
-            _close(x, y, f'{path}[{i}]')
-    elif isinstance(a, float):
-        assert abs(a - b) <= 1e-9 * max(1.0, abs(b)), (path, a, b)
-    else:
-        assert a == b, (path, a, b)
-
-
 def test_bag_metrics_equal_the_offline_flight(bags):
     scenario = _scenario('smc_nn-circle', 'smc_nn')
     log, info = flight_log(str(bags['smc_nn']))
@@ -125,7 +109,7 @@ def test_bag_metrics_equal_the_offline_flight(bags):
     assert np.allclose(log['t'], offline['t'], rtol=0, atol=1e-9)
     assert np.abs(log['position'] - offline['position']).max() < 1e-9
     ours, theirs = evaluate_run(scenario, log), evaluate_run(scenario, offline)
-    _close(ours, theirs)
+    gh.assert_metrics_close(ours, theirs)
     for axis in ('x', 'y', 'z', '3d'):
         for part in ('all', 'after_transient'):
             for stat in ('rmse', 'max'):

@@ -11,7 +11,12 @@ import subprocess
 import sys
 
 import graph_harness as gh
+import numpy as np
+from quad_smc_nn import scenario_file
+from quad_smc_nn.analysis.study import evaluate_run
+from quad_smc_nn.bag.flight_log import flight_log
 from quad_smc_nn.core.controllers import SmcParams
+from quad_smc_nn.core.offline import fly
 from quad_smc_nn.core.scenario import preset_sections
 from quad_smc_nn.core.vehicles import PRESETS
 
@@ -59,6 +64,16 @@ def test_a_preset_flies_through_the_graph_and_a_wrong_name_is_one_line(tmp_path)
     import yaml
     flown = yaml.safe_load((out / 'bag' / 'scenario.yaml').read_text())
     assert flown['vehicle']['preset'] == 'crazyflie' and flown['vehicle']['mass'] == 0.03
+    # Its motor lag: the bag records commands, fly() the lagging applied speeds as well;
+    # every metric (the saturation time of the commands too) is the offline flight's.
+    scenario = scenario_file.load(str(out / 'bag' / 'scenario.yaml'))
+    assert scenario.sim.motor_time_constant > 0.0
+    offline = fly(scenario)
+    assert np.abs(offline['rotor_speeds'] - offline['rotor_command']).max() > 1.0
+    log, _ = flight_log(str(out / 'bag'))
+    ours, theirs = evaluate_run(scenario, log), evaluate_run(scenario, offline)
+    assert theirs['saturation']['any'] > 0.0  # else equal saturation says nothing
+    gh.assert_metrics_close(ours, theirs)
     for argv in (['quad_bringup', 'run'], ['quad_study', '--offline'], ['quad_tune']):
         bad = subprocess.run([os.path.join(BIN, argv[0]), *argv[1:], '--vehicle', 'x500',
                               '--out', str(tmp_path / 'bad')], capture_output=True, text=True,

@@ -299,3 +299,19 @@ def test_paper_table4():
     }
     for row in metrics.PAPER_TABLE4.values():
         assert row['smc_nn'] < row['smc'] <= 60.0
+
+
+def test_saturation_reads_the_commands_when_the_log_has_them():
+    # A motor lag: the applied speeds trail the command and never reach w_max, the
+    # command does; what a bag records (the command) and fly() give the same figure.
+    log = make_log()
+    command = log['rotor_speeds'].copy()
+    log['rotor_speeds'] = np.full_like(command, 500.0)
+    without = metrics.evaluate(log, mass=0.65, rotor_speed_max=838.0)
+    log['rotor_command'] = command
+    result = metrics.evaluate(log, mass=0.65, rotor_speed_max=838.0)
+    assert without['saturation']['any'] == 0.0
+    assert result['saturation']['per_rotor'] == pytest.approx([0.0, 10.01, 10.01, 0.0])
+    log['rotor_command'] = command[:-1]
+    with pytest.raises(ValueError, match='rotor_command'):
+        metrics.evaluate(log, mass=0.65, rotor_speed_max=838.0)
