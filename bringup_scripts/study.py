@@ -33,7 +33,8 @@ from quad_smc_nn.workers import leave_signals_to_parent, stop_pool
 
 
 ROBUSTNESS_DURATION = 40.0  # s: the robustness study's flights unless the scenario or a flag says
-PLOT_KEYS = ('t', 'position', 'position_ref', 'thrust_torques', 'rotor_speeds', 'gains')
+PLOT_KEYS = ('t', 'position', 'position_ref', 'thrust_torques', 'rotor_speeds', 'rotor_command',
+             'gains')
 
 
 def _fly_and_evaluate(scenario: Scenario, figure_dir):

@@ -67,6 +67,11 @@ def parse_args(argv):
     parser.add_argument('--span', type=float, default=tuning.SPAN,
                         help='a field without --range searches [value / SPAN, value * SPAN] '
                         'on a log scale, within its range (default: %(default)s)')
+    parser.add_argument('--objective', choices=tuning.OBJECTIVES, default='mean',
+                        help='mean (default): failed flights, then the weighted RMSE, U1 '
+                        'oscillation and effort over all flights; cells: failed flights, '
+                        "then how many cells are worse than the hand-set values' "
+                        '(docs/tuning.md)')
     parser.add_argument('--storage', default=None, metavar='URL',
                         help="the study's SQLAlchemy URL (default: sqlite:///OUT/study.db; "
                         'postgresql:// or mysql:// for many machines)')
@@ -143,7 +148,8 @@ def tune(args, stops) -> int:
     if args.storage is None:
         os.makedirs(args.out, exist_ok=True)
     study = tuning_study.open_study(url, args.study_name, tuning_study.definition(
-        kind, space, base, train, args.trajectories, kinds), args.seed, args.heartbeat)
+        kind, space, base, train, args.trajectories, kinds, args.objective), args.seed,
+        args.heartbeat)
 
     def fly(scenarios):
         return campaign.run(scenarios, fly_metrics, jobs=args.jobs, chunk=args.chunk,
@@ -154,7 +160,8 @@ def tune(args, stops) -> int:
     per_trial = len(args.trajectories) * len(conditions(kinds)) * len(train)
     done = tuning_study.finished(study)
     print(f'quad_tune: {CONTROLLERS[kind].label}, {len(space.dims)} fields of {group.GROUP} '
-          f'searched, {args.trials} trials of {per_trial} flight(s) of {base.sim.duration:g} s '
+          f'searched ({args.objective} objective), {args.trials} trials of {per_trial} '
+          f'flight(s) of {base.sim.duration:g} s '
           f'(seeds {", ".join(map(str, train))}); study {args.study_name!r} in {args.where}'
           + (f', {done} done before' if done else ''), flush=True)
     start = time.perf_counter()
@@ -180,7 +187,8 @@ def tune(args, stops) -> int:
 
     if args.engine == 'ray':  # once, before trials fly in parallel
         campaign.connect_ray(args.address, args.jobs, stops)
-    objective = tuning_study.objective(space, base, kind, train, args.trajectories, kinds, fly)
+    objective = tuning_study.objective(space, base, kind, train, args.trajectories, kinds, fly,
+                                       args.objective)
     tuning_study.run(study, space, own.as_dict(), args.trials, objective, said, args.parallel)
     values = tuning_study.best(study, space)
     print(f'quad_tune: judging trial {study.best_trial.number} against the hand-set values on '
@@ -188,7 +196,8 @@ def tune(args, stops) -> int:
     rows = tuning_study.judge(base, kind, group.GROUP, values, holdout, args.trajectories,
                               kinds, fly)
     lines = tuning_study.provenance(study, url, kind, group.GROUP, train, holdout,
-                                    args.trajectories, kinds, base.sim.duration, rows)
+                                    args.trajectories, kinds, base.sim.duration, rows,
+                                    args.objective)
     paths = tuning_study.write_report(args.out, study, space, kind, values, rows, lines,
                                       figures=not args.no_plots,
                                       extra={'wall_time': time.perf_counter() - start})

@@ -28,6 +28,8 @@ SPAN = 4.0  # a tuned field searches [default / SPAN, default * SPAN] (log) with
 # and weighted so that the sum stays below one failure.
 WEIGHTS = (('rmse_3d', 0.5, 0.1), ('osc_u1', 0.3, 1.0), ('tv_u1', 0.2, 10.0))
 MARGIN = 1.05  # tuned is as good as hand-set in a cell: success not lower, RMSE at most 5 % up
+# mean: the weighted terms over all flights; cells: first no cell worse than the hand-set's
+OBJECTIVES = ('mean', 'cells')
 # The command line's names of the disturbance kinds (robustness.KINDS).
 KIND_NAMES = {'nominal': 'nominal', 'paper': 'paper A..D', 'wind': 'constant wind',
               'gusts': 'gusts', 'payload': 'payload step', 'mass': 'mass mismatch',
@@ -174,9 +176,11 @@ class Score(NamedTuple):
     rmse_3d: Optional[float]  # medians over the finite flights
     osc_u1: Optional[float]
     tv_u1: Optional[float]
+    cell_penalty: Optional[float] = None  # objective 'cells': the sum of cell_penalty's
 
 
-def score(results: Sequence[Mapping[str, Any]]) -> Score:
+def score(results: Sequence[Mapping[str, Any]], cells: Optional[Mapping[str, Any]] = None,
+          hand: Optional[Mapping[str, Any]] = None) -> Score:
     """
     Return the objective of a trial's flights (lower is better).
 
@@ -184,20 +188,73 @@ def score(results: Sequence[Mapping[str, Any]]) -> Score:
     weight * mean(x / (x + scale)), where a diverged flight's x counts as infinite:
     one more success always wins over any gain in tracking RMSE, then U1 oscillation
     time, then control effort (U1's total variation).
+
+    With ``cells`` and ``hand`` (``cell_summary`` of this trial and of the hand-set
+    values: objective 'cells') the fraction after the failures is instead
+    (cell_penalty + those terms) / (cells + 1): one more success still always wins;
+    then fewer cells worse than the hand-set, then the terms.
     """
     if not results:
         raise ValueError('a score needs at least one flight')
     failures = sum(not r['success'] for r in results)
-    value = float(failures)
+    terms = 0.0
     medians = {}
     for key, weight, scale in WEIGHTS:
         x = np.array([r[key] if r.get('finite', True) else math.inf for r in results], float)
         x = np.where(np.isnan(x), math.inf, x)
         finite = x[np.isfinite(x)]
-        value += weight * float((np.sum(finite / (finite + scale)) + len(x) - len(finite))
+        terms += weight * float((np.sum(finite / (finite + scale)) + len(x) - len(finite))
                                 / len(x))  # an infinite x counts as 1
         medians[key] = float(np.median(finite)) if len(finite) else None
-    return Score(value, 1.0 - failures / len(results), len(results), **medians)
+    penalty = None
+    if hand is not None:
+        penalty = cell_penalty(cells or {}, hand)
+        terms = (penalty + terms) / (len(hand) + 1)
+    return Score(failures + terms, 1.0 - failures / len(results), len(results), **medians,
+                 cell_penalty=penalty)
+
+
+def cell_of(flight: robustness.Flight) -> str:
+    """Return the name of a flight's cell: 'trajectory kind magnitude'."""
+    return f'{flight.trajectory} {flight.condition.kind} {flight.condition.magnitude:g}'
+
+
+def cell_summary(runs: Sequence[robustness.Flight],
+                 results: Sequence[Mapping[str, Any]]) -> Dict[str, Dict[str, Any]]:
+    """Return per cell the success rate and the median finite RMSE (None if none), JSON-plain."""
+    cells: Dict[str, List[Mapping[str, Any]]] = {}
+    for f, r in zip(runs, results):
+        cells.setdefault(cell_of(f), []).append(r)
+    out = {}
+    for name, rs in cells.items():
+        rmse = [r['rmse_3d'] for r in rs if r.get('finite', True) and math.isfinite(r['rmse_3d'])]
+        out[name] = {'success_rate': sum(bool(r['success']) for r in rs) / len(rs),
+                     'rmse_3d': float(np.median(rmse)) if rmse else None}
+    return out
+
+
+def cell_penalty(cells: Mapping[str, Mapping[str, Any]],
+                 hand: Mapping[str, Mapping[str, Any]]) -> float:
+    """
+    Return the sum over the hand-set's cells of how much worse this trial is, each in [0, 1].
+
+    A cell's penalty is 1 when its success rate is lower than the hand-set's there, or
+    when it has no finite RMSE where the hand-set has one; else it grows linearly from 0
+    at the hand-set's median RMSE to 1 at MARGIN times it (where ``compare`` says "not as
+    good"). A cell the hand-set never flew to a finite RMSE costs nothing but its failures.
+    """
+    total = 0.0
+    for name, h in hand.items():
+        mine = cells.get(name)
+        if mine is None or mine['success_rate'] < h['success_rate']:
+            total += 1.0
+        elif h['rmse_3d'] is not None:
+            if mine['rmse_3d'] is None:
+                total += 1.0
+            else:
+                total += min(1.0, max(0.0, (mine['rmse_3d'] / h['rmse_3d'] - 1.0)
+                                      / (MARGIN - 1.0)))
+    return total
 
 
 def flights(base: Scenario, kind: str, seeds: Sequence[int], trajectories: Sequence[str],

@@ -14,6 +14,7 @@ import datetime
 import json
 import logging
 import os
+import threading
 import time
 from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence
 import warnings
@@ -46,8 +47,12 @@ def shown(url: str) -> str:
 
 
 def definition(kind: str, space: tuning.Space, base: Scenario, train: Sequence[int],
-               trajectories: Sequence[str], kinds: Sequence[str]) -> Dict[str, Any]:
+               trajectories: Sequence[str], kinds: Sequence[str],
+               mode: str = 'mean') -> Dict[str, Any]:
     """Return what a study's trials depend on (JSON-plain): a study refuses another one."""
+    weights: Any = [list(w) for w in tuning.WEIGHTS]
+    if mode == 'cells':  # 'mean' keeps the form the first studies stored
+        weights = {'weights': weights, 'cells_against_hand_set': tuning.MARGIN}
     scenario = base.as_dict()
     scenario.pop('name')
     scenario.pop(space.group.GROUP)  # the searched group: its values are the trials'
@@ -55,7 +60,7 @@ def definition(kind: str, space: tuning.Space, base: Scenario, train: Sequence[i
     return json.loads(json.dumps({
         'controller': kind, 'space': space.definition(), 'trajectories': list(trajectories),
         'kinds': list(kinds), 'training_seeds': list(train), 'scenario': scenario,
-        'objective': [list(w) for w in tuning.WEIGHTS]}, default=str))
+        'objective': weights}, default=str))
 
 
 def quiet_optuna():
@@ -129,9 +134,30 @@ def finished(study) -> int:
 
 
 def objective(space: tuning.Space, base: Scenario, kind: str, seeds: Sequence[int],
-              trajectories: Sequence[str], kinds: Sequence[str], fly: Fly):
-    """Return Optuna's objective: the trial's values flown over the cells, scored."""
+              trajectories: Sequence[str], kinds: Sequence[str], fly: Fly,
+              mode: str = 'mean'):
+    """
+    Return Optuna's objective: the trial's values flown over the cells, scored.
+
+    ``mode`` 'cells' scores each trial against the hand-set values cell by cell
+    (``tuning.score``): their cells are the hand-set trial's (stored with it), else
+    flown once from ``base`` (whose group holds the hand-set values) and kept in the
+    study's ``hand_set_cells``.
+    """
     import optuna
+    lock = threading.Lock()
+
+    def hand_cells(trial, own):
+        with lock:
+            stored = trial.study.user_attrs.get('hand_set_cells')
+            if stored is None:
+                if trial.user_attrs.get('hand_set'):
+                    stored = own
+                else:
+                    runs = tuning.flights(base, kind, seeds, trajectories, kinds)
+                    stored = tuning.cell_summary(runs, fly([f.scenario for f in runs]))
+                trial.study.set_user_attr('hand_set_cells', stored)
+            return stored
 
     def value(trial) -> float:
         values = space.suggest(trial)
@@ -141,7 +167,13 @@ def objective(space: tuning.Space, base: Scenario, kind: str, seeds: Sequence[in
             trial.set_user_attr('invalid', str(err))
             raise optuna.TrialPruned(str(err)) from None
         runs = tuning.flights(scenario, kind, seeds, trajectories, kinds)
-        score = tuning.score(fly([f.scenario for f in runs]))
+        results = fly([f.scenario for f in runs])
+        if mode == 'cells':
+            cells = tuning.cell_summary(runs, results)
+            trial.set_user_attr('cells', cells)
+            score = tuning.score(results, cells, hand_cells(trial, cells))
+        else:
+            score = tuning.score(results)
         trial.set_user_attr('score', score._asdict())
         return score.value
 
@@ -211,7 +243,7 @@ def judge(base: Scenario, kind: str, group: str, values: Mapping[str, Any],
 
 def provenance(study, url: str, kind: str, group: str, train: Sequence[int],
                holdout: Sequence[int], trajectories: Sequence[str], kinds: Sequence[str],
-               duration: float, rows: Sequence[Mapping]) -> List[str]:
+               duration: float, rows: Sequence[Mapping], mode: str = 'mean') -> List[str]:
     """Return the lines that say where a tuned file comes from."""
     import optuna
     from importlib.metadata import version
@@ -221,7 +253,7 @@ def provenance(study, url: str, kind: str, group: str, train: Sequence[int],
     return [f'quad_tune: the {group} group of {CONTROLLERS[kind].label} ({kind}), tuned with '
             f'Optuna {optuna.__version__}, quad_smc_nn {version("quad_smc_nn")}, {when}',
             f'study {study.study_name!r} in {shown(url)}: trial {best.number}, objective '
-            f'{best.value:.6g}, of {finished(study)} trials',
+            f'{mode} {best.value:.6g}, of {finished(study)} trials',
             f'training seeds {_span(train)}; hold-out seeds {_span(holdout)} (never trained on)',
             f'cells: {", ".join(trajectories)} x {len(conditions(kinds))} conditions '
             f'({", ".join(kinds)}), {duration:g} s flights',
