@@ -33,15 +33,19 @@ def _trials(path, name='smc_nn'):
 def test_a_tuning_run_writes_gains_that_the_commands_and_the_nodes_read(tmp_path):
     out = tmp_path / 'tune'
     proc = _run('--trials', '3', '--kinds', 'wind', '--duration', '11', '--tune', 'smc.k4',
-                'smc.k5', '--out', str(out), *SHORT)
+                'smc.k5', '--objective', 'cells', '--out', str(out), *SHORT)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert proc.stdout.count('] trial ') == 3 and '[hand-set]' in proc.stdout
+    trials = _trials(out / 'study.db')  # scored cell by cell against the hand-set's
+    assert all(len(t.user_attrs['cells']) == 3 for t in trials)
+    assert trials[0].user_attrs['score']['cell_penalty'] == 0.0
     report = json.loads((out / 'tune.json').read_text())
     assert report['trials']['complete'] == 3 and len(report['holdout']) == 3  # 3 wind cells
     assert {'history.png', 'importances.png', 'holdout.png'} <= set(os.listdir(out / 'figures'))
     tuned = report['best']['values']
     text = (out / 'tuned.yaml').read_text()
     assert "# study 'smc_nn' in sqlite:///" in text and 'hold-out seeds 1' in text
+    assert 'objective cells ' in text
     assert yaml.safe_load(text)['/**']['ros__parameters']['smc'] == tuned
     env = gh.node_env(gh.next_domain())
     study = subprocess.run([os.path.join(BIN, 'quad_study'), '--offline', '--scenario',

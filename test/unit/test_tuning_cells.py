@@ -86,7 +86,7 @@ def test_one_more_success_still_outranks_any_cell_penalty(cells):
 
 
 def two_cells(scenarios):
-    """The circle is best at k4 = 4, the spiral at the hand-set 2: a trade between cells."""
+    """Return metrics best at k4 = 4 on the circle, at the hand-set 2 on the spiral (a trade)."""
     out = []
     for s in scenarios:
         k4 = s.tuning.k4
