@@ -2,8 +2,8 @@
 Vehicle presets: real airframes, every value cited (docs/vehicles.md has the table).
 
 A preset is a fragment of a scenario: the ``vehicle`` group, the rotor lag
-(``sim.motor_time_constant``) and the gains shipped for it (``smc``: found by
-``quad_tune``, docs/vehicles.md says with which command). Applying one
+(``sim.motor_time_constant``) and the gains shipped for it (``smc``, and ``pid`` for
+the Hummingbird: found by ``quad_tune``, docs/vehicles.md says with which command). Applying one
 (``vehicle.preset``, ``--vehicle``) sets every field any preset carries: its own
 value, else the default; a value given after it overrides it. Plain data here: the
 groups that check it import this module, not the other way round.
@@ -73,7 +73,10 @@ PRESETS: Dict[str, Preset] = {
             ('kfa*, rotor_inertia', 'none in the source: 0'),
             ('smc.* (the gains shipped)', 'quad_tune --vehicle hummingbird --controller smc_nn '
              '--kinds nominal paper --train-seeds 1 --holdout-seeds 1 --trials 24: its best, '
-             'trial 18 (docs/vehicles.md)')),
+             'trial 18 (docs/vehicles.md)'),
+            ('pid.* (the gains shipped)', 'quad_tune --vehicle hummingbird --controller pid '
+             '--objective cells --kinds nominal paper --train-seeds 1 --holdout-seeds 1 '
+             '--trials 24: its best, trial 22 (docs/vehicles.md)')),
         {'vehicle': {'mass': 0.5, 'ixx': 3.65e-3, 'iyy': 3.68e-3, 'izz': 7.03e-3,
                      'arm_length': 0.17, 'thrust_coefficient': 5.57e-6,
                      'drag_coefficient': 1.36e-7,
@@ -92,7 +95,10 @@ PRESETS: Dict[str, Preset] = {
                  'k1': 17.610236543648472, 'k2': 6.664126550309729, 'k3': 33.009621485378965,
                  'k4': 0.6141545942100874, 'k5': 6.2478806587882465, 'k6': 3.391232702473015,
                  'alpha_x': 3.001237922166982, 'alpha_y': 1.7404449884113438,
-                 'eps_position': 2.045865439019156}}),
+                 'eps_position': 2.045865439019156},
+         'pid': {'position_kp': 13.950383787012047, 'position_ki': 6.89097594235037,
+                 'position_kd': 9.16085452266742, 'attitude_kp': 949.7808156446292,
+                 'attitude_kd': 16.311731757987335, 'integral_limit': 3.741771244705712}}),
 }
 PRESET = 'paper'  # the default: the reproduction
 
