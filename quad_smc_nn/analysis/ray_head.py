@@ -30,6 +30,26 @@ from quad_smc_nn import procs
 
 START_TIMEOUT = 120.0  # s: the head's GCS answering (3.3 s here with the connection)
 OWNER = 'QUAD_RAY_HEAD_OF'  # in the environment of the head's processes: the command's pid
+TOKEN = os.path.join('~', '.ray', 'auth_token')  # Ray's default token file
+
+
+def ensure_auth_token(env: dict) -> None:
+    """
+    Create Ray's authentication token unless there is one (``ray get-auth-token --generate``).
+
+    Ray 2.61 authenticates every client with a token; ``ray.init()`` creates it when it
+    starts Ray itself, but ``ray start --head`` refuses to start without one ("Token
+    authentication is enabled but no authentication token was found"), so on a machine
+    where Ray never ran the local head failed. A token given by ``RAY_AUTH_TOKEN`` or
+    ``RAY_AUTH_TOKEN_PATH``, or auth turned off (``RAY_AUTH_MODE=disabled``), is left as it is.
+    """
+    if (env.get('RAY_AUTH_MODE') == 'disabled' or env.get('RAY_AUTH_TOKEN')
+            or env.get('RAY_AUTH_TOKEN_PATH')
+            or os.path.exists(os.path.expanduser(TOKEN))):
+        return
+    subprocess.run([sys.executable, '-m', 'ray.scripts.scripts', 'get-auth-token', '--generate'],
+                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL,
+                   env=env, timeout=START_TIMEOUT, check=False)
 
 
 def free_port() -> int:
@@ -43,6 +63,7 @@ class LocalHead:
     """``ray start --head --block`` on 127.0.0.1 in its own session, stopped by :meth:`stop`."""
 
     def __init__(self, cpus: Optional[int], env: dict, stops=None):
+        ensure_auth_token(env)
         self.port = free_port()
         self.address = f'127.0.0.1:{self.port}'
         ray_start = ['start', '--head', '--port', str(self.port), '--node-ip-address',

@@ -23,15 +23,19 @@ TINY = ['--robustness', '--seeds', '1', '--duration', '11', '--trajectories', 's
         '--no-plots']
 
 
-def env():
+def env(home=None):
+    """Return the environment of Ray's processes; ``home``: a HOME without Ray's token yet."""
     out = {**os.environ, **RAY_ENV}
     out.pop('RAY_ADDRESS', None)
+    if home is not None:  # ~/.ray/auth_token: as on a machine where Ray never ran
+        home.mkdir(exist_ok=True)
+        out['HOME'] = str(home)
     return out
 
 
-def run(tool, *args, timeout=280):
+def run(tool, *args, timeout=280, home=None):
     return subprocess.run([os.path.join(BIN, tool), *args], capture_output=True, text=True,
-                          timeout=timeout, env=env())
+                          timeout=timeout, env=env(home))
 
 
 def runs(out):
@@ -41,10 +45,12 @@ def runs(out):
 def test_seeded_results_are_identical_on_ray_and_locally(tmp_path):
     local = run('quad_study', *TINY, '--out', str(tmp_path / 'local'), '--jobs', '2')
     assert local.returncode == 0, local.stderr
+    home = tmp_path / 'home'
     ray = run('quad_study', *TINY, '--out', str(tmp_path / 'ray'), '--jobs', '2',
-              '--engine', 'ray', '--chunk', '24')
+              '--engine', 'ray', '--chunk', '24', home=home)
     assert ray.returncode == 0, ray.stderr
     assert 'Ray node(s)' in ray.stdout
+    assert (home / '.ray' / 'auth_token').exists()  # made for its head, as ray.init() would
     assert runs(tmp_path / 'ray') == runs(tmp_path / 'local')
 
 
@@ -93,12 +99,16 @@ def cluster(tmp_path):
     address = f'127.0.0.1:{port}'
     common = ['--num-cpus', '1', '--node-ip-address', '127.0.0.1', '--block']
     ray = os.path.join(BIN, 'ray')
+    home = tmp_path / 'home'  # the cluster's token, made as docs/campaigns.md says
+    made = subprocess.run([ray, 'get-auth-token', '--generate'], capture_output=True, text=True,
+                          env=env(home), timeout=120)
+    assert made.returncode == 0, made.stderr
     nodes = []
     try:
         with open(tmp_path / 'head.log', 'w') as log:
             nodes.append(subprocess.Popen([ray, 'start', '--head', '--port', str(port),
                                            '--include-dashboard=false', *common],
-                                          stdout=log, stderr=subprocess.STDOUT, env=env(),
+                                          stdout=log, stderr=subprocess.STDOUT, env=env(home),
                                           start_new_session=True))
         deadline = time.monotonic() + 120
         joined = False
@@ -107,16 +117,16 @@ def cluster(tmp_path):
             assert time.monotonic() < deadline, 'the cluster did not come up'
             if not joined:  # join the worker once the head answers
                 probe = subprocess.run([sys.executable, '-c', ALIVE, address],
-                                       capture_output=True, text=True, env=env(), timeout=60)
+                                       capture_output=True, text=True, env=env(home), timeout=60)
                 if probe.returncode != 0:
                     continue
                 with open(tmp_path / 'worker.log', 'w') as log:
                     nodes.append(subprocess.Popen([ray, 'start', '--address', address, *common],
                                                   stdout=log, stderr=subprocess.STDOUT,
-                                                  env=env(), start_new_session=True))
+                                                  env=env(home), start_new_session=True))
                 joined = True
             probe = subprocess.run([sys.executable, '-c', ALIVE, address], capture_output=True,
-                                   text=True, env=env(), timeout=60)
+                                   text=True, env=env(home), timeout=60)
             if probe.returncode == 0 and probe.stdout.strip().splitlines()[-1] == '2':
                 break
         yield address
@@ -128,7 +138,7 @@ def cluster(tmp_path):
 def test_a_two_node_cluster_runs_campaign_and_graph_tasks_on_both(cluster, tmp_path):
     out = tmp_path / 'rob'
     proc = run('quad_study', *TINY, '--out', str(out), '--engine', 'ray', '--address', cluster,
-               '--chunk', '12')
+               '--chunk', '12', home=tmp_path / 'home')
     assert proc.returncode == 0, proc.stderr
     assert 'flew on 2 Ray node(s)' in proc.stdout
     local = run('quad_study', *TINY, '--out', str(tmp_path / 'local'), '--jobs', '1')
@@ -137,7 +147,8 @@ def test_a_two_node_cluster_runs_campaign_and_graph_tasks_on_both(cluster, tmp_p
     study = tmp_path / 'graph'
     proc = run('quad_bringup', 'study', '--paper', '--cases', 'smc:0.8', 'smc_nn:0.8',
                '--trajectories', 'circle', '--duration', '3', '--no-plots', '--quiet',
-               '--out', str(study), '--engine', 'ray', '--address', cluster)
+               '--out', str(study), '--engine', 'ray', '--address', cluster,
+               home=tmp_path / 'home')
     assert proc.returncode == 0, proc.stderr + proc.stdout
     tasks = re.findall(r'Ray node (\w+) on \S+, domain (\d+)', proc.stdout)
     assert len(tasks) == 2
