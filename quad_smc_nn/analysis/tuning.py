@@ -282,23 +282,19 @@ def compare(hand: Sequence[robustness.Flight], hand_results: Sequence[Mapping],
     the same order. A row is ``better_or_equal`` when the tuned success rate is not lower
     and its median RMSE at most MARGIN times the hand-set one.
     """
-    cells: Dict[Tuple, Dict[str, Any]] = {}
-    for f, a, b in zip(hand, hand_results, tuned_results):
-        key = (f.trajectory, f.condition.kind, f.condition.magnitude)
-        cell = cells.setdefault(key, {'trajectory': f.trajectory, 'kind': f.condition.kind,
-                                      'magnitude': f.condition.magnitude,
-                                      'unit': f.condition.unit, 'flights': 0,
-                                      '_hand': [], '_tuned': []})
+    sides = {'hand': cell_summary(hand, hand_results), 'tuned': cell_summary(hand, tuned_results)}
+    cells: Dict[str, Dict[str, Any]] = {}
+    for f in hand:
+        cell = cells.setdefault(cell_of(f), {
+            'trajectory': f.trajectory, 'kind': f.condition.kind,
+            'magnitude': f.condition.magnitude, 'unit': f.condition.unit, 'flights': 0})
         cell['flights'] += 1
-        cell['_hand'].append(a)
-        cell['_tuned'].append(b)
     rows = []
-    for cell in cells.values():
-        for who in ('hand', 'tuned'):
-            runs = cell.pop(f'_{who}')
-            rmse = [r['rmse_3d'] for r in runs if math.isfinite(r['rmse_3d'])]
-            cell[who] = {'success_rate': sum(r['success'] for r in runs) / len(runs),
-                         'rmse_3d': float(np.median(rmse)) if rmse else math.inf}
+    for name, cell in cells.items():
+        for who, summary in sides.items():
+            rmse = summary[name]['rmse_3d']
+            cell[who] = {'success_rate': summary[name]['success_rate'],
+                         'rmse_3d': math.inf if rmse is None else rmse}
         h, t = cell['hand'], cell['tuned']
         cell['better_or_equal'] = bool(t['success_rate'] >= h['success_rate'] and (
             t['rmse_3d'] <= MARGIN * h['rmse_3d'] or not math.isfinite(h['rmse_3d'])))
